@@ -1,0 +1,156 @@
+# budmap default configuration: the paper's two studies on the paper's own parameter combinations.
+# Every key is described (with its default) in workflow/schemas/config.schema.yaml.
+
+scenes:
+  pressure:
+    description: Tension x radius x patch pressure (the paper's first study).
+    vary:
+      tension_pN_per_nm: {min: 0.003, max: 0.15, steps: 30}
+      radius_nm: {min: 25.0, max: 500.0, steps: 41}
+      pressure_pN_per_nm2: {min: 0.0, max: 3.0e-4, steps: 30}
+    fixed:
+      rigidity_ratio: 1.0
+      kappa_pN_nm: 320.0
+      edge_steepness: 20.0
+      gaussian_modulus_step: 0.0
+    c0_per_nm: {min: 0.0, max: 0.07, steps: 100}
+    sampling:
+      combos_file: resources/paper_combos_pressure.csv
+  rigidity:
+    description: Tension x radius x patch rigidity ratio (the paper's second study).
+    vary:
+      tension_pN_per_nm: {min: 0.003, max: 0.15, steps: 30}
+      radius_nm: {min: 25.0, max: 500.0, steps: 41}
+      rigidity_ratio: {min: 0.125, max: 1.25, steps: 30}
+    fixed:
+      pressure_pN_per_nm2: 0.0
+      kappa_pN_nm: 320.0
+      edge_steepness: 20.0
+      gaussian_modulus_step: 0.0
+    c0_per_nm: {min: 0.0, max: 0.07, steps: 100}
+    sampling:
+      combos_file: resources/paper_combos_rigidity.csv
+
+solver:
+  preset: balanced
+
+sharding:
+  combos_per_shard: 20
+
+split:
+  train: 0.8
+  validation: 0.1
+  test: 0.1
+  seed: 23
+
+training:
+  preset: default
+  seed: 23
+  threads: 1
+  memory_mb: 4000
+  device: auto
+  knn_neighbors: 5
+  flat_height_nm: 0.01
+  presets:
+    paper:
+      runtime_minutes: 240
+      xgb:
+        objective: binary:logistic
+        learning_rate: 0.01
+        max_depth: 100
+        min_child_weight: 10
+        gamma: 1.0
+        subsample: 0.2
+        colsample_bytree: 0.9
+        n_estimators: 700
+        tree_method: hist
+        max_bin: 256
+        early_stopping_rounds: null
+      nn_classifier:
+        layers: [{dense: 10}, {dense: 100}, {dense: 100}, {dropout: 0.5}, {dense: 10}]
+        activation: relu
+        learning_rate: 0.001
+        weight_decay: 0.0
+        batch_size: 32
+        max_epochs: 4000
+        patience: 200
+        schedule: none
+        resample_ratio: 7
+      regressors:
+        paper:
+          layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]
+          activation: relu
+          learning_rate: 0.001
+          weight_decay: 0.0
+          batch_size: 64
+          max_epochs: 4000
+          patience: 200
+          schedule: none
+          loss: mae
+          target: nm
+          clamp_r_nonnegative: false
+    default:
+      runtime_minutes: 20
+      xgb:
+        objective: binary:logistic
+        learning_rate: 0.05
+        max_depth: 8
+        min_child_weight: 1
+        gamma: 0.0
+        subsample: 0.8
+        colsample_bytree: 1.0
+        n_estimators: 2000
+        tree_method: hist
+        max_bin: 256
+        early_stopping_rounds: 100
+      nn_classifier:
+        layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dropout: 0.1}]
+        activation: silu
+        learning_rate: 0.003
+        weight_decay: 0.0001
+        batch_size: 256
+        max_epochs: 300
+        patience: 60
+        schedule: onecycle
+        resample_ratio: 7
+      regressors:
+        paper:
+          layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]
+          activation: relu
+          learning_rate: 0.003
+          weight_decay: 0.0
+          batch_size: 256
+          max_epochs: 400
+          patience: 60
+          schedule: onecycle
+          loss: mae
+          target: nm
+          clamp_r_nonnegative: false
+        scaled:
+          layers: [{dense: 256}, {dense: 256}, {dense: 256}, {dense: 256}]
+          activation: silu
+          learning_rate: 0.003
+          weight_decay: 0.0001
+          batch_size: 256
+          max_epochs: 400
+          patience: 60
+          schedule: onecycle
+          loss: mae
+          target: radius_standardised
+          clamp_r_nonnegative: true
+
+figures:
+  # radius at normalised 0.15 (the first model phase map panel); fourth parameter mid-range / bare membrane
+  at:
+    pressure: {radius_nm: 96.25, pressure_pN_per_nm2: 1.5e-4}
+    rigidity: {radius_nm: 96.25, rigidity_ratio: 1.0}
+  threshold: 0.5
+  radius_bins: [0.0, 0.3, 0.5, 1.0]
+  normalised_radii: [0.15, 0.4, 0.7]
+  map_points: 80
+  truth_slice:
+    tension_steps: 30
+    band_steps: 2
+    target_agreement: 0.97
+    seconds_per_grid_point: 0.5
+  solver_benchmark: benchmarks/out/solver.csv

@@ -1,0 +1,19 @@
+# figures and the truth slice: matplotlib, the models (to predict), the solver (to solve the
+# slice). Pinned like requirements.txt (tests/test_envs.py checks that the two agree).
+channels:
+  - conda-forge
+  - nodefaults
+dependencies:
+  - python==3.11
+  - numpy==2.4.6
+  - scipy==1.17.1
+  - pandas==3.1.2
+  - pyarrow==26.0.1
+  - scikit-learn==1.9.1
+  - py-xgboost-cpu==3.2.0
+  - pytorch-cpu==2.13.0
+  - matplotlib==3.11.2
+  - jsonschema==4.26.0
+  - pyyaml==6.0.4
+  - tqdm==4.70.1
+  - threadpoolctl==3.8.0

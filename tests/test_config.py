@@ -1,0 +1,168 @@
+"""Every bad config stops the workflow before any job: non-zero exit, a message naming the key
+and the value, nothing under results/. Good configs resolve as the scenes promise."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from workflow_helpers import ROOT, copy_repo, snakemake
+
+from budmap.config import ConfigError, load_config, validate_config
+from budmap.sampling import n_shards, sample, shard_sizes
+
+SMOKE = load_config(ROOT / "config" / "smoke.yaml")
+
+
+def _set(config: dict, dotted: str, value) -> dict:
+    config = copy.deepcopy(config)
+    *parents, last = dotted.split(".")
+    node = config
+    for key in parents:
+        node = node[key]
+    node[last] = value
+    return config
+
+
+def _csv(text: str):
+    """A combos file under config/ of the test's repository copy."""
+
+    def write(repo: Path) -> str:
+        (repo / "config" / "bad_combos.csv").write_text(text)
+        return "config/bad_combos.csv"
+
+    return write
+
+
+HEADER = "paper_index,tension_pN_per_nm,radius_nm,pressure_pN_per_nm2,rigidity_ratio\n"
+
+# (id, dotted key, value or CSV writer, substrings the message must hold)
+BAD_CONFIGS = [
+    ("unknown-key", "scenes.pressure.colour", "blue", ["scenes.pressure.colour", "'blue'", "unknown key"]),
+    ("unknown-top-key", "solvr", {"preset": "fast"}, ["solvr", "unknown key"]),
+    ("wrong-type", "scenes.pressure.vary.radius_nm.steps", "forty", ["scenes.pressure.vary.radius_nm.steps", "'forty'"]),
+    ("min-above-max", "scenes.pressure.vary.radius_nm.min", 600.0, ["scenes.pressure.vary.radius_nm.min", "600.0", "above"]),
+    ("negative-tension", "scenes.pressure.vary.tension_pN_per_nm.min", -0.01, ["scenes.pressure.vary.tension_pN_per_nm.min", "-0.01"]),
+    ("negative-radius", "scenes.rigidity.vary.radius_nm.min", -25.0, ["scenes.rigidity.vary.radius_nm.min", "-25.0"]),
+    ("negative-fixed-tension", "scenes.pressure.fixed", {"kappa_pN_nm": -320.0}, ["scenes.pressure.fixed.kappa_pN_nm", "-320.0"]),
+    ("zero-steps", "scenes.pressure.c0_per_nm.steps", 0, ["scenes.pressure.c0_per_nm.steps", "= 0"]),
+    ("missing-combos-file", "scenes.pressure.sampling.combos_file", "config/nope.csv", ["scenes.pressure.sampling.combos_file", "config/nope.csv", "not found"]),
+    (
+        "combos-missing-column",
+        "scenes.pressure.sampling.combos_file",
+        _csv("paper_index,tension_pN_per_nm,pressure_pN_per_nm2\n1,0.01,0.0\n"),
+        ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm"],
+    ),
+    (
+        "combos-out-of-range",
+        "scenes.pressure.sampling.combos_file",
+        _csv(HEADER + "1,0.01,100.0,0.0,1.0\n2,0.01,900.0,0.0,1.0\n"),
+        ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm", "900.0", "row 1"],
+    ),
+    (
+        "combos-fixed-mismatch",
+        "scenes.pressure.sampling.combos_file",
+        _csv(HEADER + "1,0.01,100.0,0.0,0.5\n"),
+        ["scenes.pressure.sampling.combos_file", "rigidity_ratio", "0.5"],
+    ),
+    ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
+    ("unknown-preset", "solver.preset", "turbo", ["solver.preset", "'turbo'"]),
+    (
+        "file-and-draw",
+        "scenes.pressure.sampling",
+        {"combos_file": "config/smoke_combos_pressure.csv", "n_combos": 5},
+        ["scenes.pressure.sampling", "n_combos", "exactly one"],
+    ),
+    ("too-many-draws", "scenes.pressure.sampling", {"n_combos": 40000}, ["scenes.pressure.sampling.n_combos", "40000"]),
+    ("vary-and-fix", "scenes.pressure.fixed.radius_nm", 100.0, ["scenes.pressure.fixed.radius_nm", "100.0", "also varied"]),
+]
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    return copy_repo(tmp_path_factory.mktemp("repo"))
+
+
+@pytest.mark.parametrize("key, value, expected", [c[1:] for c in BAD_CONFIGS], ids=[c[0] for c in BAD_CONFIGS])
+def test_bad_config_stops_snakemake(repo: Path, key, value, expected):
+    if callable(value):
+        value = value(repo)
+    bad = _set(SMOKE, key, value)
+    (repo / "config" / "bad.yaml").write_text(yaml.safe_dump(bad))
+    # A real run (not -n): were the config accepted, the sample jobs would write results/.
+    done = snakemake(
+        repo, "-j1", "--configfile", "config/bad.yaml", "--replace-workflow-config", "--until", "sample", timeout=120
+    )
+    assert done.returncode != 0, done.stdout + done.stderr
+    message = done.stdout + done.stderr
+    for text in expected:
+        assert text in message, f"{text!r} not in:\n{message}"
+    assert not (repo / "results").exists()
+
+
+def test_errors_are_all_reported_at_once():
+    bad = _set(_set(SMOKE, "scenes.pressure.vary.radius_nm.min", 600.0), "split.test", 0.3)
+    with pytest.raises(ConfigError) as info:
+        validate_config(bad, ROOT)
+    assert len(info.value.problems) == 2
+
+
+@pytest.mark.parametrize("name", ["config.yaml", "smoke.yaml"])
+def test_shipped_configs_are_valid(name):
+    config = load_config(ROOT / "config" / name)
+    scenes = validate_config(config, ROOT)
+    assert set(scenes) == {"pressure", "rigidity"}
+    assert scenes["pressure"].features == ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2")
+    assert scenes["rigidity"].features == ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "rigidity_ratio")
+    assert scenes["rigidity"].fixed == {"pressure_pN_per_nm2": 0.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0}
+
+
+def test_defaults_are_filled_from_the_schema():
+    config = {"scenes": copy.deepcopy(SMOKE["scenes"])}
+    del config["scenes"]["pressure"]["fixed"]
+    scenes = validate_config(config, ROOT)
+    assert config["solver"]["preset"] == "balanced"
+    assert config["sharding"]["combos_per_shard"] == 20
+    assert config["split"] == {"train": 0.8, "validation": 0.1, "test": 0.1, "seed": 23}
+    assert isinstance(config["training"], dict) and isinstance(config["figures"], dict)
+    # unvaried, unfixed parameters take MembraneParams' defaults
+    assert scenes["pressure"].fixed == {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0}
+
+
+def test_paper_combos_sample_into_shards(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    scenes = validate_config(load_config(ROOT / "config" / "config.yaml"), ROOT)
+    pressure = sample(scenes["pressure"], 20)
+    rigidity = sample(scenes["rigidity"], 20)
+    assert (len(pressure), len(rigidity)) == (445, 385)
+    assert pressure["paper_index"].iloc[0] == 4003 and pressure["paper_index"].notna().all()
+    assert (pressure["rigidity_ratio"] == 1.0).all() and (rigidity["pressure_pN_per_nm2"] == 0.0).all()
+    sizes = pressure.groupby("shard").size()
+    assert len(sizes) == n_shards(445, 20) == 23 and sizes.max() <= 20 and sizes.max() - sizes.min() <= 1
+    assert sizes.tolist() == shard_sizes(445, 20).tolist()
+
+
+def test_a_new_scene_is_a_config_edit():
+    """Tension x radius x Gaussian-modulus step, drawn from its grid with a seed."""
+    scene = {
+        "vary": {
+            "tension_pN_per_nm": {"min": 0.003, "max": 0.15, "steps": 30},
+            "radius_nm": {"min": 25.0, "max": 500.0, "steps": 41},
+            "gaussian_modulus_step": {"min": -1.0, "max": 1.0, "steps": 21},
+        },
+        "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 100},
+        "sampling": {"n_combos": 50, "seed": 7},
+    }
+    scenes = validate_config({"scenes": {"gauss": scene}}, ROOT)
+    first, again = sample(scenes["gauss"], 20), sample(scenes["gauss"], 20)
+    assert first.equals(again) and len(first) == 50 and first["paper_index"].isna().all()
+    assert not first.duplicated(["tension_pN_per_nm", "radius_nm", "gaussian_modulus_step"]).any()
+    grid = scenes["gauss"].vary["gaussian_modulus_step"].grid()
+    assert first["gaussian_modulus_step"].isin(grid).all()
+    assert scenes["gauss"].features[-1] == "gaussian_modulus_step"
+    other_seed = copy.deepcopy(scene)
+    other_seed["sampling"]["seed"] = 8
+    assert not sample(validate_config({"scenes": {"gauss": other_seed}}, ROOT)["gauss"], 20).equals(first)

@@ -1,0 +1,195 @@
+"""Models on a small synthetic dataset: better than no skill, reload identically, warn outside range."""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from synthetic_dataset import write_synthetic_dataset  # noqa: E402
+
+from budmap.dataset import read_dataset  # noqa: E402
+from budmap.models import metrics, train  # noqa: E402
+from budmap.models.features import OutsideTrainingRange  # noqa: E402
+from budmap.models.io import load_classifier, load_regressor, sidecar_path  # noqa: E402
+from budmap.models.predict import main as predict_main  # noqa: E402
+
+FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
+
+
+@pytest.fixture(scope="module")
+def frame(tmp_path_factory):
+    """Written and read through the dataset schema, as the workflow's datasets are."""
+    path = tmp_path_factory.mktemp("data") / "dataset.parquet"
+    write_synthetic_dataset(path, n_combos=80, n_c0=25, seed=0)
+    return read_dataset(path)
+
+
+@pytest.fixture(scope="module")
+def training():
+    """The shipped config's training section, with the default preset cut short to run in seconds."""
+    cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
+    default = cfg["presets"]["default"]
+    default["xgb"]["n_estimators"] = 200
+    default["nn_classifier"]["max_epochs"], default["nn_classifier"]["patience"] = 150, 40
+    for settings in default["regressors"].values():
+        settings["max_epochs"], settings["patience"] = 40, 10
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def trained(frame, training, tmp_path_factory):
+    out = tmp_path_factory.mktemp("models")
+    result = {}
+    for kind, name in (("xgb", "xgb.ubj"), ("nn_classifier", "nn_classifier.pt")):
+        model, scores = train.train_classifier(frame, FEATURES, kind, training, threads=1)
+        model.save(out / name)
+        result[kind] = (model, scores, out / name)
+    for variant in ("paper", "scaled"):
+        model, scores = train.train_regressor(frame, FEATURES, variant, training, threads=1)
+        model.save(out / f"regressor_{variant}.pt")
+        result[variant] = (model, scores, out / f"regressor_{variant}.pt")
+    result["dir"] = out
+    return result
+
+
+@pytest.mark.parametrize("kind", ["xgb", "nn_classifier"])
+def test_classifier_beats_no_skill(trained, kind):
+    _, scores, _ = trained[kind]
+    test, no_skill = scores["test"], scores["reference"]["no_skill"]["test"]
+    assert test["positives"] > 0 and test["negatives"] > 0
+    assert test["average_precision"] > no_skill["average_precision"] + 0.3
+    assert test["auprc"] > no_skill["auprc"]
+
+
+@pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")
+@pytest.mark.parametrize("kind", ["xgb", "nn_classifier"])
+def test_classifier_reloads_and_predicts_identically(trained, frame, kind):
+    model, _, path = trained[kind]
+    loaded = load_classifier(path)
+    assert loaded.name == kind and loaded.features == FEATURES
+    rows = frame[frame["converged"]]
+    np.testing.assert_array_equal(loaded.predict_proba(rows), model.predict_proba(rows))
+    assert loaded.training_ranges["radius_nm"] == model.training_ranges["radius_nm"]
+
+
+@pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")
+@pytest.mark.parametrize("variant", ["paper", "scaled"])
+def test_regressor_reloads_and_predicts_identically(trained, frame, variant):
+    model, _, path = trained[variant]
+    loaded = load_regressor(path)
+    rows = frame[frame["converged"]]
+    r, z = loaded.predict_profiles(rows)
+    assert r.shape == z.shape == (len(rows), 50)
+    r0, z0 = model.predict_profiles(rows)
+    np.testing.assert_array_equal(r, r0)
+    np.testing.assert_array_equal(z, z0)
+
+
+@pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")
+def test_scaled_regressor_keeps_r_nonnegative(trained, frame):
+    r, _ = load_regressor(trained["scaled"][2]).predict_profiles(frame[frame["converged"]])
+    assert (r >= 0).all()
+
+
+def test_prediction_outside_training_range_warns(trained, frame):
+    loaded = load_classifier(trained["xgb"][2])
+    point = frame[frame["converged"]].head(1).copy()
+    with warnings_none():
+        loaded.predict_proba(point)
+    point["radius_nm"] = 5000.0
+    with pytest.warns(OutsideTrainingRange, match="radius_nm"):
+        loaded.predict_proba(point)
+    with pytest.warns(OutsideTrainingRange, match="radius_nm"):
+        load_regressor(trained["paper"][2]).predict_profiles(point)
+
+
+class warnings_none:
+    """Context manager failing on any OutsideTrainingRange warning."""
+
+    def __enter__(self):
+        import warnings
+
+        self._ctx = warnings.catch_warnings()
+        self._ctx.__enter__()
+        warnings.simplefilter("error", OutsideTrainingRange)
+
+    def __exit__(self, *exc):
+        return self._ctx.__exit__(*exc)
+
+
+def test_missing_feature_column_is_named(trained, frame):
+    loaded = load_classifier(trained["nn_classifier"][2])
+    with pytest.raises(ValueError, match="pressure_pN_per_nm2"):
+        loaded.predict_proba(frame.drop(columns=["pressure_pN_per_nm2"]))
+
+
+def test_metrics_json_has_the_keys(trained):
+    for kind in ("xgb", "nn_classifier"):
+        scores = json.loads(json.dumps(trained[kind][1]))  # plain JSON types only
+        for split in ("validation", "test"):
+            assert set(metrics.CLASSIFIER_KEYS) <= set(scores[split])
+            assert set(metrics.CLASSIFIER_KEYS) <= set(scores["reference"]["knn_5"][split])
+        assert np.array(scores["test"]["confusion_matrix_at_0.5"]).sum() == scores["test"]["n"]
+    for variant in ("paper", "scaled"):
+        scores = json.loads(json.dumps(trained[variant][1]))
+        for split in ("validation", "test"):
+            for cls in ("all", "omega", "hill"):
+                assert set(metrics.REGRESSOR_KEYS) <= set(scores[split][cls])
+                assert set(metrics.REGRESSOR_KEYS) <= set(scores["reference"]["knn_5"][split][cls])
+
+
+def test_sidecar_holds_scaler_and_ranges(trained):
+    meta = json.loads(sidecar_path(trained["scaled"][2]).read_text())
+    assert meta["features"] == FEATURES and meta["preset"] == "default"
+    assert meta["training_ranges"]["c0_per_nm"][0] == 0.0
+    assert meta["target_transform"]["target"] == "radius_standardised"
+
+
+def test_torch_training_is_deterministic_on_cpu(frame, training):
+    runs = [train.train_classifier(frame, FEATURES, "nn_classifier", training, threads=1)[0] for _ in range(2)]
+    for a, b in zip(runs[0].net.state_dict().values(), runs[1].net.state_dict().values()):
+        assert np.array_equal(a.numpy(), b.numpy())
+
+
+def test_bad_settings_are_rejected_before_training(frame, training):
+    bad = copy.deepcopy(training)
+    bad["presets"]["default"]["nn_classifier"]["lerning_rate"] = 0.1
+    with pytest.raises(ValueError, match="lerning_rate"):
+        train.train_classifier(frame, FEATURES, "nn_classifier", bad, threads=1)
+    with pytest.raises(ValueError, match="rigidity_ratio"):
+        train.train_classifier(frame.drop(columns=["rigidity_ratio"]), [*FEATURES[:3], "rigidity_ratio"], "xgb", training, 1)
+
+
+def test_normalised_error_is_zero_for_a_perfect_curve_and_grows_with_offset():
+    s = np.linspace(0, 1, 50)
+    true = np.concatenate([300 * s, 80 * (1 - s) ** 2])[None, :]
+    assert metrics.normalised_errors(true, true, 0.01)[0] == pytest.approx(0.0, abs=1e-9)
+    shifted = true.copy()
+    shifted[0, 50:] += 8.0  # 0.1 of the height
+    assert metrics.normalised_errors(true, shifted, 0.01)[0] == pytest.approx(0.1, rel=0.3)
+
+
+def test_predict_cli_prints_probabilities_and_writes_profiles(trained, tmp_path, capsys):
+    out = tmp_path / "profile.csv"
+    argv = ["predict", "--models-dir", str(trained["dir"]), "--c0-per-nm", "0.03", "--radius-nm", "100",
+            "--tension-pN-per-nm", "0.02", "--pressure-pN-per-nm2", "1e-4", "--out", str(out)]
+    assert predict_main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "xgb: omega probability" in printed and "nn_classifier: omega probability" in printed
+    import pandas as pd
+
+    table = pd.read_csv(out)
+    assert set(table["model"]) == {"regressor_paper", "regressor_scaled"}
+    assert len(table) == 100
+    with pytest.raises(SystemExit, match="--pressure-pN-per-nm2"):
+        predict_main(argv[:-4] + ["--out", str(out)])

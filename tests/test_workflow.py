@@ -1,0 +1,148 @@
+"""The workflow end to end on the smoke config, in temporary copies of the repository:
+the -j2 run, lint and format, resume after a killed solve job, and -j1 / -j2 determinism."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+import pandas as pd
+import psutil
+import pyarrow.parquet as pq
+import pytest
+
+from workflow_helpers import ROOT, comparable, copy_repo, run_env, snakemake, snakemake_command
+
+from budmap.dataset import SCHEMA, SPLITS, read_dataset, read_provenance
+
+SMOKE = ("--configfile", "config/smoke.yaml")
+SCENES = ("pressure", "rigidity")
+N_COMBOS, N_STEPS, N_SHARDS = 3, 10, 2  # config/smoke.yaml
+
+pytestmark = pytest.mark.workflow
+
+
+@pytest.fixture(scope="module")
+def smoke_j2(tmp_path_factory) -> Path:
+    """The whole DAG (rule all) on the smoke config with -j2."""
+    repo = copy_repo(tmp_path_factory.mktemp("smoke_j2"))
+    done = snakemake(repo, "-j2", *SMOKE)
+    assert done.returncode == 0, done.stderr[-5000:]
+    return repo
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_smoke_dataset(smoke_j2: Path, scene: str):
+    path = smoke_j2 / "results" / scene / "dataset.parquet"
+    assert pq.read_schema(path).remove_metadata().equals(SCHEMA)
+    data = read_dataset(path)
+    primary = data[data["primary"]]
+    assert len(primary) == N_COMBOS * N_STEPS
+    assert sorted(primary.groupby("combo_id")["step"].apply(sorted).tolist()) == [list(range(N_STEPS))] * N_COMBOS
+    # split by combination: no combination in two splits, and a tiny run still has all three
+    assert (data.groupby("combo_id")["split"].nunique() == 1).all()
+    assert set(data["split"]) == set(SPLITS)
+    assert (data["scene"] == scene).all() and data["paper_index"].notna().all()
+    # failed solves are rows with their status, never a failed job
+    assert data.loc[~data["converged"], "status"].ne("converged").all()
+    assert data.loc[data["converged"], "label"].isin(["omega", "hill"]).all()
+    info = read_provenance(path)
+    assert info["scene"]["name"] == scene and info["scene"]["c0_per_nm"]["steps"] == N_STEPS
+    assert info["solver"]["preset"] == "balanced" and info["solver"]["settings"]["name"] == "balanced"
+    assert info["versions"]["numpy"] == metadata.version("numpy")
+    assert {"commit", "dirty"} <= set(info["git"])
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_solve_logs_progress_and_benchmarks(smoke_j2: Path, scene: str):
+    for shard in range(N_SHARDS):
+        log = (smoke_j2 / "results" / scene / "logs" / "solve" / f"{shard}.log").read_text()
+        # tqdm's meter: combinations done / total, elapsed < ETA, rate
+        assert re.search(r"\d+/\d+ \[\d\d:\d\d<\d\d:\d\d, +[\d.]+(s/combo|combo/s)\]", log), log
+        bench = pd.read_csv(smoke_j2 / "results" / scene / "benchmarks" / "solve" / f"{shard}.tsv", sep="\t")
+        assert bench["max_rss"].iloc[0] < 1000  # MB: a solve job stays under 1 GB
+
+
+def test_lint():
+    done = snakemake(ROOT, "--lint", timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_snakefmt_check():
+    pinned = [line for line in (ROOT / "requirements.txt").read_text().splitlines() if line.startswith("snakefmt==")]
+    assert pinned == [f"snakefmt=={metadata.version('snakefmt')}"]
+    files = ["Snakefile", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "workflow" / "rules").glob("*.smk"))]
+    done = subprocess.run(
+        [str(Path(sys.executable).parent / "snakefmt"), "--check", *files],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def _kill_a_solve_job(proc: subprocess.Popen, shards: Path, deadline_s: float = 300) -> None:
+    """Once one shard is written, SIGKILL the running solve job's process."""
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end and proc.poll() is None:
+        if any(shards.glob("*.parquet")):
+            for child in psutil.Process(proc.pid).children(recursive=True):
+                try:
+                    if any("solve.py" in part for part in child.cmdline()):
+                        child.send_signal(signal.SIGKILL)
+                        return
+                except psutil.NoSuchProcess:
+                    continue
+        time.sleep(0.05)
+    raise AssertionError("no solve job to kill: the run ended or timed out first")
+
+
+def _solved_shards(output: str, scene: str) -> set[int]:
+    return {int(s) for s in re.findall(rf"wildcards: scene={scene}, shard=(\d+)", output)}
+
+
+def test_resume_after_killed_solve_job(smoke_j2: Path, tmp_path: Path):
+    repo = copy_repo(tmp_path / "repo")
+    target = "results/pressure/dataset.parquet"
+    shards = repo / "results" / "pressure" / "shards"
+    proc = subprocess.Popen(
+        snakemake_command(target, "-j1", *SMOKE),
+        cwd=repo,
+        env=run_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        _kill_a_solve_job(proc, shards)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode != 0, out
+    done_before = {p.name: p.stat().st_mtime_ns for p in shards.glob("*.parquet")}
+    assert 0 < len(done_before) < N_SHARDS, out  # atomic writes: the killed shard left no file
+    missing = {s for s in range(N_SHARDS) if f"{s}.parquet" not in done_before}
+
+    rerun = snakemake(repo, target, "-j1", *SMOKE)
+    assert rerun.returncode == 0, rerun.stderr[-5000:]
+    assert _solved_shards(rerun.stdout + rerun.stderr, "pressure") == missing
+    assert {p.name: p.stat().st_mtime_ns for p in shards.glob("*.parquet") if p.name in done_before} == done_before
+    pd.testing.assert_frame_equal(
+        comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
+    )
+
+
+def test_j1_equals_j2(smoke_j2: Path, tmp_path: Path):
+    repo = copy_repo(tmp_path / "repo")
+    target = "results/rigidity/dataset.parquet"
+    done = snakemake(repo, target, "-j1", *SMOKE)
+    assert done.returncode == 0, done.stderr[-5000:]
+    pd.testing.assert_frame_equal(
+        comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
+    )

@@ -1,0 +1,59 @@
+"""Run the workflow in a throw-away copy of the repository (tests must not touch results/)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+WORKFLOW_PATHS = ("Snakefile", "workflow", "config", "resources", "envs")
+"""What a run needs: the workflow, its configs, the paper's combinations and the envs."""
+
+SNAKEMAKE_TIMEOUT_S = 600
+
+
+def copy_repo(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    ignore = shutil.ignore_patterns("__pycache__", "results", ".snakemake")
+    for name in WORKFLOW_PATHS:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=ignore)
+        else:
+            shutil.copy2(src, dest / name)
+    return dest
+
+
+def snakemake_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "snakemake", *args]
+
+
+def run_env() -> dict[str, str]:
+    # One BLAS thread per job, as on the shared 2-core machine; the solve rule sets it too.
+    return {**os.environ, "OMP_NUM_THREADS": "1"}
+
+
+def snakemake(cwd: Path, *args: str, timeout: int = SNAKEMAKE_TIMEOUT_S) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        snakemake_command(*args), cwd=cwd, env=run_env(), capture_output=True, text=True, timeout=timeout
+    )
+
+
+def comparable(frame: pd.DataFrame) -> pd.DataFrame:
+    """A dataset without its wall times, profiles flattened into columns, for assert_frame_equal."""
+    out = frame.drop(columns=["seconds", "r_nm", "z_nm"]).reset_index(drop=True)
+    for column in ("r_nm", "z_nm"):
+        profiles = np.stack(frame[column].to_numpy())
+        out = pd.concat(
+            [out, pd.DataFrame(profiles, columns=[f"{column}_{i}" for i in range(profiles.shape[1])])], axis=1
+        )
+    return out

@@ -1,0 +1,104 @@
+# Helpers shared by the rule files; the config is validated first, so nothing below runs on a bad one.
+import math
+import sys
+from pathlib import Path
+
+# The scripts import budmap from workflow/scripts; so does the workflow itself, for the
+# config checks and the shard count (a `pip install -e .` makes this a no-op).
+sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
+
+from budmap.config import ConfigError, validate_config
+from budmap.sampling import n_combos, shard_sizes
+
+try:
+    # Fills the schema's defaults into `config` in place, so later stages read them directly.
+    SCENES = validate_config(config, base_dir=Path.cwd())
+except ConfigError as err:
+    raise WorkflowError(str(err)) from None
+
+SCENE_NAMES = sorted(SCENES)
+COMBOS_PER_SHARD = config["sharding"]["combos_per_shard"]
+SHARD_SIZES = {
+    name: shard_sizes(n_combos(scene), COMBOS_PER_SHARD).tolist()
+    for name, scene in SCENES.items()
+}
+
+
+wildcard_constraints:
+    scene="|".join(SCENE_NAMES),
+    shard=r"\d+",
+
+
+def scene_dict(wildcards):
+    """The resolved scene as rule params (a change of it reruns the rule)."""
+    return SCENES[wildcards.scene].as_dict()
+
+
+def combos_input(wildcards):
+    """The scene's combos file, when it has one, so that editing the file reruns sampling."""
+    sampling = SCENES[wildcards.scene].sampling
+    return [sampling["combos_file"]] if "combos_file" in sampling else []
+
+
+def shard_files(wildcards):
+    n = len(SHARD_SIZES[wildcards.scene])
+    return expand(
+        "results/{scene}/shards/{shard}.parquet", scene=wildcards.scene, shard=range(n)
+    )
+
+
+def _shard_grid_points(wildcards):
+    scene = SCENES[wildcards.scene]
+    return SHARD_SIZES[wildcards.scene][int(wildcards.shard)] * scene.c0_per_nm.steps
+
+
+def solve_mem_mb(wildcards):
+    """One solve holds one shard's rows in memory (~10 kB per grid point) plus the libraries."""
+    return 500 + math.ceil(_shard_grid_points(wildcards) * 0.01)
+
+
+def solve_runtime(wildcards):
+    """Minutes: 3x the expected solve time of the shard, at least 5."""
+    seconds = _shard_grid_points(wildcards) * config["solver"]["seconds_per_grid_point"]
+    return max(5, math.ceil(3 * seconds / 60))
+
+
+def dataset_targets():
+    return expand("results/{scene}/dataset.parquet", scene=SCENE_NAMES)
+
+
+# Models (train.smk): the active training preset and the regressors it names.
+TRAINING = config["training"]
+if TRAINING["preset"] not in TRAINING["presets"]:
+    raise WorkflowError(
+        f"training.preset: {TRAINING['preset']!r} is not one of training.presets "
+        f"{sorted(TRAINING['presets'])}"
+    )
+TRAINING_PRESET = TRAINING["presets"][TRAINING["preset"]]
+REGRESSORS = sorted(TRAINING_PRESET["regressors"])
+
+
+def model_features(wildcards):
+    """c0 followed by the scene's varied parameters (budmap.config.Scene.features)."""
+    return list(SCENES[wildcards.scene].features)
+
+
+def training_params(wildcards):
+    """The training section with the active preset only, so editing another preset reruns nothing."""
+    settings = {k: v for k, v in TRAINING.items() if k != "presets"}
+    return settings | {"presets": {TRAINING["preset"]: TRAINING_PRESET}}
+
+
+def model_targets():
+    names = ["xgb", "nn_classifier", *(f"regressor_{v}" for v in REGRESSORS)]
+    return expand("results/{scene}/metrics/{name}.json", scene=SCENE_NAMES, name=names)
+
+
+def final_targets():
+    """What `rule all` builds. Later stages define model_targets() / figure_targets()
+    (returning lists of paths) in their own .smk, included before `rule all`."""
+    targets = dataset_targets()
+    for name in ("model_targets", "figure_targets"):
+        if name in globals():
+            targets += globals()[name]()
+    return targets

@@ -1,0 +1,21 @@
+rule merge:
+    input:
+        samples="results/{scene}/samples.parquet",
+        shards=shard_files,
+    output:
+        "results/{scene}/dataset.parquet",
+    log:
+        "results/{scene}/logs/merge.log",
+    conda:
+        "../../envs/data.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        scene=scene_dict,
+        preset=config["solver"]["preset"],
+        split=config["split"],
+        repo_dir=workflow.basedir,
+    script:
+        "../scripts/merge.py"

@@ -1,0 +1,77 @@
+# Models per scene: XGBoost and PyTorch omega classifiers, and the shape regressors named by the
+# training preset (the paper's architecture plus ours). Settings: config["training"].
+# Helpers (TRAINING, model_features, training_params, model_targets): common.smk.
+wildcard_constraints:
+    variant="|".join(REGRESSORS),
+
+
+rule train_xgb:
+    input:
+        dataset="results/{scene}/dataset.parquet",
+    output:
+        model="results/{scene}/models/xgb.ubj",
+        sidecar="results/{scene}/models/xgb.meta.json",
+        metrics="results/{scene}/metrics/xgb.json",
+    log:
+        "results/{scene}/logs/train_xgb.log",
+    benchmark:
+        "results/{scene}/benchmarks/train_xgb.tsv"
+    conda:
+        "../../envs/train.yaml"
+    threads: TRAINING["threads"]
+    resources:
+        mem_mb=TRAINING["memory_mb"],
+        runtime=TRAINING_PRESET["runtime_minutes"],
+    params:
+        features=model_features,
+        training=training_params,
+    script:
+        "../scripts/train_xgb.py"
+
+
+rule train_nn:
+    input:
+        dataset="results/{scene}/dataset.parquet",
+    output:
+        model="results/{scene}/models/nn_classifier.pt",
+        sidecar="results/{scene}/models/nn_classifier.meta.json",
+        metrics="results/{scene}/metrics/nn_classifier.json",
+    log:
+        "results/{scene}/logs/train_nn.log",
+    benchmark:
+        "results/{scene}/benchmarks/train_nn.tsv"
+    conda:
+        "../../envs/train.yaml"
+    threads: TRAINING["threads"]
+    resources:
+        mem_mb=TRAINING["memory_mb"],
+        runtime=TRAINING_PRESET["runtime_minutes"],
+    params:
+        features=model_features,
+        training=training_params,
+    script:
+        "../scripts/train_nn.py"
+
+
+rule train_regressor:
+    input:
+        dataset="results/{scene}/dataset.parquet",
+    output:
+        model="results/{scene}/models/regressor_{variant}.pt",
+        sidecar="results/{scene}/models/regressor_{variant}.meta.json",
+        metrics="results/{scene}/metrics/regressor_{variant}.json",
+    log:
+        "results/{scene}/logs/train_regressor_{variant}.log",
+    benchmark:
+        "results/{scene}/benchmarks/train_regressor_{variant}.tsv"
+    conda:
+        "../../envs/train.yaml"
+    threads: TRAINING["threads"]
+    resources:
+        mem_mb=TRAINING["memory_mb"],
+        runtime=TRAINING_PRESET["runtime_minutes"],
+    params:
+        features=model_features,
+        training=training_params,
+    script:
+        "../scripts/train_regressor.py"

@@ -1,0 +1,308 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+$id: "https://budmap/config.schema.yaml"
+title: budmap workflow configuration
+description: >-
+  One file drives the whole workflow. Scenes are data: a new parameter study or a new range
+  is an edit here and nothing else. Checks the schema cannot express (min above max, split
+  fractions summing to 1, the combos file and its values) live in budmap.config.
+type: object
+additionalProperties: false
+required: [scenes]
+properties:
+  scenes:
+    description: >-
+      Parameter studies, by name (the name becomes results/{scene}/). Each varies some physical
+      parameters over ranges, holds the others fixed, and sweeps c0 for every combination.
+    type: object
+    minProperties: 1
+    propertyNames:
+      pattern: "^[A-Za-z][A-Za-z0-9_]*$"
+    additionalProperties: {$ref: "#/$defs/scene"}
+  solver:
+    description: How each combination is solved.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      preset:
+        description: Named solver preset from budmap.presets (e.g. fast, balanced, reference, paper).
+        type: string
+        default: balanced
+      seconds_per_grid_point:
+        description: >-
+          Expected wall time of one c0 grid point (s), used only to size the runtime request of a
+          solve job (runtime = 3 x this x grid points in the shard, at least 5 min).
+        type: number
+        exclusiveMinimum: 0
+        default: 0.2
+  sharding:
+    description: How combinations are grouped into solve jobs.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      combos_per_shard:
+        description: >-
+          Most combinations per solve job; a scene with n combinations gets ceil(n / this) shards
+          of near-equal size (consecutive combo_ids).
+        type: integer
+        minimum: 1
+        default: 20
+  split:
+    description: >-
+      Train / validation / test split of each dataset, by combination (every c0 point of one
+      combination lands in the same split). Fractions must sum to 1.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      train: {description: Fraction of combinations for training., type: number, minimum: 0, maximum: 1, default: 0.8}
+      validation: {description: Fraction of combinations for validation (model selection, early stopping)., type: number, minimum: 0, maximum: 1, default: 0.1}
+      test: {description: Fraction of combinations held out for the final scores., type: number, minimum: 0, maximum: 1, default: 0.1}
+      seed: {description: Seed of the permutation that assigns combinations to splits., type: integer, minimum: 0, default: 23}
+  training:
+    description: >-
+      Models per scene (rules train_xgb, train_nn, train_regressor). `presets` holds named sets of
+      hyperparameters; `preset` picks the one the workflow trains. `paper` is the paper's training
+      exactly (Table 1, sections 2.4-2.5); `default` is ours (faster, and scored side by side).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      preset: {description: Name of the preset in `presets` that the workflow trains., type: string, default: default}
+      seed: {description: Seed of weights, shuffling, resampling and XGBoost., type: integer, minimum: 0, default: 23}
+      threads: {description: Threads per training job (XGBoost n_jobs, torch.set_num_threads)., type: integer, minimum: 1, default: 1}
+      memory_mb: {description: Memory request of a training job (MB)., type: integer, minimum: 100, default: 4000}
+      device: {description: "Torch device: auto (CUDA when present, else CPU), cpu or cuda. Deterministic on the CPU.", enum: [auto, cpu, cuda], default: auto}
+      knn_neighbors: {description: k of the k-nearest-neighbour reference rows in the metrics., type: integer, minimum: 1, default: 5}
+      flat_height_nm: {description: "True curves lower than this (max |z|, nm) have no height to normalise by; they are left out of the normalised error (and counted).", type: number, exclusiveMinimum: 0, default: 0.01}
+      presets:
+        description: Named presets, each with the settings of every model (config/config.yaml has paper and default).
+        type: object
+        default: {}
+        additionalProperties: {$ref: "#/properties/training/$defs/preset"}
+    $defs:
+      preset:
+        type: object
+        additionalProperties: false
+        required: [runtime_minutes, xgb, nn_classifier, regressors]
+        properties:
+          runtime_minutes: {description: Runtime request of one training job (min)., type: integer, minimum: 1}
+          xgb: {$ref: "#/properties/training/$defs/xgb"}
+          nn_classifier: {$ref: "#/properties/training/$defs/net"}
+          regressors:
+            description: >-
+              Shape regressors trained side by side, by name (results/{scene}/models/regressor_{name}.pt):
+              `paper` is the paper's architecture; others are ours.
+            type: object
+            minProperties: 1
+            propertyNames: {pattern: "^[a-z][a-z0-9_]*$"}
+            additionalProperties: {$ref: "#/properties/training/$defs/net"}
+      xgb:
+        description: XGBClassifier arguments; scale_pos_weight is always negatives / positives of the train split.
+        type: object
+        additionalProperties: false
+        required: [objective, learning_rate, max_depth, min_child_weight, gamma, subsample, colsample_bytree, n_estimators]
+        properties:
+          objective: {type: string, enum: ["binary:logistic"]}
+          learning_rate: {type: number, exclusiveMinimum: 0}
+          max_depth: {type: integer, minimum: 1}
+          min_child_weight: {type: number, minimum: 0}
+          gamma: {type: number, minimum: 0}
+          subsample: {type: number, exclusiveMinimum: 0, maximum: 1}
+          colsample_bytree: {type: number, exclusiveMinimum: 0, maximum: 1}
+          n_estimators: {type: integer, minimum: 1}
+          tree_method: {type: string, enum: [hist, approx, exact], default: hist}
+          max_bin: {type: integer, minimum: 2, default: 256}
+          early_stopping_rounds: {description: "Stop when validation AUPRC has not improved for this many rounds; null trains all n_estimators (the paper).", type: [integer, "null"], minimum: 1, default: null}
+      net:
+        description: A PyTorch MLP and its training (Adam(W), minibatches, early stopping, best weights restored).
+        type: object
+        additionalProperties: false
+        required: [layers, learning_rate, batch_size, max_epochs, patience]
+        properties:
+          layers:
+            description: "Hidden layers in order: {dense: width} (followed by the activation) or {dropout: p}; the output layer is implicit."
+            type: array
+            minItems: 1
+            items:
+              oneOf:
+                - {type: object, additionalProperties: false, required: [dense], properties: {dense: {type: integer, minimum: 1}}}
+                - {type: object, additionalProperties: false, required: [dropout], properties: {dropout: {type: number, minimum: 0, exclusiveMaximum: 1}}}
+          activation: {type: string, enum: [relu, silu, gelu, tanh], default: relu}
+          learning_rate: {description: Adam learning rate (the peak of a onecycle schedule)., type: number, exclusiveMinimum: 0}
+          weight_decay: {description: AdamW decoupled weight decay (0 is Adam)., type: number, minimum: 0, default: 0.0}
+          batch_size: {type: integer, minimum: 1}
+          max_epochs: {type: integer, minimum: 1}
+          patience: {description: Epochs without a better validation figure before stopping., type: integer, minimum: 1}
+          schedule: {description: "Learning-rate schedule over max_epochs: none, cosine or onecycle.", enum: [none, cosine, onecycle], default: none}
+          loss: {description: "Regressor loss: mae (the paper), mse or smooth_l1.", enum: [mae, mse, smooth_l1], default: mae}
+          resample_ratio: {description: "Classifier only: oversample omega rows of the train split to this many majority rows per omega row (the paper: 7); null keeps the split as it is.", type: [number, "null"], exclusiveMinimum: 0, default: null}
+          target: {description: "Regressor only: nm (raw coordinates, the paper) or radius_standardised (r, z over radius_nm, z-scored per coordinate).", enum: [nm, radius_standardised], default: nm}
+          clamp_r_nonnegative: {description: "Regressor only: clip predicted r at 0 (r >= 0 on any physical profile).", type: boolean, default: false}
+  figures:
+    description: >-
+      Figure settings: the phase-map panels, the dense slice solved directly to check the
+      classifiers against the solver, and the solver benchmark table of the speed/accuracy figure.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      at:
+        description: >-
+          Per scene, in physical units: the radius_nm and the fourth varied parameter (the one
+          besides tension and radius) of the truth slice; the model phase maps hold the fourth
+          parameter at the same value. Every scene needs an entry; values must lie in the
+          scene's ranges (checked when the workflow starts).
+        type: object
+        default: {}
+        additionalProperties:
+          type: object
+          minProperties: 1
+          additionalProperties: {type: number}
+      threshold:
+        description: Omega probability above which a classifier predicts omega (confusion matrix, boundaries, agreement).
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 1
+        default: 0.5
+      radius_bins:
+        description: Edges, in normalised radius (0 = scene minimum, 1 = maximum), of the three data phase map panels.
+        type: array
+        items: {type: number, minimum: 0, maximum: 1}
+        minItems: 4
+        maxItems: 4
+        default: [0.0, 0.3, 0.5, 1.0]
+      normalised_radii:
+        description: Normalised radii of the three model phase map panels (the paper's 0.15, 0.4, 0.7).
+        type: array
+        items: {type: number, minimum: 0, maximum: 1}
+        minItems: 1
+        maxItems: 3
+        default: [0.15, 0.4, 0.7]
+      map_points:
+        description: Grid points per axis (c0 and tension) of each model phase map panel.
+        type: integer
+        minimum: 10
+        default: 80
+      truth_slice:
+        description: The dense slice solved directly (radius and the fourth parameter from figures.at).
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          tension_steps:
+            description: Tensions, evenly spread over the scene's tension range; each is swept over the scene's c0 grid with solver.preset.
+            type: integer
+            minimum: 2
+            default: 30
+          band_steps:
+            description: >-
+              Half-width, in grid steps (c0 or tension), of the band next to the solver's
+              boundary where agreement is also reported.
+            type: integer
+            minimum: 1
+            default: 2
+          target_agreement:
+            description: Overall agreement the best classifier should reach (reported as met or not, never enforced).
+            type: number
+            minimum: 0
+            maximum: 1
+            default: 0.97
+          seconds_per_grid_point:
+            description: Expected wall time of one slice grid point (s), used only to size the rule's runtime request.
+            type: number
+            exclusiveMinimum: 0
+            default: 0.5
+      solver_benchmark:
+        description: >-
+          Table written by benchmarks/solver.py (CSV or JSON: preset, seconds_per_step,
+          max_error_nm, median_error_nm, label_agreement, fraction_converged). The speed/accuracy
+          figure is a final target only while this file exists.
+        type: string
+        default: benchmarks/out/solver.csv
+
+$defs:
+  range:
+    description: "An evenly spaced grid: steps values from min to max inclusive (numpy.linspace)."
+    type: object
+    additionalProperties: false
+    required: [min, max, steps]
+    properties:
+      min: {description: Smallest value, in the parameter's unit., type: number}
+      max: {description: Largest value, in the parameter's unit (>= min)., type: number}
+      steps: {description: Number of grid values (1 only when min == max)., type: integer, minimum: 1}
+  positive_range:
+    allOf: [{$ref: "#/$defs/range"}]
+    properties:
+      min: {exclusiveMinimum: 0}
+      max: {exclusiveMinimum: 0}
+  nonnegative_range:
+    allOf: [{$ref: "#/$defs/range"}]
+    properties:
+      min: {minimum: 0}
+      max: {minimum: 0}
+  scene:
+    type: object
+    additionalProperties: false
+    required: [vary, c0_per_nm, sampling]
+    properties:
+      description:
+        description: One line on what the scene studies (shown in provenance and figures).
+        type: string
+        default: ""
+      vary:
+        description: >-
+          The parameters this scene varies, in feature order, each with its grid range. The
+          scene's model features are c0_per_nm followed by these.
+        type: object
+        minProperties: 1
+        additionalProperties: false
+        properties:
+          tension_pN_per_nm: {description: "Membrane tension at the clamped edge (pN/nm), > 0.", $ref: "#/$defs/positive_range"}
+          radius_nm: {description: "Patch (microparticle) radius (nm), > 0.", $ref: "#/$defs/positive_range"}
+          pressure_pN_per_nm2: {description: "Outward normal pressure on the patch (pN/nm^2), >= 0.", $ref: "#/$defs/nonnegative_range"}
+          rigidity_ratio: {description: "Patch bending rigidity over the membrane's (1), > 0.", $ref: "#/$defs/positive_range"}
+          kappa_pN_nm: {description: "Bending rigidity of the bare membrane (pN nm), > 0.", $ref: "#/$defs/positive_range"}
+          edge_steepness: {description: "Steepness g of the tanh patch edge (1), > 0.", $ref: "#/$defs/positive_range"}
+          gaussian_modulus_step: {description: "Jump of the Gaussian modulus on the patch, in units of kappa (1).", $ref: "#/$defs/range"}
+      fixed:
+        description: >-
+          Values held fixed for every combination. A parameter neither varied nor fixed takes the
+          default of budmap.params.MembraneParams (tension and radius have none: vary or fix them).
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          tension_pN_per_nm: {description: "Membrane tension (pN/nm).", type: number, exclusiveMinimum: 0}
+          radius_nm: {description: "Patch radius (nm).", type: number, exclusiveMinimum: 0}
+          pressure_pN_per_nm2: {description: "Patch pressure (pN/nm^2); default 0.", type: number, minimum: 0}
+          rigidity_ratio: {description: "Patch rigidity ratio (1); default 1.", type: number, exclusiveMinimum: 0}
+          kappa_pN_nm: {description: "Membrane bending rigidity (pN nm); default 320.", type: number, exclusiveMinimum: 0}
+          edge_steepness: {description: "Patch edge steepness g (1); default 20.", type: number, exclusiveMinimum: 0}
+          gaussian_modulus_step: {description: "Gaussian-modulus step over kappa (1); default 0.", type: number}
+      c0_per_nm:
+        description: The c0 grid swept for every combination (1/nm), >= 0; the continuation walks it in order.
+        $ref: "#/$defs/nonnegative_range"
+      sampling:
+        description: >-
+          Which combinations to solve: either the rows of a CSV (combos_file) or n_combos points drawn
+          without replacement from the grid of the varied ranges.
+        type: object
+        additionalProperties: false
+        properties:
+          combos_file:
+            description: >-
+              CSV of explicit combinations, relative to the working directory. Needs one column per
+              varied parameter (values inside the ranges); an optional paper_index column is kept;
+              columns of fixed parameters, if present, must equal the fixed values.
+            type: string
+            minLength: 1
+          n_combos:
+            description: Number of grid points drawn at random (without replacement).
+            type: integer
+            minimum: 1
+          seed:
+            description: Seed of the grid draw (with n_combos only).
+            type: integer
+            minimum: 0

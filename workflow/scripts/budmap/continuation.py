@@ -1,0 +1,187 @@
+"""Sweeps in the preferred curvature c0: natural continuation from the flat membrane.
+
+`default` warm-starts each step from the previous shape (its mesh and values, extrapolated
+along the branch by a secant through the last two shapes), shrinks the step on failure, and
+reports every requested grid point. `paper` reproduces Malingen & Rangamani's protocol:
+restart every step on the squared 2001-node mesh from the previous shape interpolated in x,
+finite-difference Jacobian, tol 1e-2, stop at the first failure, then sweep back down from
+the last converged shape.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import interp1d
+
+from .helfrich import Problem, flat_state
+from .mesh import graded_mesh, paper_mesh
+from .params import MembraneParams
+from .presets import SolverPreset, get_preset
+from .records import failure_record, shape_record
+from .solve import ShapeResult, Status, solve_shape
+
+
+@dataclass
+class Point:
+    """A solved point on a branch."""
+
+    c0_per_nm: float
+    result: ShapeResult
+
+
+def _problem(params: MembraneParams, c0: float, preset: SolverPreset) -> Problem:
+    return Problem(params.with_c0(float(c0)).dimensionless(), eps=preset.eps)
+
+
+def _predict(history: list[Point], c0: float, use_secant: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Guess for c0 on the last shape's mesh: the last shape, or the secant through the last two."""
+    last = history[-1].result
+    a, u = last.a, last.u
+    if use_secant and len(history) >= 2:
+        prev = history[-2]
+        dc = history[-1].c0_per_nm - prev.c0_per_nm
+        if dc != 0.0:
+            u = u + (c0 - history[-1].c0_per_nm) / dc * (u - prev.result.sol(a))
+    return a, u
+
+
+def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> Point:
+    """The shape at c0 = 0: flat without pressure (exact), inflated by pressure otherwise."""
+    prob = _problem(params, 0.0, preset)
+    a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, preset.pole_nodes)
+    return Point(0.0, solve_shape(prob, a, flat_state(prob, a), preset, deadline))
+
+
+def _advance(params, preset, history: list[Point], c0: float, deadline: float) -> tuple[ShapeResult, list[Point]]:
+    """Continue from the last accepted shape to c0, halving the step on failure."""
+    start = history[-1].c0_per_nm
+    h = c0 - start
+    halvings = 0
+    cur = start
+    while cur < c0:
+        target = min(cur + h, c0)
+        prob = _problem(params, target, preset)
+        a, u = _predict(history, target, preset.secant_predictor)
+        res = solve_shape(prob, a, u, preset, deadline)
+        if res.converged:
+            history = history[-1:] + [Point(target, res)]
+            cur = target
+            continue
+        if res.status is Status.TIME_LIMIT or halvings >= preset.max_halvings:
+            return res, history
+        halvings += 1
+        h *= 0.5
+    return history[-1].result, history
+
+
+def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced") -> list[dict]:
+    """One record per requested c0 grid point (ascending, starting at or above 0). Never raises for a failed solve."""
+    return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)]
+
+
+def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced") -> list[tuple[dict, ShapeResult | None]]:
+    """Like sweep, with each record's ShapeResult (None where nothing was solved)."""
+    preset = get_preset(preset)
+    grid = np.asarray(c0_grid_per_nm, dtype=float)
+    if grid.ndim != 1 or grid.size == 0 or np.any(grid < 0) or np.any(np.diff(grid) <= 0):
+        raise ValueError(f"c0_grid_per_nm must be a non-empty increasing 1-D array of values >= 0, got {grid!r}")
+    if preset.protocol == "paper":
+        return _sweep_paper(params, grid, preset)
+    return _sweep_default(params, grid, preset)
+
+
+def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
+    records: list[tuple[dict, ShapeResult | None]] = []
+    t0 = time.perf_counter()
+    first = _initial(params, preset, t0 + preset.time_limit_s)
+    history = [first] if first.result.converged else []
+    stopped: str | None = None if history else f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
+    for step, c0 in enumerate(grid):
+        t_step = time.perf_counter()
+        if stopped:
+            records.append((failure_record(params, step, c0, Status.NOT_REACHED, stopped, t_step), None))
+            continue
+        if c0 == 0.0:
+            res = first.result
+            seconds = res.seconds
+        else:
+            res, history = _advance(params, preset, history, c0, t_step + preset.time_limit_s)
+            seconds = time.perf_counter() - t_step
+        if res.converged:
+            records.append((shape_record(params, step, c0, _problem(params, c0, preset), res, seconds), res))
+        else:
+            records.append((failure_record(params, step, c0, res.status, res.message, t_step, res), res))
+            stopped = (
+                f"continuation stopped at c0 = {c0:.6g} 1/nm ({res.status.value}); "
+                "a fold in c0 or no solution on this branch"
+            )
+    return records
+
+
+def _paper_guess(prob: Problem, t: np.ndarray, res: ShapeResult) -> np.ndarray:
+    """The paper's warm start: the previous shape interpolated as a function of x onto the flat mesh."""
+    guess = flat_state(prob, t)
+    x_prev = res.u[0]
+    for k in range(1, 6):
+        guess[k] = interp1d(x_prev, res.u[k], fill_value="extrapolate")(guess[0])
+    return guess
+
+
+def _sweep_paper(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
+    records: list[tuple[dict, ShapeResult | None]] = []
+    prob0 = _problem(params, 0.0, preset)
+    t = paper_mesh(prob0, preset.n_bulk)
+    guess = flat_state(prob0, t)
+    last: tuple[int, ShapeResult] | None = None
+    failed_at: int | None = None
+    for step, c0 in enumerate(grid):
+        t_step = time.perf_counter()
+        prob = _problem(params, c0, preset)
+        res = solve_shape(prob, t, guess, preset, t_step + preset.time_limit_s)
+        seconds = time.perf_counter() - t_step
+        if not res.bvp_converged:
+            records.append((failure_record(params, step, c0, res.status, res.message, t_step, res), res))
+            failed_at = step
+            break
+        records.append((shape_record(params, step, c0, prob, res, seconds), res))
+        last = (step, res)
+        guess = _paper_guess(prob, t, res)
+    if failed_at is None:
+        return records
+    stop_msg = f"paper protocol stopped at c0 = {grid[failed_at]:.6g} 1/nm"
+    records += [
+        (failure_record(params, s, grid[s], Status.NOT_REACHED, stop_msg, time.perf_counter()), None)
+        for s in range(failed_at + 1, grid.size)
+    ]
+    if last is None:
+        return records
+    # Sweep back down from the last converged shape (the paper's snap-through workaround);
+    # these shapes are extra rows on branch 1, not the grid point's primary label.
+    step0, res = last
+    guess = _paper_guess(_problem(params, grid[step0], preset), t, res)
+    for s in range(step0 - 1, -1, -1):
+        t_step = time.perf_counter()
+        prob = _problem(params, grid[s], preset)
+        res = solve_shape(prob, t, guess, preset, t_step + preset.time_limit_s)
+        if not res.bvp_converged:
+            break
+        rec = shape_record(params, s, grid[s], prob, res, time.perf_counter() - t_step, branch_id=1, primary=False)
+        records.append((rec, res))
+        guess = _paper_guess(prob, t, res)
+    return records
+
+
+def polish(params: MembraneParams, c0: float, start: ShapeResult, preset: str | SolverPreset = "reference") -> ShapeResult:
+    """Re-solve an accepted shape with a tighter preset, from that shape, on the union of both meshes.
+
+    This is how reference shapes are made: continuation at a tight tolerance needs tiny steps,
+    while polishing a shape already on the branch converges in a few Newton iterations.
+    """
+    preset = get_preset(preset)
+    prob = _problem(params, c0, preset)
+    a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, preset.pole_nodes)
+    a = np.unique(np.concatenate([a, start.a]))
+    return solve_shape(prob, a, start.sol(a), preset, time.perf_counter() + preset.time_limit_s)

@@ -1,0 +1,269 @@
+"""The dataset's one schema, atomic Parquet writes, the merge of shards and the split.
+
+Solve, merge, models and figures all read and write through SCHEMA (DESIGN.md, "Dataset
+columns"); a shard is SCHEMA without the split column, which only the merge can assign.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+from dataclasses import asdict
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from budmap.presets import get_preset
+
+PROFILE_POINTS = 50
+"""Points of the stored (r, z) profile, equally spaced in arc length from pole to edge."""
+
+PHYSICAL_COLUMNS = (
+    "radius_nm",
+    "tension_pN_per_nm",
+    "pressure_pN_per_nm2",
+    "rigidity_ratio",
+    "kappa_pN_nm",
+    "edge_steepness",
+    "gaussian_modulus_step",
+)
+"""Every physical input of a combination, varied or fixed (c0 is per row)."""
+
+SPLITS = ("train", "validation", "test")
+
+METADATA_KEY = b"budmap"
+"""Parquet key-value metadata entry holding the provenance JSON."""
+
+_profile = pa.list_(pa.float64(), PROFILE_POINTS)
+
+SCHEMA = pa.schema(
+    [
+        pa.field("scene", pa.string(), nullable=False),
+        pa.field("combo_id", pa.int64(), nullable=False),
+        pa.field("paper_index", pa.int64()),
+        pa.field("shard", pa.int32(), nullable=False),
+        *(pa.field(name, pa.float64(), nullable=False) for name in PHYSICAL_COLUMNS),
+        pa.field("step", pa.int32(), nullable=False),
+        pa.field("branch_id", pa.int32(), nullable=False),
+        pa.field("primary", pa.bool_(), nullable=False),
+        pa.field("bvp_converged", pa.bool_(), nullable=False),
+        pa.field("c0_per_nm", pa.float64(), nullable=False),
+        pa.field("status", pa.string(), nullable=False),
+        pa.field("message", pa.string(), nullable=False),
+        pa.field("converged", pa.bool_(), nullable=False),
+        pa.field("label", pa.string()),
+        pa.field("omega", pa.bool_()),
+        pa.field("max_psi_deg", pa.float64()),
+        pa.field("neck_radius_nm", pa.float64()),
+        pa.field("height_nm", pa.float64()),
+        pa.field("energy_pN_nm", pa.float64()),
+        pa.field("r_nm", _profile),
+        pa.field("z_nm", _profile),
+        pa.field("n_nodes", pa.int32()),
+        pa.field("residual", pa.float64()),
+        pa.field("seconds", pa.float64()),
+        pa.field("split", pa.string(), nullable=False),
+    ]
+)
+"""A merged dataset: one primary row per combination x c0 grid point, plus any extra rows on
+other traced branches (primary false)."""
+
+SHARD_SCHEMA = SCHEMA.remove(SCHEMA.get_field_index("split"))
+"""A solve job's output: SCHEMA before the merge adds the split."""
+
+SAMPLES_SCHEMA = pa.schema([SCHEMA.field(name) for name in ("combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)])
+"""The sample table: one row per combination, with its shard."""
+
+PROVENANCE_PACKAGES = ("budmap", "numpy", "scipy", "pandas", "pyarrow", "snakemake")
+
+
+def records_to_table(records: Sequence[dict[str, Any]], schema: pa.Schema = SHARD_SCHEMA) -> pa.Table:
+    """Rows (dicts keyed by column) -> a table of exactly `schema`; a missing or extra key fails."""
+    names = set(schema.names)
+    for i, record in enumerate(records):
+        if set(record) != names:
+            missing, extra = sorted(names - set(record)), sorted(set(record) - names)
+            raise ValueError(f"record {i} does not match the schema: missing {missing}, extra {extra}")
+    return pa.Table.from_pylist(list(records), schema=schema)
+
+
+def write_parquet_atomic(table: pa.Table, path: str | Path) -> None:
+    """Write to a temporary file beside `path`, then rename: readers never see half a file,
+    and a killed job leaves no output that looks complete."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def samples_table(samples: pd.DataFrame) -> pa.Table:
+    return pa.Table.from_pandas(samples[SAMPLES_SCHEMA.names], schema=SAMPLES_SCHEMA, preserve_index=False)
+
+
+def read_samples(path: str | Path) -> pd.DataFrame:
+    return pq.read_table(path, schema=SAMPLES_SCHEMA).to_pandas()
+
+
+def _check_schema(table: pa.Table, expected: pa.Schema, what: str) -> None:
+    actual = table.schema.remove_metadata()
+    if not actual.equals(expected.remove_metadata()):
+        diff = [
+            f"{f.name}: expected {f.type}, got "
+            f"{actual.field(f.name).type if f.name in actual.names else 'no such column'}"
+            for f in expected
+            if f.name not in actual.names or actual.field(f.name).type != f.type
+        ]
+        extra = [n for n in actual.names if n not in expected.names]
+        raise ValueError(f"{what}: schema differs from budmap.dataset: {diff}, extra columns {extra}")
+
+
+def assign_splits(combo_ids: Iterable[int], fractions: dict[str, float], seed: int) -> dict[int, str]:
+    """Split combinations train/validation/test by a seeded permutation.
+
+    Counts follow the fractions by largest remainder; every split with a positive fraction gets
+    at least one combination when there are enough (so a tiny smoke run still has a test set).
+    """
+    ids = np.sort(np.fromiter(combo_ids, dtype=np.int64))
+    n = len(ids)
+    share = np.array([fractions[s] for s in SPLITS]) * n
+    counts = np.floor(share).astype(int)
+    for i in np.argsort(-(share - counts), kind="stable")[: n - counts.sum()]:
+        counts[i] += 1
+    positive = [i for i, s in enumerate(SPLITS) if fractions[s] > 0]
+    if n >= len(positive):
+        for i in positive:
+            while counts[i] == 0:
+                donor = int(np.argmax(counts))
+                counts[donor] -= 1
+                counts[i] += 1
+    order = np.random.default_rng(seed).permutation(ids)
+    labels = np.repeat(np.array(SPLITS), counts)
+    return dict(zip(order.tolist(), labels.tolist()))
+
+
+def merge_shards(
+    shard_paths: Sequence[str | Path],
+    samples: pd.DataFrame,
+    n_steps: int,
+    split: dict[str, Any],
+) -> pa.Table:
+    """Concatenate a scene's shards, check them, sort by (combo_id, step, branch_id) and add the split.
+
+    Checks: each shard has SHARD_SCHEMA and exactly the combinations the sample gave it, the
+    merged row count is the sum of the shards', and every combination is present with each of
+    its n_steps c0 points exactly once as a primary row.
+    """
+    tables = []
+    for path in shard_paths:
+        table = pq.read_table(path)
+        _check_schema(table, SHARD_SCHEMA, str(path))
+        tables.append((path, table))
+    merged = pa.concat_tables([t for _, t in tables]) if tables else SHARD_SCHEMA.empty_table()
+    expected_rows = sum(t.num_rows for _, t in tables)
+    if merged.num_rows != expected_rows:
+        raise ValueError(f"merged {merged.num_rows} rows, the shards hold {expected_rows}")
+
+    for path, table in tables:
+        shards = set(table.column("shard").unique().to_pylist())
+        got = set(table.column("combo_id").unique().to_pylist())
+        want = set(samples.loc[samples["shard"].isin(shards), "combo_id"].tolist())
+        if len(shards) != 1 or got != want:
+            raise ValueError(
+                f"{path}: holds shard(s) {sorted(shards)} with combinations {sorted(got)[:10]}..., "
+                f"the sample assigns {sorted(want)[:10]}..."
+            )
+
+    frame = merged.select(["combo_id", "step", "branch_id", "primary", *PHYSICAL_COLUMNS]).to_pandas()
+    missing = sorted(set(samples["combo_id"]) - set(frame["combo_id"]))
+    if missing:
+        raise ValueError(f"combinations missing from the shards: {missing[:20]} ({len(missing)} in all)")
+    if frame.duplicated(["combo_id", "step", "branch_id"]).any():
+        dup = frame[frame.duplicated(["combo_id", "step", "branch_id"])].iloc[0]
+        raise ValueError(f"two rows for combo_id {dup.combo_id}, step {dup.step}, branch_id {dup.branch_id}")
+    per_combo = frame[frame["primary"]].groupby("combo_id")["step"].agg(["count", "nunique", "min", "max"])
+    bad = per_combo[
+        (per_combo["count"] != n_steps)
+        | (per_combo["nunique"] != n_steps)
+        | (per_combo["min"] != 0)
+        | (per_combo["max"] != n_steps - 1)
+    ]
+    lacking = sorted(set(samples["combo_id"]) - set(per_combo.index))
+    if len(bad) or lacking:
+        raise ValueError(
+            f"combinations without exactly one primary row for each step 0..{n_steps - 1}: "
+            f"{sorted(bad.index.tolist() + lacking)[:20]}"
+        )
+    first = frame.drop_duplicates("combo_id").set_index("combo_id")[list(PHYSICAL_COLUMNS)]
+    want = samples.set_index("combo_id").loc[first.index, list(PHYSICAL_COLUMNS)]
+    if not np.array_equal(first.to_numpy(), want.to_numpy()):
+        raise ValueError("some shard rows carry physical parameters that differ from the sample's")
+
+    # Shard order and job order must not show in the result: -j1 and -j2 give equal datasets.
+    merged = merged.sort_by([("combo_id", "ascending"), ("step", "ascending"), ("branch_id", "ascending")])
+    splits = assign_splits(samples["combo_id"], split, split["seed"])
+    column = pa.array([splits[c] for c in merged.column("combo_id").to_pylist()], pa.string())
+    return merged.append_column(SCHEMA.field("split"), column).cast(SCHEMA)
+
+
+def git_commit(repo_dir: str | Path) -> dict[str, Any]:
+    """HEAD of the repository the workflow runs from, and whether its tree was dirty."""
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(repo_dir), *args], capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain") if commit else None
+    return {"commit": commit, "dirty": None if status is None else bool(status)}
+
+
+def package_versions() -> dict[str, str | None]:
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def provenance(scene: dict[str, Any], preset: str, split: dict[str, Any], repo_dir: str | Path) -> dict[str, Any]:
+    """What produced a dataset: the resolved scene, the solver preset and its settings, the
+    split, package versions and the git commit."""
+    return {
+        "scene": scene,
+        "solver": {"preset": preset, "settings": asdict(get_preset(preset))},
+        "split": split,
+        "versions": package_versions(),
+        "git": git_commit(repo_dir),
+    }
+
+
+def with_provenance(table: pa.Table, info: dict[str, Any]) -> pa.Table:
+    meta = dict(table.schema.metadata or {})
+    meta[METADATA_KEY] = json.dumps(info, sort_keys=True, default=str).encode()
+    return table.replace_schema_metadata(meta)
+
+
+def read_provenance(path: str | Path) -> dict[str, Any]:
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta[METADATA_KEY])
+
+
+def read_dataset(path: str | Path) -> pd.DataFrame:
+    """A merged dataset as a DataFrame (profiles as arrays)."""
+    return pq.read_table(path, schema=SCHEMA).to_pandas()

@@ -1,0 +1,186 @@
+"""Trained models in safe formats, each with a JSON sidecar holding what prediction needs.
+
+XGBoost models are saved as UBJSON (or JSON, by suffix); torch models as a state_dict loaded with
+weights_only=True. The sidecar (<model stem>.meta.json) holds the kind, the feature names, the
+scaler (= training ranges), the hyperparameters that rebuild the network, the target transform,
+the preset and the fit report. Nothing is unpickled.
+
+    clf = load_classifier("results/pressure/models/xgb.ubj")
+    p = clf.predict_proba(frame)          # omega probability, frame in physical units
+    reg = load_regressor("results/pressure/models/regressor_paper.pt")
+    r_nm, z_nm = reg.predict_profiles(frame)   # (n, 50) each
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+import xgboost as xgb
+
+from budmap.models.features import N_PROFILE_POINTS, FeatureScaler
+from budmap.models.nets import TargetTransform, build_mlp, predict
+
+SIDECAR_SUFFIX = ".meta.json"
+FORMAT_VERSION = 1
+
+
+def sidecar_path(model_path: str | Path) -> Path:
+    path = Path(model_path)
+    return path.with_name(path.stem + SIDECAR_SUFFIX)
+
+
+class _ScaledModel:
+    """Shared by every loaded model: named physical features scaled with the stored train ranges."""
+
+    kind = ""
+
+    def __init__(self, name: str, scaler: FeatureScaler, meta: Mapping):
+        self.name = name
+        self.scaler = scaler
+        self.meta = dict(meta)
+
+    @property
+    def features(self) -> list[str]:
+        return list(self.scaler.features)
+
+    @property
+    def training_ranges(self) -> dict[str, tuple[float, float]]:
+        return {f: (lo, hi) for f, lo, hi in zip(self.scaler.features, self.scaler.minimum, self.scaler.maximum)}
+
+    def _sidecar(self) -> dict:
+        return {
+            "format_version": FORMAT_VERSION,
+            "kind": self.kind,
+            "name": self.name,
+            "features": self.features,
+            "scaler": self.scaler.to_json(),
+            "training_ranges": {f: list(v) for f, v in self.training_ranges.items()},
+            **self.meta,
+        }
+
+    def _write_sidecar(self, path: Path, extra: Mapping | None = None) -> None:
+        sidecar_path(path).write_text(json.dumps(self._sidecar() | dict(extra or {}), indent=2) + "\n")
+
+
+class XGBoostClassifier(_ScaledModel):
+    kind = "xgb"
+
+    def __init__(self, name: str, scaler: FeatureScaler, model: xgb.XGBClassifier, meta: Mapping):
+        super().__init__(name, scaler, meta)
+        self.model = model
+
+    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
+        return self.model.predict_proba(x)[:, 1].astype(float)
+
+    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
+        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
+        return self.predict_scaled(self.scaler.transform(frame))
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        if path.suffix not in (".ubj", ".json"):
+            raise ValueError(f"XGBoost models are saved as .ubj or .json, got {path}")
+        self.model.save_model(path)
+        self._write_sidecar(path)
+
+
+class TorchClassifier(_ScaledModel):
+    kind = "nn_classifier"
+
+    def __init__(self, name: str, scaler: FeatureScaler, net: torch.nn.Module, meta: Mapping):
+        super().__init__(name, scaler, meta)
+        self.net = net
+
+    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
+        logits = predict(self.net, x)[:, 0]
+        return torch.sigmoid(torch.as_tensor(logits)).numpy().astype(float)
+
+    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
+        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
+        return self.predict_scaled(self.scaler.transform(frame))
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        torch.save({k: v.cpu() for k, v in self.net.state_dict().items()}, path)
+        self._write_sidecar(path)
+
+
+class TorchRegressor(_ScaledModel):
+    kind = "regressor"
+
+    def __init__(self, name: str, scaler: FeatureScaler, net: torch.nn.Module, transform: TargetTransform, meta: Mapping):
+        super().__init__(name, scaler, meta)
+        self.net = net
+        self.transform = transform
+
+    def _radius(self, frame: pd.DataFrame) -> np.ndarray:
+        if self.transform.target == "nm":
+            return np.ones(len(frame))
+        if "radius_nm" not in frame.columns:
+            raise ValueError("this regressor scales shapes by radius_nm; the frame lacks that column")
+        return frame["radius_nm"].to_numpy(dtype=float)
+
+    def predict_flat(self, x_scaled: np.ndarray, radius_nm: np.ndarray) -> np.ndarray:
+        """(n, 100) coordinates in nm: 50 r then 50 z."""
+        out = self.transform.inverse(predict(self.net, x_scaled), radius_nm)
+        if self.meta.get("settings", {}).get("clamp_r_nonnegative", False):
+            out[:, :N_PROFILE_POINTS] = np.maximum(out[:, :N_PROFILE_POINTS], 0.0)
+        return out
+
+    def predict_profiles(self, frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+        """(r_nm, z_nm), each (n, 50), for rows of physical-unit columns."""
+        out = self.predict_flat(self.scaler.transform(frame), self._radius(frame))
+        return out[:, :N_PROFILE_POINTS], out[:, N_PROFILE_POINTS:]
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        torch.save({k: v.cpu() for k, v in self.net.state_dict().items()}, path)
+        self._write_sidecar(path, {"target_transform": self.transform.to_json()})
+
+
+def _read_sidecar(path: str | Path, kinds: tuple[str, ...]) -> dict:
+    side = sidecar_path(path)
+    if not Path(path).exists():
+        raise FileNotFoundError(f"no model at {path}")
+    if not side.exists():
+        raise FileNotFoundError(f"model {path} has no sidecar {side}")
+    meta = json.loads(side.read_text())
+    if meta.get("kind") not in kinds:
+        raise ValueError(f"{path} holds a {meta.get('kind')!r} model; expected one of {list(kinds)}")
+    return meta
+
+
+def _net(meta: Mapping, n_out: int, path: str | Path) -> torch.nn.Module:
+    settings = meta["settings"]
+    net = build_mlp(len(meta["features"]), settings["layers"], n_out, settings.get("activation", "relu"))
+    net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    return net.eval()
+
+
+def _meta_rest(meta: Mapping) -> dict:
+    skip = {"format_version", "kind", "name", "features", "scaler", "training_ranges", "target_transform"}
+    return {k: v for k, v in meta.items() if k not in skip}
+
+
+def load_classifier(path: str | Path) -> XGBoostClassifier | TorchClassifier:
+    """An XGBoost (.ubj/.json) or torch (.pt) omega classifier with its sidecar."""
+    meta = _read_sidecar(path, ("xgb", "nn_classifier"))
+    scaler = FeatureScaler.from_json(meta["scaler"])
+    if meta["kind"] == "xgb":
+        model = xgb.XGBClassifier()
+        model.load_model(path)
+        return XGBoostClassifier(meta["name"], scaler, model, _meta_rest(meta))
+    return TorchClassifier(meta["name"], scaler, _net(meta, 1, path), _meta_rest(meta))
+
+
+def load_regressor(path: str | Path) -> TorchRegressor:
+    """A torch shape regressor (.pt) with its sidecar."""
+    meta = _read_sidecar(path, ("regressor",))
+    scaler = FeatureScaler.from_json(meta["scaler"])
+    transform = TargetTransform.from_json(meta["target_transform"])
+    return TorchRegressor(meta["name"], scaler, _net(meta, 2 * N_PROFILE_POINTS, path), transform, _meta_rest(meta))

@@ -1,0 +1,66 @@
+"""The XGBoost omega classifier (the paper's Table 1 as the `paper` preset)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import xgboost as xgb
+
+XGB_KEYS = (
+    "objective",
+    "learning_rate",
+    "max_depth",
+    "min_child_weight",
+    "gamma",
+    "subsample",
+    "colsample_bytree",
+    "n_estimators",
+    "tree_method",
+    "max_bin",
+    "early_stopping_rounds",
+)
+
+
+def scale_pos_weight(y_train: np.ndarray) -> float:
+    """Negatives over positives in the train split (the paper's re-weighting of the minority).
+
+    1 when the train split has no omega rows (a tiny smoke dataset): the model then learns a
+    constant, which train.py flags in the metrics.
+    """
+    positives = int(np.sum(y_train == 1))
+    return float(np.sum(y_train == 0)) / positives if positives else 1.0
+
+
+def check_xgb_settings(settings: Mapping) -> None:
+    unknown = sorted(set(settings) - set(XGB_KEYS))
+    if unknown:
+        raise ValueError(f"unknown xgb setting(s) {unknown}; known: {list(XGB_KEYS)}")
+
+
+def fit_xgb(
+    x_train: np.ndarray,
+    y_train: np.ndarray,
+    x_val: np.ndarray,
+    y_val: np.ndarray,
+    settings: Mapping,
+    seed: int,
+    threads: int,
+) -> xgb.XGBClassifier:
+    """Fit on the scaled train split; validation AUPRC drives early stopping when it is configured."""
+    check_xgb_settings(settings)
+    params = dict(settings)
+    early = params.pop("early_stopping_rounds", None)
+    if early is not None and len(np.unique(y_val)) < 2:
+        # AUPRC is undefined on a one-class validation split: train the full n_estimators instead.
+        early = None
+    model = xgb.XGBClassifier(
+        **params,
+        scale_pos_weight=scale_pos_weight(y_train),
+        random_state=seed,
+        n_jobs=threads,
+        eval_metric="aucpr",
+        early_stopping_rounds=early,
+    )
+    model.fit(x_train, y_train, eval_set=[(x_val, y_val)] if len(y_val) else None, verbose=False)
+    return model

@@ -1,0 +1,113 @@
+"""What every figure shares: the Agg backend, axis labels with units, scene ranges, saving."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # figures are files; no display on the workers
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from budmap.config import Scene  # noqa: E402
+
+AXIS_LABELS = {
+    "c0_per_nm": r"preferred curvature $c_0$ (1/nm)",
+    "tension_pN_per_nm": r"tension $\lambda$ (pN/nm)",
+    "radius_nm": r"patch radius $r$ (nm)",
+    "pressure_pN_per_nm2": r"pressure $p$ (pN/nm$^2$)",
+    "rigidity_ratio": r"rigidity ratio $\delta$ (patch / membrane)",
+    "kappa_pN_nm": r"bending rigidity $\kappa$ (pN nm)",
+    "edge_steepness": r"edge steepness $g$",
+    "gaussian_modulus_step": r"Gaussian modulus step ($\kappa$)",
+}
+
+SHORT_LABELS = {
+    "c0_per_nm": r"$c_0$ (1/nm)",
+    "tension_pN_per_nm": r"$\lambda$ (pN/nm)",
+    "radius_nm": r"$r$ (nm)",
+    "pressure_pN_per_nm2": r"$p$ (pN/nm$^2$)",
+    "rigidity_ratio": r"$\delta$",
+}
+
+PLANE = ("tension_pN_per_nm", "radius_nm")
+"""The two parameters every scene varies and every phase map is drawn against (with c0)."""
+
+
+def axis_label(name: str, short: bool = False) -> str:
+    if short and name in SHORT_LABELS:
+        return SHORT_LABELS[name]
+    return AXIS_LABELS.get(name, name)
+
+
+def fourth_parameter(scene: Scene) -> str | None:
+    """The varied parameter besides tension and radius (pressure or rigidity ratio), if any."""
+    missing = [name for name in PLANE if name not in scene.vary]
+    if missing:
+        raise ValueError(f"figures need scene '{scene.name}' to vary {missing}; it varies {list(scene.vary)}")
+    others = [name for name in scene.vary if name not in PLANE]
+    if len(others) > 1:
+        raise ValueError(f"figures draw at most four parameters; scene '{scene.name}' also varies {others}")
+    return others[0] if others else None
+
+
+def value_range(scene: Scene, name: str) -> tuple[float, float]:
+    """(min, max) of a varied parameter or of the c0 grid, from the scene config."""
+    spec = scene.c0_per_nm if name == "c0_per_nm" else scene.vary.get(name)
+    if spec is None:
+        raise ValueError(f"{name} is not varied in scene '{scene.name}' (varied: {list(scene.vary)})")
+    return spec.min, spec.max
+
+
+def normalise(values, scene: Scene, name: str):
+    """Map a parameter onto [0, 1] over its configured range (the paper's 'normalised radius')."""
+    lo, hi = value_range(scene, name)
+    span = hi - lo if hi > lo else 1.0
+    return (np.asarray(values, dtype=float) - lo) / span
+
+
+def denormalise(fraction: float, scene: Scene, name: str) -> float:
+    if not 0.0 <= fraction <= 1.0:
+        raise ValueError(f"normalised {name} must lie in [0, 1], got {fraction!r}")
+    lo, hi = value_range(scene, name)
+    return lo + fraction * (hi - lo)
+
+
+def scene_point(scene: Scene, **values: float) -> dict[str, float]:
+    """All physical inputs of one point: the scene's fixed values plus `values` (varied ones)."""
+    return {**scene.fixed, **{name: float(v) for name, v in values.items()}}
+
+
+def format_value(name: str, value: float) -> str:
+    unit = {
+        "c0_per_nm": "1/nm",
+        "tension_pN_per_nm": "pN/nm",
+        "radius_nm": "nm",
+        "pressure_pN_per_nm2": "pN/nm²",
+    }.get(name, "")
+    symbol = {
+        "c0_per_nm": "c0",
+        "tension_pN_per_nm": "λ",
+        "radius_nm": "r",
+        "pressure_pN_per_nm2": "p",
+        "rigidity_ratio": "δ",
+    }.get(name, name)
+    return f"{symbol} = {value:.3g} {unit}".rstrip()
+
+
+def save(fig, png: str | Path, pdf: str | Path) -> None:
+    """Write the figure as PNG (report, quick look) and PDF (print), then free it."""
+    for path in (png, pdf):
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=150, bbox_inches="tight")
+    fig.savefig(pdf, bbox_inches="tight")
+    plt.close(fig)
+
+
+def note(ax, text: str) -> None:
+    """A panel that has nothing to draw says why (e.g. the smoke run's empty test split)."""
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, wrap=True)
+    ax.set_xticks([])
+    ax.set_yticks([])

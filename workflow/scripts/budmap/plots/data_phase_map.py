@@ -1,0 +1,99 @@
+"""The solver's own phase map (paper Fig. 3 and 4): c0 against tension, three radius panels, 3D view."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import Normalize
+
+from budmap.config import Scene
+from budmap.plots.common import axis_label, fourth_parameter, normalise, value_range
+
+FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
+
+
+def _split(frame):
+    converged = frame["converged"].astype(bool).to_numpy()
+    omega = np.zeros(len(frame), dtype=bool)
+    omega[converged] = frame["omega"].to_numpy()[converged].astype(bool)
+    return converged & omega, converged & ~omega, ~converged
+
+
+def plot_data_phase_map(
+    dataset,
+    scene: Scene,
+    scene_name: str,
+    radius_bins: Sequence[float] = (0.0, 0.3, 0.5, 1.0),
+):
+    """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, plus 3D.
+
+    Failed grid points (no converged shape) get their own hollow grey square, so the reader sees
+    where the solver found nothing. `radius_bins` are edges in normalised radius (scene range).
+    """
+    if len(radius_bins) != 4 or list(radius_bins) != sorted(radius_bins):
+        raise ValueError(f"radius_bins must be 4 increasing edges (three panels), got {radius_bins!r}")
+    fourth = fourth_parameter(scene)
+    omega, hill, failed = _split(dataset)
+    tension = dataset["tension_pN_per_nm"].to_numpy()
+    c0 = dataset["c0_per_nm"].to_numpy()
+    radius = dataset["radius_nm"].to_numpy()
+    r_norm = normalise(radius, scene, "radius_nm")
+    cnorm = Normalize(*value_range(scene, "radius_nm"))
+    cmap = plt.get_cmap("viridis")
+
+    fig = plt.figure(figsize=(13, 10.5), layout="constrained")
+    axes = [fig.add_subplot(2, 2, i + 1) for i in range(3)]
+    ax3d = fig.add_subplot(2, 2, 4, projection="3d")
+    for i, ax in enumerate(axes):
+        lo, hi = radius_bins[i], radius_bins[i + 1]
+        # the last bin is closed so the largest radius is drawn
+        inside = (r_norm >= lo) & ((r_norm <= hi) if i == 2 else (r_norm < hi))
+        for mask, marker, label, size in (
+            (hill & inside, ".", "hill", 10),
+            (omega & inside, "x", "omega", 22),
+        ):
+            ax.scatter(
+                tension[mask], c0[mask], c=radius[mask], cmap=cmap, norm=cnorm,
+                marker=marker, s=size, linewidths=0.8, label=f"{label} ({mask.sum()})", rasterized=True,
+            )
+        mask = failed & inside
+        ax.scatter(tension[mask], c0[mask], label=f"failed ({mask.sum()})", rasterized=True, **FAILED_STYLE)
+        ax.set_xlabel(axis_label("tension_pN_per_nm"))
+        ax.set_ylabel(axis_label("c0_per_nm"))
+        ax.set_xlim(*_padded(value_range(scene, "tension_pN_per_nm")))
+        ax.set_ylim(*_padded(value_range(scene, "c0_per_nm")))
+        closing = "]" if i == 2 else ")"
+        ax.set_title(f"{'ABC'[i]}) normalised radius in [{lo:g}, {hi:g}{closing}")
+        ax.legend(loc="upper left", fontsize=8, markerscale=1.5)
+
+    # 3D: tension, c0 and the fourth parameter (radius when there is none); colour stays radius
+    z_name = fourth or "radius_nm"
+    z = dataset[z_name].to_numpy()
+    for mask, marker, label, size in ((hill, ".", "hill", 4), (omega, "x", "omega", 14)):
+        ax3d.scatter(
+            tension[mask], c0[mask], z[mask], c=radius[mask], cmap=cmap, norm=cnorm,
+            marker=marker, s=size, label=label, rasterized=True, alpha=0.6 if label == "hill" else 1.0,
+        )
+    ax3d.scatter(tension[failed], c0[failed], z[failed], marker="s", s=3, color="0.75", alpha=0.3, label="failed")
+    ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
+    ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
+    ax3d.set_zlabel(axis_label(z_name, short=True))
+    ax3d.set_title(f"D) all four parameters (colour: radius)")
+    ax3d.legend(loc="upper left", fontsize=8)
+
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes + [ax3d], shrink=0.6)
+    bar.set_label(axis_label("radius_nm"))
+    n_combos = dataset["combo_id"].nunique() if "combo_id" in dataset else "?"
+    fig.suptitle(
+        f"Solver phase map, scene '{scene_name}': omega buds (x) and hills (dots) over "
+        f"{n_combos} combinations x c0 steps; {failed.sum()} of {len(dataset)} grid points failed"
+    )
+    return fig
+
+
+def _padded(bounds, fraction=0.03):
+    lo, hi = bounds
+    pad = (hi - lo) * fraction or abs(lo) * fraction or 1.0
+    return lo - pad, hi + pad

@@ -1,0 +1,76 @@
+"""Named solver presets, from fast to accurate, plus the paper's protocol.
+
+Each preset's speed and profile error against a converged reference are measured by
+benchmarks/solver.py (the table is in README.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+
+@dataclass(frozen=True)
+class SolverPreset:
+    name: str
+    tol: float  # solve_bvp's relative collocation residual tolerance
+    bc_tol: float
+    n_bulk: int  # initial nodes uniform in the flat radius
+    edge_spacing: float  # initial node spacing in the patch edge, in units of 1/g
+    edge_halfwidth: float  # half-width of that uniform cluster, in units of 1/g
+    pole_nodes: int  # geometric nodes between eps^2 and the first bulk node
+    max_nodes: int  # solve_bvp's node limit (bounds memory in its LU factorisation)
+    check_tol: float  # a-posteriori max relative residual an accepted shape must meet
+    max_refinements: int  # re-solves on a refined mesh when the a-posteriori check fails
+    analytic_jacobian: bool = True
+    protocol: str = "default"  # "default" continuation, or "paper"
+    secant_predictor: bool = True  # extrapolate the guess from the last two shapes
+    max_halvings: int = 4  # step shrinking before a grid point is declared failed
+    time_limit_s: float = 60.0  # per requested grid point, all retries included
+    eps: float = 1e-4  # pole offset x(0)
+    node_growth: float = 4.0  # a solve may grow its mesh at most this many times (failing steps stay cheap)
+
+
+PRESETS: dict[str, SolverPreset] = {
+    p.name: p
+    for p in (
+        SolverPreset(
+            name="fast", tol=3e-3, bc_tol=1e-6, n_bulk=80, edge_spacing=0.5, edge_halfwidth=6.0,
+            pole_nodes=6, max_nodes=6000, check_tol=5e-2, max_refinements=1,
+        ),
+        SolverPreset(
+            name="balanced", tol=1e-3, bc_tol=1e-7, n_bulk=120, edge_spacing=0.4, edge_halfwidth=8.0,
+            pole_nodes=8, max_nodes=10000, check_tol=2e-2, max_refinements=2,
+        ),
+        SolverPreset(
+            name="accurate", tol=1e-4, bc_tol=1e-8, n_bulk=200, edge_spacing=0.25, edge_halfwidth=10.0,
+            pole_nodes=12, max_nodes=20000, check_tol=5e-3, max_refinements=3,
+        ),
+        SolverPreset(
+            name="reference", tol=1e-5, bc_tol=1e-10, n_bulk=400, edge_spacing=0.1, edge_halfwidth=12.0,
+            pole_nodes=40, max_nodes=60000, check_tol=1e-3, max_refinements=4, max_halvings=6,
+            time_limit_s=300.0,
+        ),
+        # The paper's settings: tol 1e-2 on the squared 2001-node mesh, finite-difference
+        # Jacobian, each step restarted on that mesh, stop at the first failure and sweep back down.
+        SolverPreset(
+            name="paper", tol=1e-2, bc_tol=1e-2, n_bulk=2001, edge_spacing=0.0, edge_halfwidth=0.0,
+            pole_nodes=0, max_nodes=2001 * 1000, check_tol=2e-2, max_refinements=0,
+            analytic_jacobian=False, protocol="paper", secant_predictor=False, max_halvings=0, node_growth=float("inf"),
+            time_limit_s=600.0,
+        ),
+    )
+}
+
+DEFAULT_PRESET = "balanced"
+
+
+def get_preset(name: str | SolverPreset, **overrides) -> SolverPreset:
+    """A preset by name (ValueError naming the unknown name), with optional field overrides."""
+    if isinstance(name, SolverPreset):
+        preset = name
+    else:
+        try:
+            preset = PRESETS[name]
+        except KeyError:
+            raise ValueError(f"unknown solver preset {name!r}; choose one of {sorted(PRESETS)}") from None
+    return replace(preset, **overrides) if overrides else preset

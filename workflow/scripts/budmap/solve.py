@@ -1,0 +1,143 @@
+"""One shape: a solve_bvp call, checked a posteriori, returned as a result with a status.
+
+solve_bvp estimates its residual at a few points per mesh interval; a patch edge narrower
+than an interval goes unseen and the solver can report success on a shape that is not a
+solution. So no shape is accepted on solve_bvp's word: its residual is evaluated again on
+points that resolve the pole and the patch edge (mesh.check_points), and a shape that fails
+is re-solved on a refined mesh or reported as failed.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from enum import Enum
+from functools import partial
+
+import numpy as np
+from scipy.integrate import solve_bvp
+
+from . import helfrich
+from .helfrich import Problem
+from .mesh import check_points
+from .presets import SolverPreset
+
+
+class Status(str, Enum):
+    CONVERGED = "converged"
+    MAX_NODES = "max_nodes"  # solve_bvp status 1
+    SINGULAR = "singular_jacobian"  # solve_bvp status 2
+    BC_TOL = "bc_tolerance"  # solve_bvp status 3
+    MEMORY = "memory_error"
+    NON_FINITE = "non_finite"
+    TIME_LIMIT = "time_limit"
+    FAILED_CHECK = "failed_check"
+    NOT_REACHED = "not_reached"  # continuation stopped before this grid point
+
+
+_BVP_STATUS = {1: Status.MAX_NODES, 2: Status.SINGULAR, 3: Status.BC_TOL}
+
+
+class _Timeout(Exception):
+    pass
+
+
+@dataclass
+class ShapeResult:
+    status: Status
+    message: str
+    bvp_converged: bool  # solve_bvp's own verdict, before the a-posteriori check
+    a: np.ndarray | None = None  # mesh nodes
+    u: np.ndarray | None = None  # state at the nodes, shape (6, m)
+    sol: object | None = None  # the C1 cubic interpolant solve_bvp returns (PPoly)
+    residual: float = float("nan")  # a-posteriori max relative residual
+    seconds: float = 0.0
+    niter: int = 0  # solve_bvp calls, refinements included
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
+
+    @property
+    def n_nodes(self) -> int:
+        return 0 if self.a is None else int(self.a.size)
+
+
+def check_residual(prob: Problem, sol, nodes: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Max relative ODE residual |u' - f(u)| / (1 + |f(u)|) on points that resolve pole and edge.
+
+    Returns the maximum, the points and the per-point maximum over components.
+    """
+    pts = check_points(prob, nodes)
+    u = sol(pts)
+    du = sol(pts, 1)
+    with np.errstate(all="ignore"):
+        f = helfrich.rhs(prob, pts, u)
+        r = np.max(np.abs(du - f) / (1.0 + np.abs(f)), axis=0)
+    r = np.where(np.isfinite(r), r, np.inf)
+    return float(r.max()), pts, r
+
+
+def _refined(nodes: np.ndarray, pts: np.ndarray, r: np.ndarray, threshold: float) -> np.ndarray:
+    """Add every check point whose residual exceeds the threshold, and its neighbours."""
+    bad = np.flatnonzero(r > threshold)
+    extra = pts[np.unique(np.clip(np.concatenate([bad - 1, bad, bad + 1]), 0, pts.size - 1))]
+    return np.unique(np.concatenate([nodes, extra]))
+
+
+def solve_shape(
+    prob: Problem,
+    a: np.ndarray,
+    u_guess: np.ndarray,
+    preset: SolverPreset,
+    deadline: float | None = None,
+) -> ShapeResult:
+    """Solve one shape from a guess on nodes a. Never raises for a failed solve."""
+    t0 = time.perf_counter()
+
+    def fun(x, y):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _Timeout
+        return helfrich.rhs(prob, x, y)
+
+    max_nodes = int(min(preset.max_nodes, max(preset.node_growth * a.size, 2000)))
+    kwargs = dict(tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
+    if preset.analytic_jacobian:
+        kwargs.update(fun_jac=partial(helfrich.jac, prob), bc_jac=partial(helfrich.bc_jac, prob))
+    bc = partial(helfrich.bc, prob)
+
+    niter = 0
+    for attempt in range(preset.max_refinements + 1):
+        niter += 1
+        try:
+            with np.errstate(all="ignore"):
+                res = solve_bvp(fun, bc, a, u_guess, **kwargs)
+        except _Timeout:
+            return ShapeResult(Status.TIME_LIMIT, "time limit reached inside solve_bvp", False,
+                               seconds=time.perf_counter() - t0, niter=niter)
+        except MemoryError:
+            return ShapeResult(Status.MEMORY, "MemoryError in solve_bvp's factorisation", False,
+                               seconds=time.perf_counter() - t0, niter=niter)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError) as exc:
+            return ShapeResult(Status.SINGULAR, f"{type(exc).__name__}: {exc}", False,
+                               seconds=time.perf_counter() - t0, niter=niter)
+        seconds = time.perf_counter() - t0
+        if res.status != 0:
+            return ShapeResult(_BVP_STATUS.get(res.status, Status.SINGULAR), res.message, False,
+                               res.x, res.y, res.sol, seconds=seconds, niter=niter)
+        if not np.all(np.isfinite(res.y)):
+            return ShapeResult(Status.NON_FINITE, "non-finite values in the solution", True,
+                               res.x, res.y, res.sol, seconds=seconds, niter=niter)
+        resid, pts, r = check_residual(prob, res.sol, res.x)
+        if resid <= preset.check_tol:
+            return ShapeResult(Status.CONVERGED, "converged and passed the a-posteriori check", True,
+                               res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter)
+        if attempt == preset.max_refinements or res.x.size >= max_nodes:
+            break
+        a = _refined(res.x, pts, r, preset.check_tol)
+        u_guess = res.sol(a)
+    return ShapeResult(
+        Status.FAILED_CHECK,
+        f"solve_bvp converged but the a-posteriori residual {resid:.3g} exceeds {preset.check_tol:.3g}",
+        True, res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter,
+    )

@@ -1,0 +1,21 @@
+"""The solver's phase map of a scene's dataset (paper Fig. 3 / 4)."""
+
+import logging
+import sys
+
+from budmap.config import Scene
+from budmap.dataset import read_dataset
+from budmap.plots.common import save
+from budmap.plots.data_phase_map import plot_data_phase_map
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")
+    frame = read_dataset(smk.input[0])
+    fig = plot_data_phase_map(frame, Scene.from_dict(smk.params.scene), smk.wildcards.scene, smk.params.radius_bins)
+    save(fig, smk.output.png, smk.output.pdf)
+    logging.info("%d rows -> %s, %s", len(frame), smk.output.png, smk.output.pdf)
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -1,0 +1,28 @@
+"""One classifier's phase map, confusion matrix and precision-recall curve (paper Fig. 5-8)."""
+
+import logging
+import sys
+
+import torch
+
+from budmap.config import Scene
+from budmap.dataset import read_dataset
+from budmap.models.io import load_classifier
+from budmap.plots.common import save
+from budmap.plots.model_phase_map import plot_model_phase_map
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")
+    torch.set_num_threads(smk.threads)
+    classifier = load_classifier(smk.input.model)
+    fig = plot_model_phase_map(
+        classifier, read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene), smk.wildcards.scene,
+        smk.params.normalised_radii, smk.params.fourth_value, smk.params.threshold, smk.params.points,
+    )
+    save(fig, smk.output.png, smk.output.pdf)
+    logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

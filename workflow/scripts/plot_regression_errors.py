@@ -1,0 +1,24 @@
+"""A shape regressor's test-split errors (paper Fig. 9)."""
+
+import logging
+import sys
+
+import torch
+
+from budmap.dataset import read_dataset
+from budmap.models.io import load_regressor
+from budmap.plots.common import save
+from budmap.plots.regression_errors import plot_regression_errors
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")
+    torch.set_num_threads(smk.threads)
+    regressor = load_regressor(smk.input.model)
+    fig = plot_regression_errors(regressor, read_dataset(smk.input.dataset), smk.wildcards.scene, smk.params.flat_height_nm)
+    save(fig, smk.output.png, smk.output.pdf)
+    logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

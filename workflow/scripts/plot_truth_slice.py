@@ -1,0 +1,30 @@
+"""Draw each classifier's boundary over the solver's labels on the truth slice."""
+
+import json
+import logging
+import sys
+
+from budmap.models.io import load_classifier
+from budmap.plots.common import save
+from budmap.plots.truth_slice import plot_truth_slice
+from budmap.truth import read_slice
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")
+    frame = read_slice(smk.input.slice)
+    summary = json.loads(open(smk.input.agreement).read())
+    probabilities = {}
+    for path in (p for p in smk.input.models if not p.endswith(".meta.json")):
+        classifier = load_classifier(path)
+        probabilities[classifier.name] = classifier.predict_proba(frame)
+    fig = plot_truth_slice(
+        frame, probabilities, summary["classifiers"], summary["at"], smk.wildcards.scene,
+        smk.params.threshold, smk.params.band_steps, summary["slice"]["preset"],
+    )
+    save(fig, smk.output.png, smk.output.pdf)
+    logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -1,0 +1,60 @@
+"""Solve one shard: each of its combinations swept over the scene's c0 grid -> one Parquet file.
+
+A failed solve is a row with its status (budmap.continuation.sweep never raises for one), so the
+job fails only on a bug. Progress (combinations done, rate, ETA) goes to the log.
+"""
+
+import logging
+import sys
+import time
+
+import pandas as pd
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
+
+from budmap.config import Scene
+from budmap.continuation import sweep
+from budmap.dataset import PHYSICAL_COLUMNS, read_samples, records_to_table, write_parquet_atomic
+from budmap.params import MembraneParams
+
+
+def solve_shard(samples: pd.DataFrame, scene: Scene, shard: int, preset: str, log: logging.Logger) -> list[dict]:
+    combos = samples[samples["shard"] == shard]
+    grid = scene.c0_per_nm.grid()
+    log.info("scene %s shard %d: %d combinations x %d c0 points, preset %s", scene.name, shard, len(combos), len(grid), preset)
+    records, start = [], time.perf_counter()
+    for done, combo in enumerate(combos.itertuples(index=False), start=1):
+        params = MembraneParams(**{name: getattr(combo, name) for name in PHYSICAL_COLUMNS})
+        rows = sweep(params, grid, preset=preset)
+        for row in rows:
+            row.update(
+                scene=scene.name,
+                combo_id=int(combo.combo_id),
+                paper_index=None if pd.isna(combo.paper_index) else int(combo.paper_index),
+                shard=shard,
+            )
+        records.extend(rows)
+        converged = sum(bool(row["converged"]) for row in rows)
+        meter = tqdm.format_meter(done, len(combos), time.perf_counter() - start, unit="combo")
+        log.info("%s | combo %d: %d/%d points converged", meter, combo.combo_id, converged, len(rows))
+    return records
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
+    log = logging.getLogger("solve")
+    # BLAS pools follow the rule's threads, so -j N runs N single-threaded solves side by side.
+    with threadpool_limits(limits=smk.threads):
+        records = solve_shard(
+            read_samples(smk.input[0]),
+            Scene.from_dict(smk.params.scene),
+            int(smk.wildcards.shard),
+            smk.params.preset,
+            log,
+        )
+        write_parquet_atomic(records_to_table(records), smk.output[0])
+    log.info("wrote %d rows to %s", len(records), smk.output[0])
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -1,0 +1,19 @@
+"""Train the scene's PyTorch omega classifier; write the state_dict, its sidecar and its metrics."""
+
+import logging
+
+from budmap.dataset import read_dataset
+from budmap.models.train import train_classifier, write_metrics
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    model, scores = train_classifier(
+        read_dataset(smk.input.dataset), smk.params.features, "nn_classifier", smk.params.training, smk.threads
+    )
+    model.save(smk.output.model)
+    write_metrics(scores, smk.output.metrics, smk.wildcards.scene)
+    logging.info("nn_classifier: %.1f s, test AUPRC %s -> %s", scores["train_seconds"], (scores["test"] or {}).get("auprc"), smk.output.model)
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -1,0 +1,24 @@
+"""Solve the scene's dense truth slice directly (radius and fourth parameter fixed, tension x c0)."""
+
+import logging
+import sys
+
+from budmap.config import Scene
+from budmap.dataset import records_to_table, write_parquet_atomic
+from budmap.truth import solve_slice
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
+    scene = Scene.from_dict(smk.params.scene)
+    logging.info(
+        "scene %s: truth slice at %s, %d tensions x %d c0 steps, preset %s, %d workers",
+        scene.name, smk.params.at, smk.params.tension_steps, scene.c0_per_nm.steps, smk.params.preset, smk.threads,
+    )
+    records = solve_slice(scene, smk.params.at, smk.params.tension_steps, smk.params.preset, workers=smk.threads)
+    write_parquet_atomic(records_to_table(records), smk.output[0])
+    logging.info("wrote %d rows to %s", len(records), smk.output[0])
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)
