@@ -32,7 +32,8 @@ scenes:
       combos_file: resources/paper_combos_rigidity.csv
 
 solver:
-  preset: balanced
+  preset: balanced # budmap.presets: fast, balanced, accurate, reference, paper
+  seconds_per_grid_point: 0.2 # sizes the solve jobs' runtime request only
 
 sharding:
   combos_per_shard: 20

@@ -87,18 +87,29 @@ def test_snakefmt_check():
     assert done.returncode == 0, done.stdout + done.stderr
 
 
+def _solve_jobs(proc: subprocess.Popen) -> list[psutil.Process]:
+    jobs = []
+    for child in psutil.Process(proc.pid).children(recursive=True):
+        try:
+            if any("solve.py" in part for part in child.cmdline()):
+                jobs.append(child)
+        except psutil.NoSuchProcess:
+            continue
+    return jobs
+
+
 def _kill_a_solve_job(proc: subprocess.Popen, shards: Path, deadline_s: float = 300) -> None:
-    """Once one shard is written, SIGKILL the running solve job's process."""
+    """Once one shard is written, SIGKILL the next solve job that starts (mid-run)."""
     end = time.monotonic() + deadline_s
+    finishing: set[int] | None = None  # the job that wrote the first shard, maybe still exiting
     while time.monotonic() < end and proc.poll() is None:
-        if any(shards.glob("*.parquet")):
-            for child in psutil.Process(proc.pid).children(recursive=True):
-                try:
-                    if any("solve.py" in part for part in child.cmdline()):
-                        child.send_signal(signal.SIGKILL)
-                        return
-                except psutil.NoSuchProcess:
-                    continue
+        if finishing is None and any(shards.glob("*.parquet")):
+            finishing = {job.pid for job in _solve_jobs(proc)}
+        if finishing is not None:
+            for job in _solve_jobs(proc):
+                if job.pid not in finishing:
+                    job.send_signal(signal.SIGKILL)
+                    return
         time.sleep(0.05)
     raise AssertionError("no solve job to kill: the run ended or timed out first")
 

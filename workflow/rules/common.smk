@@ -9,6 +9,8 @@ sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 
 from budmap.config import ConfigError, validate_config
 from budmap.sampling import n_combos, shard_sizes
+from budmap.plots.common import fourth_parameter
+from budmap.truth import check_slice
 
 try:
     # Fills the schema's defaults into `config` in place, so later stages read them directly.
@@ -94,11 +96,89 @@ def model_targets():
     return expand("results/{scene}/metrics/{name}.json", scene=SCENE_NAMES, name=names)
 
 
-def final_targets():
-    """What `rule all` builds. Later stages define model_targets() / figure_targets()
-    (returning lists of paths) in their own .smk, included before `rule all`."""
-    targets = dataset_targets()
-    for name in ("model_targets", "figure_targets"):
-        if name in globals():
-            targets += globals()[name]()
+# Figures (figures.smk): settings, checked against each scene before any job runs.
+FIGURES = config["figures"]
+CLASSIFIER_FILES = {"xgb": "xgb.ubj", "nn_classifier": "nn_classifier.pt"}
+
+
+def _figure_settings_problems():
+    """Each scene needs figures.at with its radius and fourth parameter inside its ranges."""
+    problems = []
+    for name, scene in SCENES.items():
+        if name not in FIGURES["at"]:
+            fourth = fourth_parameter(scene)
+            problems.append(
+                f"figures.at.{name}: missing; give radius_nm and {fourth} (physical units)"
+            )
+            continue
+        try:
+            check_slice(scene, FIGURES["at"][name])
+        except ValueError as err:
+            problems.append(f"figures.at.{name} = {FIGURES['at'][name]!r}: {err}")
+    return problems
+
+
+_FIGURE_PROBLEMS = _figure_settings_problems()
+if _FIGURE_PROBLEMS:
+    raise WorkflowError("invalid config:\n  " + "\n  ".join(_FIGURE_PROBLEMS))
+
+
+def slice_at(wildcards):
+    return dict(FIGURES["at"][wildcards.scene])
+
+
+def fourth_value(wildcards):
+    """The value the model phase maps hold the fourth parameter at (None if the scene has none)."""
+    fourth = fourth_parameter(SCENES[wildcards.scene])
+    return None if fourth is None else FIGURES["at"][wildcards.scene][fourth]
+
+
+def classifier_model(wildcards):
+    stem = f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[wildcards.classifier]}"
+    return {
+        "model": stem,
+        "sidecar": f"results/{wildcards.scene}/models/{wildcards.classifier}.meta.json",
+    }
+
+
+def all_classifiers(wildcards):
+    return [
+        f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[c]}"
+        for c in CLASSIFIER_FILES
+    ] + [f"results/{wildcards.scene}/models/{c}.meta.json" for c in CLASSIFIER_FILES]
+
+
+def truth_slice_runtime(wildcards, threads):
+    """Minutes: 3x the expected time of the slice's grid points over the workers, at least 5."""
+    slice_cfg = FIGURES["truth_slice"]
+    points = slice_cfg["tension_steps"] * SCENES[wildcards.scene].c0_per_nm.steps
+    return max(
+        5, math.ceil(3 * points * slice_cfg["seconds_per_grid_point"] / threads / 60)
+    )
+
+
+def figure_targets():
+    """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
+    names = ["data_phase_map", "example_shapes", "truth_slice"]
+    names += [f"model_phase_map_{c}" for c in CLASSIFIER_FILES]
+    names += [f"regression_errors_{v}" for v in REGRESSORS]
+    targets = expand(
+        "results/{scene}/figures/{name}.{ext}",
+        scene=SCENE_NAMES,
+        name=names,
+        ext=["png", "pdf"],
+    )
+    targets += expand(
+        "results/{scene}/metrics/truth_slice_agreement.json", scene=SCENE_NAMES
+    )
+    if Path(FIGURES["solver_benchmark"]).exists():
+        targets += [
+            "results/figures/speed_accuracy.png",
+            "results/figures/speed_accuracy.pdf",
+        ]
     return targets
+
+
+def final_targets():
+    """What `rule all` builds: the datasets, the models' metrics, the figures."""
+    return dataset_targets() + model_targets() + figure_targets()

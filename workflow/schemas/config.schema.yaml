@@ -198,7 +198,7 @@ properties:
             default: 30
           band_steps:
             description: >-
-              Half-width, in grid steps (c0 or tension), of the band next to the solver's
+              Half-width, in c0 steps at the same tension, of the band next to the solver's
               boundary where agreement is also reported.
             type: integer
             minimum: 1

@@ -11,6 +11,10 @@ import numpy as np
 
 from .helfrich import Problem
 
+POLE_START = 1e-8
+"""Smallest pole node (area units). Below a ~ 1e-8 (x ~ 1e-4 R0 = 2 pm) the 1/x^2 terms make the
+collocation system so ill-conditioned that round-off, not the shape, sets the residual."""
+
 
 def _edge_cluster(a0: float, g: float, spacing: float, halfwidth: float, growth: float, coarse: float) -> np.ndarray:
     """Nodes uniform (spacing/g) over |a - a0| < halfwidth/g, then geometrically coarser up to `coarse`."""
@@ -35,10 +39,10 @@ def graded_mesh(prob: Problem, n_bulk: int, edge_spacing: float, edge_halfwidth:
     edge = _edge_cluster(d.a0, d.g, edge_spacing, edge_halfwidth, 1.25, coarse)
     lo, hi = edge[0], edge[-1]
     bulk = bulk[(bulk < lo) | (bulk > hi)]
-    pole = np.geomspace(1e-3 * prob.eps**2, bulk[1], pole_nodes + 1)[:-1] if pole_nodes else np.empty(0)
+    pole = np.geomspace(POLE_START, bulk[1], pole_nodes + 1)[:-1] if pole_nodes else np.empty(0)
     a = np.concatenate([bulk, edge, pole])
     a = np.unique(a[(a >= 0.0) & (a <= d.a_max)])
-    return _drop_close(a, 1e-12 * d.a_max)
+    return _drop_close(a)
 
 
 def paper_mesh(prob: Problem, n: int = 2001) -> np.ndarray:
@@ -57,11 +61,12 @@ def check_points(prob: Problem, nodes: np.ndarray, per_interval: int = 3) -> np.
     t = (np.arange(1, per_interval + 1) / (per_interval + 1))[:, None]
     inner = (nodes[:-1] + t * np.diff(nodes)).ravel()
     edge = d.a0 + np.arange(-12.0, 12.0 + 1e-9, 0.05) / d.g
-    pole = np.geomspace(prob.eps**2, max(nodes[1], 2 * prob.eps**2), 40)
+    pole = np.geomspace(POLE_START, max(nodes[1], 2 * POLE_START), 40)
     pts = np.concatenate([inner, edge, pole])
     return np.unique(pts[(pts > 0.0) & (pts < d.a_max)])
 
 
-def _drop_close(a: np.ndarray, tol: float) -> np.ndarray:
-    keep = np.concatenate([[True], np.diff(a) > tol])
+def _drop_close(a: np.ndarray) -> np.ndarray:
+    """Drop nodes closer than round-off to their left neighbour (relative, so pole nodes survive)."""
+    keep = np.concatenate([[True], np.diff(a) > 1e-12 * a[1:]])
     return a[keep]

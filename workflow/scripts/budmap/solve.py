@@ -100,7 +100,7 @@ def solve_shape(
             raise _Timeout
         return helfrich.rhs(prob, x, y)
 
-    max_nodes = int(min(preset.max_nodes, max(preset.node_growth * a.size, 2000)))
+    max_nodes = int(min(preset.max_nodes, preset.node_growth * a.size + 200))
     kwargs = dict(tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
     if preset.analytic_jacobian:
         kwargs.update(fun_jac=partial(helfrich.jac, prob), bc_jac=partial(helfrich.bc_jac, prob))

@@ -114,12 +114,13 @@ def label_grid(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 
 def boundary_band(converged: np.ndarray, omega: np.ndarray, steps: int) -> np.ndarray:
-    """Converged points within `steps` grid steps (c0 or tension, square neighbourhood) of a
-    converged point of the other label: the band next to the solver's boundary."""
+    """Converged points within `steps` c0 steps, at the same tension, of a converged point of the
+    other label: the band next to the solver's boundary. (Along c0 only: tensions are coarser,
+    and a boundary that rises with tension would otherwise widen the band.)"""
     if steps < 1:
         raise ValueError(f"band steps must be >= 1, got {steps!r}")
     hill = converged & ~omega
-    structure = np.ones((2 * steps + 1, 2 * steps + 1), dtype=bool)
+    structure = np.ones((1, 2 * steps + 1), dtype=bool)  # grids are (tension, c0)
     near_omega = binary_dilation(omega, structure=structure)
     near_hill = binary_dilation(hill, structure=structure)
     return (hill & near_omega) | (omega & near_hill)

@@ -133,18 +133,11 @@ def fit(
     score_validation(model) returns the monitored validation figure (AUPRC or loss) with the model
     already in eval mode; it is called once per epoch.
     """
+    # Determinism on the CPU comes from the seeds and a fixed thread count: the kernels used
+    # here (linear, activations, dropout from the seeded generator, Adam) are deterministic there.
+    # (torch.use_deterministic_algorithms adds nothing for them and costs a 3 s import.)
     torch.set_num_threads(int(threads))
     torch.manual_seed(seed)
-    deterministic_before = torch.are_deterministic_algorithms_enabled()
-    if device.type == "cpu":
-        torch.use_deterministic_algorithms(True)
-    try:
-        return _fit(model, x_train, y_train, score_validation, settings, seed, device, loss_fn, higher_is_better, threads)
-    finally:
-        torch.use_deterministic_algorithms(deterministic_before)
-
-
-def _fit(model, x_train, y_train, score_validation, settings, seed, device, loss_fn, higher_is_better, threads):
     started = time.perf_counter()
     model.to(device)
     x = torch.as_tensor(x_train, dtype=torch.float32, device=device)

@@ -8,6 +8,7 @@ from typing import Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.patches import Rectangle
 from sklearn.metrics import ConfusionMatrixDisplay, PrecisionRecallDisplay
 
 from budmap.config import Scene
@@ -81,6 +82,7 @@ def plot_model_phase_map(
         if proba.min() < threshold <= proba.max():
             ax.contourf(tension, c0, proba, levels=[threshold, 1.0], colors="none", hatches=["//"])
             ax.contour(tension, c0, proba, levels=[threshold], colors="k", linewidths=1.5)
+        _training_box(ax, classifier, radius, fourth, fourth_value)
         ax.plot([], [], color="k", label=f"boundary p = {threshold:g}")
         ax.fill([], [], facecolor="none", hatch="//", edgecolor="k", label="predicted omega")
         ax.legend(loc="upper left", fontsize=8)
@@ -131,3 +133,23 @@ def _score_histogram(ax, y_true, y_score, threshold):
     ax.set_ylabel("test rows")
     ax.set_title("F) predicted probability by true class, test split", fontsize=10)
     ax.legend(fontsize=8)
+
+
+def _training_box(ax, classifier, radius_nm, fourth, fourth_value):
+    """Outline the classifier's training ranges in c0 x tension; outside it the map extrapolates.
+    The outline is dotted when this panel's radius or fourth value lies outside them as well."""
+    ranges = getattr(classifier, "training_ranges", None)
+    if not ranges or "c0_per_nm" not in ranges or "tension_pN_per_nm" not in ranges:
+        return
+    (c_lo, c_hi), (t_lo, t_hi) = ranges["c0_per_nm"], ranges["tension_pN_per_nm"]
+    inside = all(
+        lo <= value <= hi
+        for name, value in (("radius_nm", radius_nm), (fourth, fourth_value))
+        if name in ranges and value is not None
+        for lo, hi in [ranges[name]]
+    )
+    ax.add_patch(
+        Rectangle((t_lo, c_lo), t_hi - t_lo, c_hi - c_lo, fill=False, edgecolor="0.2", lw=1.2,
+                  ls="--" if inside else ":", label="training range" + ("" if inside else " (radius/4th outside)"))
+    )
+

@@ -35,13 +35,13 @@ def plot_truth_slice(
     # cells: x = tension, y = c0 (grids are (tension, c0), so transpose)
     ax.pcolormesh(tensions, c0, codes.T, cmap=ListedColormap(LABEL_COLOURS), vmin=-0.5, vmax=2.5, shading="nearest")
     band = boundary_band(converged, omega, band_steps)
-    if band.any():
-        ax.contour(tensions, c0, band.T.astype(float), levels=[0.5], colors="0.4", linewidths=0.6, linestyles=":")
+    ti, ci = np.nonzero(band)
+    ax.scatter(tensions[ti], c0[ci], marker=".", s=8, color="0.25", zorder=2)
     handles = [
         Patch(facecolor=LABEL_COLOURS[2], label=f"solver: omega ({omega.sum()})"),
         Patch(facecolor=LABEL_COLOURS[1], label=f"solver: hill ({(converged & ~omega).sum()})"),
         Patch(facecolor=LABEL_COLOURS[0], label=f"solver: failed ({(~converged).sum()})"),
-        plt.Line2D([], [], color="0.4", ls=":", label=f"band: ±{band_steps} grid steps of the boundary ({band.sum()} points)"),
+        plt.Line2D([], [], color="0.25", marker=".", ls="none", label=f"band: within {band_steps} c0 step(s) of the boundary ({band.sum()} points)"),
     ]
     for k, (name, proba) in enumerate(probabilities.items()):
         grid = to_grid(slice_frame, np.asarray(proba, dtype=float))

@@ -1,0 +1,106 @@
+"""Training presets side by side: wall time and scores per model, preset and torch thread count.
+
+    OMP_NUM_THREADS=1 python benchmarks/training.py results/pressure/dataset.parquet
+    python benchmarks/training.py DATASET --presets default paper --threads 1 2 --max-epochs 20
+
+Features come from the dataset's provenance (its scene's varied parameters); --features
+overrides them. --max-epochs caps every network's epochs (to time the paper preset's epochs
+without its hour-long runs): capped rows say so, and their s/epoch is the figure to extrapolate.
+Scores are on the test split. Output: a table on stdout, and --out CSV if given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from budmap.config import Scene  # noqa: E402
+from budmap.dataset import read_dataset, read_provenance  # noqa: E402
+from budmap.models.train import preset_settings, train_classifier, train_regressor  # noqa: E402
+
+
+def _features(path: Path, override: list[str] | None) -> list[str]:
+    if override:
+        return override
+    try:
+        return list(Scene.from_dict(read_provenance(path)["scene"]).features)
+    except (KeyError, ValueError) as err:
+        raise SystemExit(f"{path}: no scene provenance to take features from ({err}); pass --features") from None
+
+
+def _capped(training: dict, preset: str, max_epochs: int | None) -> dict:
+    training = copy.deepcopy(training)
+    if max_epochs is not None:
+        p = training["presets"][preset]
+        for net in [p["nn_classifier"], *p["regressors"].values()]:
+            net["max_epochs"] = min(net["max_epochs"], max_epochs)
+    return training
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("--config", type=Path, default=ROOT / "config" / "config.yaml")
+    parser.add_argument("--presets", nargs="+", default=["default", "paper"])
+    parser.add_argument("--models", nargs="+", default=None, help="xgb nn_classifier regressor_<name> ... (default: all of each preset)")
+    parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--max-epochs", type=int, default=None)
+    parser.add_argument("--features", nargs="+", default=None)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if not args.dataset.exists():
+        raise SystemExit(f"no dataset at {args.dataset}")
+    training = yaml.safe_load(args.config.read_text())["training"]
+    frame = read_dataset(args.dataset)
+    features = _features(args.dataset, args.features)
+    rows = []
+    for preset in args.presets:
+        settings = preset_settings(training, preset)
+        models = args.models or ["xgb", "nn_classifier", *(f"regressor_{v}" for v in settings["regressors"])]
+        cfg = _capped(training, preset, args.max_epochs)
+        for model in models:
+            for threads in args.threads:
+                started = time.perf_counter()
+                if model.startswith("regressor_"):
+                    _, s = train_regressor(frame, features, model.removeprefix("regressor_"), cfg, threads, preset)
+                    test = s["test"]["all"]
+                    score = {"test_mae_nm": test["mae_nm"], "test_normalised_error": test["normalised_error"]}
+                    score |= {"test_normalised_omega": s["test"]["omega"]["normalised_error"]}
+                else:
+                    _, s = train_classifier(frame, features, model, cfg, threads, preset)
+                    score = {"test_auprc": (s["test"] or {}).get("auprc"), "test_ap": (s["test"] or {}).get("average_precision")}
+                fit = s["fit"]
+                epochs = fit.get("epochs")
+                rows.append(
+                    {
+                        "preset": preset,
+                        "model": model,
+                        "threads": threads,
+                        "seconds": round(time.perf_counter() - started, 2),
+                        "epochs": epochs,
+                        "capped": bool(args.max_epochs is not None and epochs == args.max_epochs),
+                        "s_per_epoch": round(fit["seconds"] / epochs, 4) if epochs else None,
+                        **score,
+                    }
+                )
+                print(pd.DataFrame(rows[-1:]).to_string(index=False, header=len(rows) == 1), flush=True)
+    table = pd.DataFrame(rows)
+    print()
+    print(table.to_string(index=False))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(args.out, index=False)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

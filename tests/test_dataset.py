@@ -1,0 +1,160 @@
+"""The dataset schema, atomic writes, the merge's checks and the split by combination."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from workflow_helpers import ROOT, comparable
+
+from budmap import dataset
+from budmap.dataset import (
+    PHYSICAL_COLUMNS,
+    PROFILE_POINTS,
+    SCHEMA,
+    SHARD_SCHEMA,
+    assign_splits,
+    merge_shards,
+    records_to_table,
+    write_parquet_atomic,
+)
+from budmap.sampling import shard_of
+
+SPLIT = {"train": 0.8, "validation": 0.1, "test": 0.1, "seed": 23}
+N_STEPS = 4
+
+
+def _samples(n: int, combos_per_shard: int) -> pd.DataFrame:
+    frame = pd.DataFrame({"combo_id": np.arange(n), "paper_index": pd.array([None] * n, dtype="Int64")})
+    frame["shard"] = shard_of(n, combos_per_shard)
+    for i, name in enumerate(PHYSICAL_COLUMNS):
+        frame[name] = 1.0 + i + 0.01 * np.arange(n)
+    return frame
+
+
+def _row(combo: pd.Series, step: int, branch_id: int = 0) -> dict:
+    converged = step < 3
+    row = {name: float(combo[name]) for name in PHYSICAL_COLUMNS}
+    row.update(
+        scene="s", combo_id=int(combo.combo_id), paper_index=None, shard=int(combo.shard), step=step,
+        branch_id=branch_id, primary=branch_id == 0, bvp_converged=converged, c0_per_nm=0.01 * step,
+        status="converged" if converged else "max_nodes", message="", converged=converged,
+        label=("omega" if step == 2 else "hill") if converged else None,
+        omega=(step == 2) if converged else None, max_psi_deg=30.0 * step, neck_radius_nm=math.nan,
+        height_nm=float(step), energy_pN_nm=1.0, r_nm=list(np.linspace(0, 3, PROFILE_POINTS)),
+        z_nm=list(np.zeros(PROFILE_POINTS)), n_nodes=100, residual=1e-4, seconds=0.1,
+    )
+    return row
+
+
+def _write_shards(tmp_path, samples: pd.DataFrame, extra_branch: bool = False) -> list:
+    paths = []
+    for shard, combos in samples.groupby("shard"):
+        rows = [_row(c, step) for _, c in combos.iterrows() for step in range(N_STEPS)]
+        if extra_branch:
+            rows.append(_row(combos.iloc[0], 1, branch_id=1))
+        path = tmp_path / f"{shard}.parquet"
+        write_parquet_atomic(records_to_table(rows), path)
+        paths.append(path)
+    return paths
+
+
+def test_shard_schema_is_schema_without_split():
+    assert SHARD_SCHEMA.names == [n for n in SCHEMA.names if n != "split"]
+    assert SCHEMA.field("r_nm").type.list_size == PROFILE_POINTS
+
+
+def test_schema_matches_the_solver_records():
+    from budmap.records import RECORD_COLUMNS
+
+    assert set(SHARD_SCHEMA.names) - set(RECORD_COLUMNS) == {"scene", "combo_id", "paper_index", "shard"}
+    assert set(RECORD_COLUMNS) <= set(SHARD_SCHEMA.names)
+
+
+def test_records_must_match_the_schema():
+    row = _row(_samples(1, 1).iloc[0], 0)
+    del row["energy_pN_nm"]
+    with pytest.raises(ValueError, match="energy_pN_nm"):
+        records_to_table([row])
+
+
+def test_merge_sorts_checks_and_splits(tmp_path):
+    samples = _samples(10, 3)
+    paths = _write_shards(tmp_path, samples, extra_branch=True)
+    merged = merge_shards(paths, samples, N_STEPS, SPLIT)
+    assert merged.schema.equals(SCHEMA)
+    assert merged.num_rows == 10 * N_STEPS + len(paths)
+    again = merge_shards(paths[::-1], samples, N_STEPS, SPLIT)  # job order must not matter
+    pd.testing.assert_frame_equal(comparable(merged.to_pandas()), comparable(again.to_pandas()))
+    frame = merged.to_pandas()
+    assert frame[["combo_id", "step", "branch_id"]].equals(
+        frame[["combo_id", "step", "branch_id"]].sort_values(["combo_id", "step", "branch_id"]).reset_index(drop=True)
+    )
+    assert (frame.groupby("combo_id")["split"].nunique() == 1).all()
+
+
+def test_merge_finds_a_missing_combination(tmp_path):
+    samples = _samples(6, 3)
+    paths = _write_shards(tmp_path, samples)
+    with pytest.raises(ValueError, match="missing"):
+        merge_shards(paths[:1], samples, N_STEPS, SPLIT)
+
+
+def test_merge_finds_a_missing_step(tmp_path):
+    samples = _samples(2, 2)
+    rows = [_row(c, step) for _, c in samples.iterrows() for step in range(N_STEPS) if (c.combo_id, step) != (1, 2)]
+    write_parquet_atomic(records_to_table(rows), tmp_path / "0.parquet")
+    with pytest.raises(ValueError, match=r"step 0\.\.3: \[1\]"):
+        merge_shards([tmp_path / "0.parquet"], samples, N_STEPS, SPLIT)
+
+
+def test_merge_finds_a_combination_in_the_wrong_shard(tmp_path):
+    samples = _samples(4, 2)
+    paths = _write_shards(tmp_path, samples)
+    moved = samples.assign(shard=[0, 1, 1, 1])
+    with pytest.raises(ValueError, match="the sample assigns"):
+        merge_shards(paths, moved, N_STEPS, SPLIT)
+
+
+def test_merge_checks_the_schema(tmp_path):
+    samples = _samples(2, 2)
+    paths = _write_shards(tmp_path, samples)
+    table = pq.read_table(paths[0])
+    pq.write_table(table.drop_columns(["residual"]), paths[0])
+    with pytest.raises(ValueError, match="residual"):
+        merge_shards(paths, samples, N_STEPS, SPLIT)
+
+
+def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
+    table = records_to_table([_row(_samples(1, 1).iloc[0], 0)])
+
+    def half_then_fail(table, where):
+        open(where, "wb").write(b"PAR1 half a file")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(dataset.pq, "write_table", half_then_fail)
+    with pytest.raises(OSError):
+        write_parquet_atomic(table, tmp_path / "0.parquet")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_split_is_by_combination_seeded_and_follows_fractions():
+    ids = range(445)
+    first, again = assign_splits(ids, SPLIT, 23), assign_splits(ids, SPLIT, 23)
+    assert first == again and set(first) == set(ids)
+    counts = pd.Series(first).value_counts()
+    assert counts["train"] == 356 and {counts["validation"], counts["test"]} == {44, 45}
+    assert assign_splits(ids, SPLIT, 24) != first
+    assert sorted(pd.Series(assign_splits(range(3), SPLIT, 23)).value_counts()) == [1, 1, 1]
+    no_test = assign_splits(range(10), {"train": 0.9, "validation": 0.1, "test": 0.0}, 1)
+    assert "test" not in no_test.values()
+
+
+def test_provenance_holds_the_preset_settings_and_versions():
+    info = dataset.provenance({"name": "s"}, "fast", SPLIT, ROOT)
+    assert info["solver"]["preset"] == "fast" and info["solver"]["settings"]["name"] == "fast"
+    assert info["versions"]["pyarrow"] and set(info["git"]) == {"commit", "dirty"}

@@ -1,0 +1,293 @@
+"""Figures render (non-empty, not blank) from synthetic inputs; the truth-slice agreement is right;
+the smoke run renders every figure and the report names each one."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from synthetic_dataset import omega_threshold_per_nm, synthetic_dataset  # noqa: E402
+
+from budmap import truth  # noqa: E402
+from budmap.config import Scene  # noqa: E402
+from budmap.models.features import FeatureScaler  # noqa: E402
+from budmap.plots.common import save  # noqa: E402
+from budmap.plots.data_phase_map import plot_data_phase_map  # noqa: E402
+from budmap.plots.example_shapes import neck_index, pick_examples, plot_example_shapes  # noqa: E402
+from budmap.plots.model_phase_map import plane_frame, plot_model_phase_map  # noqa: E402
+from budmap.plots.regression_errors import plot_regression_errors  # noqa: E402
+from budmap.plots.speed_accuracy import plot_speed_accuracy, read_benchmark  # noqa: E402
+from budmap.plots.truth_slice import plot_truth_slice  # noqa: E402
+
+FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
+AT = {"radius_nm": 96.25, "pressure_pN_per_nm2": 1.5e-4}
+SCENE = Scene.from_dict(
+    {
+        "name": "pressure",
+        "description": "synthetic",
+        "vary": {
+            "tension_pN_per_nm": {"min": 0.003, "max": 0.15, "steps": 30},
+            "radius_nm": {"min": 25.0, "max": 500.0, "steps": 41},
+            "pressure_pN_per_nm2": {"min": 0.0, "max": 3.0e-4, "steps": 30},
+        },
+        "fixed": {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0},
+        "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 25},
+        "sampling": {},
+    }
+)
+
+
+class ThresholdClassifier:
+    """The synthetic dataset's own rule as a logistic score (the model contract: name, features,
+    predict_proba on physical columns); `shift_per_nm` moves its boundary away from the truth."""
+
+    features = FEATURES
+
+    def __init__(self, name: str, shift_per_nm: float = 0.0):
+        self.name, self.shift = name, shift_per_nm
+        self.training_ranges = {"c0_per_nm": (0.0, 0.07), "tension_pN_per_nm": (0.003, 0.15), "radius_nm": (25.0, 500.0)}
+
+    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
+        thr = omega_threshold_per_nm(frame["tension_pN_per_nm"], frame["radius_nm"], frame["pressure_pN_per_nm2"])
+        return 1.0 / (1.0 + np.exp(-2000.0 * (frame["c0_per_nm"].to_numpy() - np.asarray(thr) - self.shift)))
+
+
+class NoisyRegressor:
+    """The true profile plus noise (contract: name, features, scaler, predict_profiles)."""
+
+    name = "regressor_noisy"
+    features = FEATURES
+
+    def __init__(self, frame: pd.DataFrame):
+        train = frame[frame["converged"].astype(bool) & (frame["split"] == "train")]
+        self.scaler = FeatureScaler.fit(train, FEATURES)
+
+    def predict_profiles(self, frame: pd.DataFrame):
+        rng = np.random.default_rng(1)
+        r, z = (np.stack(frame[c].to_numpy()) for c in ("r_nm", "z_nm"))
+        return r + rng.normal(0, 2.0, r.shape), z + rng.normal(0, 2.0, z.shape)
+
+
+def assert_not_blank(png: Path) -> None:
+    """Non-empty, and its pixels vary (a blank or single-colour canvas has zero variance)."""
+    assert png.stat().st_size > 5_000, f"{png} is only {png.stat().st_size} bytes"
+    pixels = mpimg.imread(png)
+    assert pixels.ndim == 3 and min(pixels.shape[:2]) > 200, f"{png}: shape {pixels.shape}"
+    assert pixels[..., :3].std() > 0.05, f"{png} looks blank (pixel std {pixels[..., :3].std():.4f})"
+
+
+@pytest.fixture(scope="module")
+def frame():
+    return synthetic_dataset(n_combos=40, n_c0=25, seed=3)
+
+
+def slice_frame(scene=SCENE, tension_steps=12) -> pd.DataFrame:
+    """A synthetic slice in the solver's record layout: omega above the synthetic threshold,
+    failures past threshold + 0.02 (as a continuation that stops), rows shuffled."""
+    rows = []
+    for i, t in enumerate(truth.slice_tensions(scene, tension_steps)):
+        thr = omega_threshold_per_nm(t, AT["radius_nm"], AT["pressure_pN_per_nm2"])
+        for step, c0 in enumerate(scene.c0_per_nm.grid()):
+            converged = bool(c0 < thr + 0.02)
+            label = ("omega" if c0 > thr else "hill") if converged else None
+            rows.append({"combo_id": i, "step": step, "c0_per_nm": c0, "tension_pN_per_nm": t, **AT,
+                         **scene.fixed, "converged": converged, "label": label})
+    return pd.DataFrame(rows).sample(frac=1.0, random_state=0).reset_index(drop=True)
+
+
+def render(fig, tmp_path: Path, name: str) -> Path:
+    png, pdf = tmp_path / f"{name}.png", tmp_path / f"{name}.pdf"
+    save(fig, png, pdf)
+    assert pdf.stat().st_size > 1_000
+    assert_not_blank(png)
+    return png
+
+
+def test_data_phase_map_renders(frame, tmp_path):
+    render(plot_data_phase_map(frame, SCENE, "pressure"), tmp_path, "data")
+
+
+def test_data_phase_map_rejects_bad_bins(frame):
+    with pytest.raises(ValueError, match="radius_bins"):
+        plot_data_phase_map(frame, SCENE, "pressure", radius_bins=(0.0, 0.5, 0.3, 1.0))
+
+
+def test_model_phase_map_renders(frame, tmp_path):
+    fig = plot_model_phase_map(ThresholdClassifier("threshold"), frame, SCENE, "pressure", fourth_value=1.5e-4, points=30)
+    render(fig, tmp_path, "model")
+
+
+def test_model_phase_map_without_test_rows_still_renders(frame, tmp_path):
+    fig = plot_model_phase_map(
+        ThresholdClassifier("threshold"), frame[frame["split"] != "test"], SCENE, "pressure", fourth_value=1.5e-4, points=20
+    )
+    render(fig, tmp_path, "model_no_test")
+
+
+def test_plane_frame_holds_the_fixed_values():
+    grid = plane_frame(SCENE, 100.0, 2e-4, points=7)
+    assert len(grid) == 49
+    assert (grid["radius_nm"] == 100.0).all() and (grid["pressure_pN_per_nm2"] == 2e-4).all()
+    assert (grid["rigidity_ratio"] == 1.0).all()
+    assert grid["c0_per_nm"].min() == 0.0 and grid["c0_per_nm"].max() == pytest.approx(0.07)
+    with pytest.raises(ValueError, match="pressure_pN_per_nm2"):
+        plane_frame(SCENE, 100.0, None, points=7)
+
+
+def test_regression_errors_render(frame, tmp_path):
+    render(plot_regression_errors(NoisyRegressor(frame), frame, "pressure", flat_height_nm=0.01), tmp_path, "reg")
+
+
+def test_example_shapes_render_and_mark_the_neck(frame, tmp_path):
+    hill, omega = pick_examples(frame)
+    assert hill["label"] == "hill" and omega["label"] == "omega"
+    assert hill["combo_id"] == omega["combo_id"] and hill["step"] == omega["step"] - 1
+    render(plot_example_shapes(frame, "pressure", list(SCENE.vary)), tmp_path, "shapes")
+
+
+def test_neck_index_finds_the_narrowest_point_past_the_widest():
+    t = np.linspace(0, 0.85 * np.pi, 30)
+    r = np.concatenate([np.sin(t) * 10, np.linspace(np.sin(t[-1]) * 10, 60, 20)])
+    i = neck_index(r, neck_radius_nm=float(np.sin(t[-1]) * 10))
+    assert i in (29, 30) and r[i] < 5
+
+
+def test_example_shapes_without_omega_say_so(frame, tmp_path):
+    hills = frame[~frame["omega"].fillna(False).astype(bool)]
+    assert pick_examples(hills)[1] is None
+    render(plot_example_shapes(hills, "pressure", list(SCENE.vary)), tmp_path, "shapes_no_omega")
+
+
+def test_truth_slice_agreement_and_band():
+    sl = slice_frame()
+    perfect = truth.agreement(sl, ThresholdClassifier("exact").predict_proba(sl), 0.5, 2)
+    shifted = truth.agreement(sl, ThresholdClassifier("shifted", 0.006).predict_proba(sl), 0.5, 2)
+    _, _, converged, omega = truth.label_grid(sl)
+    assert perfect["n_points"] == 12 * 25 and perfect["n_converged"] == converged.sum() < 12 * 25
+    assert perfect["overall"] == 1.0 and perfect["band"] == 1.0
+    assert perfect["n_band"] > 0
+    # a boundary shifted by about two c0 steps errs only near the boundary: the band sees it more
+    assert shifted["overall"] < 1.0 and shifted["band"] < shifted["overall"]
+    always_hill = truth.agreement(sl, np.zeros(len(sl)), 0.5, 2)
+    assert always_hill["overall"] == pytest.approx(1 - omega.sum() / converged.sum())
+
+
+def test_boundary_band_by_hand():
+    converged = np.ones((1, 8), dtype=bool)
+    converged[0, 7] = False
+    omega = np.array([[0, 0, 0, 0, 1, 1, 1, 0]], dtype=bool)
+    band = truth.boundary_band(converged, omega, steps=1)
+    assert band.tolist() == [[False, False, False, True, True, False, False, False]]
+    band2 = truth.boundary_band(converged, omega, steps=2)
+    assert np.flatnonzero(band2[0]).tolist() == [2, 3, 4, 5]
+    # along c0 only: a neighbouring tension's omega does not put a hill in the band
+    two = np.array([[0, 0, 0, 1], [0, 0, 0, 0]], dtype=bool)
+    band3 = truth.boundary_band(np.ones((2, 4), dtype=bool), two, steps=1)
+    assert band3.tolist() == [[False, False, True, True], [False, False, False, False]]
+
+
+def test_truth_slice_plot_renders(tmp_path):
+    sl = slice_frame()
+    classifiers = [ThresholdClassifier("xgb"), ThresholdClassifier("nn_classifier", 0.004)]
+    proba = {c.name: c.predict_proba(sl) for c in classifiers}
+    agree = {name: truth.agreement(sl, p, 0.5, 2) for name, p in proba.items()}
+    render(plot_truth_slice(sl, proba, agree, AT, "pressure", 0.5, 2, "balanced"), tmp_path, "truth")
+
+
+@pytest.mark.parametrize(
+    "fixed, match",
+    [
+        ({"radius_nm": 96.25}, "must fix exactly"),
+        ({"radius_nm": 96.25, "pressure_pN_per_nm2": 1.0}, "pressure_pN_per_nm2 = 1.0 lies outside"),
+        ({"radius_nm": 5.0, "pressure_pN_per_nm2": 1e-4}, "radius_nm = 5.0 lies outside"),
+    ],
+)
+def test_bad_slice_settings_are_named(fixed, match):
+    with pytest.raises(ValueError, match=match):
+        truth.check_slice(SCENE, fixed)
+
+
+def test_speed_accuracy_renders_and_checks_its_table(tmp_path):
+    table = pd.DataFrame(
+        {
+            "preset": ["fast", "balanced", "reference"],
+            "seconds_per_step": [0.02, 0.08, 0.9],
+            "max_error_nm": [4.0, 0.6, 0.0],
+            "median_error_nm": [0.9, 0.1, 0.0],
+            "label_agreement": [0.98, 0.998, 1.0],
+            "fraction_converged": [0.9, 0.95, 0.97],
+        }
+    )
+    path = tmp_path / "solver.csv"
+    table.to_csv(path, index=False)
+    render(plot_speed_accuracy(read_benchmark(path), "balanced"), tmp_path, "speed")
+    with pytest.raises(ValueError, match="default preset 'paper'"):
+        plot_speed_accuracy(table, "paper")
+    table.drop(columns=["max_error_nm"]).to_csv(path, index=False)
+    with pytest.raises(ValueError, match="max_error_nm"):
+        read_benchmark(path)
+
+
+# --- the smoke run: every figure and the report ------------------------------------------------
+
+SMOKE_FIGURES = [
+    f"results/{scene}/figures/{name}.png"
+    for scene in ("pressure", "rigidity")
+    for name in (
+        "data_phase_map",
+        "example_shapes",
+        "truth_slice",
+        "model_phase_map_xgb",
+        "model_phase_map_nn_classifier",
+        "regression_errors_paper",
+        "regression_errors_scaled",
+    )
+]
+
+
+@pytest.fixture(scope="module")
+def smoke_report(tmp_path_factory):
+    from workflow_helpers import copy_repo, snakemake
+
+    repo = copy_repo(tmp_path_factory.mktemp("smoke_figures"))
+    done = snakemake(repo, "-j2", "--configfile", "config/smoke.yaml")
+    assert done.returncode == 0, done.stderr[-5000:]
+    report = snakemake(repo, "--configfile", "config/smoke.yaml", "--report", "results/report.html")
+    assert report.returncode == 0, report.stderr[-5000:]
+    return repo
+
+
+@pytest.mark.workflow
+@pytest.mark.parametrize("figure", SMOKE_FIGURES)
+def test_smoke_renders_each_figure(smoke_report, figure):
+    png = smoke_report / figure
+    assert_not_blank(png)
+    assert png.with_suffix(".pdf").stat().st_size > 1_000
+
+
+@pytest.mark.workflow
+def test_smoke_report_names_each_figure(smoke_report):
+    html = (smoke_report / "results" / "report.html").read_text(errors="replace")
+    assert len(html) > 50_000
+    for figure in SMOKE_FIGURES:
+        assert Path(figure).name in html, f"report does not name {figure}"
+
+
+@pytest.mark.workflow
+@pytest.mark.parametrize("scene", ["pressure", "rigidity"])
+def test_smoke_writes_the_agreement(smoke_report, scene):
+    out = json.loads((smoke_report / f"results/{scene}/metrics/truth_slice_agreement.json").read_text())
+    assert set(out["classifiers"]) == {"xgb", "nn_classifier"}
+    for scores in out["classifiers"].values():
+        assert scores["n_points"] == 4 * 10  # config/smoke.yaml: 4 tensions x 10 c0 steps
+        assert scores["overall"] is None or 0.0 <= scores["overall"] <= 1.0

@@ -1,0 +1,286 @@
+"""Physics of the shape solver: exact and analytic limits, invariants, convergence, extremes."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_trapezoid
+from scipy.special import i0, i1, k0, k1
+
+from budmap import helfrich
+from budmap.continuation import _problem, polish, sweep, trace
+from budmap.helfrich import PSI, LAM, X, Y, Problem, flat_state
+from budmap.mesh import graded_mesh
+from budmap.params import R0_NM, MembraneParams
+from budmap.presets import PRESETS, get_preset
+from budmap.shapes import dense_samples, profile_distance_nm
+from budmap.solve import Status, solve_shape
+
+
+def direct(params: MembraneParams, preset="accurate"):
+    """One shape solved from the flat guess on the preset's graded mesh."""
+    pre = get_preset(preset)
+    prob = Problem(params.dimensionless(), eps=pre.eps)
+    a = graded_mesh(prob, pre.n_bulk, pre.edge_spacing, pre.edge_halfwidth, pre.pole_nodes)
+    return prob, solve_shape(prob, a, flat_state(prob, a), pre)
+
+
+def test_jacobian_matches_finite_differences():
+    """fun_jac is the exact derivative of rhs, every physics term switched on."""
+    params = MembraneParams(radius_nm=100, tension_pN_per_nm=0.02, pressure_pN_per_nm2=1e-4,
+                            rigidity_ratio=0.5, c0_per_nm=0.03, gaussian_modulus_step=0.3)
+    prob = Problem(params.dimensionless())
+    a = np.linspace(prob.d.a0 - 0.2, prob.d.a0 + 0.2, 9)
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(6, a.size))
+    u[X] = np.abs(u[X]) + 0.5
+    J = helfrich.jac(prob, a, u)
+    for k in range(6):
+        du = np.zeros_like(u)
+        du[k] = 1e-7
+        fd = (helfrich.rhs(prob, a, u + du) - helfrich.rhs(prob, a, u - du)) / 2e-7
+        np.testing.assert_allclose(J[:, k], fd, rtol=1e-5, atol=1e-5)
+
+
+def test_zero_terms_cost_nothing():
+    """Without pressure, rigidity step or Gaussian step those terms are switched off, not multiplied by zero."""
+    prob = Problem(MembraneParams(radius_nm=50, tension_pN_per_nm=0.02, c0_per_nm=0.01).dimensionless())
+    assert not (prob.has_pressure or prob.has_rigidity_step or prob.has_gaussian_step)
+    pr = helfrich.profiles(prob, np.linspace(0, 10, 5))
+    assert np.isscalar(pr.b) and np.isscalar(pr.p) and np.isscalar(pr.dkg)
+
+
+def test_flat_membrane_is_exact():
+    """c0 = 0 and no pressure: exact solution y = psi = h = L = 0, lam = lam0, x = sqrt(eps^2 + 2a)."""
+    params = MembraneParams(radius_nm=120, tension_pN_per_nm=0.05)
+    prob, res = direct(params, "balanced")
+    assert res.converged
+    assert np.max(np.abs(res.u[Y])) == 0.0
+    assert np.max(np.abs(res.u[PSI])) == 0.0
+    np.testing.assert_allclose(res.u[LAM], prob.d.lam, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        MembraneParams(radius_nm=50, tension_pN_per_nm=0.02, c0_per_nm=0.014),
+        MembraneParams(radius_nm=150, tension_pN_per_nm=0.01, rigidity_ratio=0.4, c0_per_nm=0.012),
+        MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.0385, pressure_pN_per_nm2=6.2e-5, c0_per_nm=0.02),
+    ],
+    ids=["hill", "rigidity", "pressure"],
+)
+def test_force_balance_first_integral(params):
+    """G(a) = b L cos(psi) + x sin(psi) [b (h - c)(h - sin(psi)/x + c) - lam] obeys dG/da = p cos(psi).
+
+    So G(a) - int_0^a p cos(psi) da = 0 along a solution; it is checked on dense points, to a
+    tolerance of 20 x the solver tolerance relative to the largest term of G.
+    """
+    pre = get_preset("accurate")
+    rec_res = [(r, x) for r, x in trace(params, np.linspace(0, params.c0_per_nm, 15), pre)]
+    rec, res = rec_res[-1]
+    assert res is not None and res.converged, rec["message"]
+    prob = _problem(params, params.c0_per_nm, pre)
+    a, u = dense_samples(prob, res.sol, res.a)
+    G = helfrich.force_balance(prob, a, u)
+    pr = helfrich.profiles(prob, a)
+    work = cumulative_trapezoid(np.broadcast_to(pr.p, a.shape) * np.cos(u[PSI]), a, initial=0.0)
+    scale = np.max(np.abs(u[X] * np.sin(u[PSI]) * u[LAM])) + 1e-12
+    assert np.max(np.abs(G - work)) <= 20 * pre.tol * scale
+
+
+def test_force_balance_on_an_omega_bud():
+    """The first integral also holds on a large omega bud (max psi > 120 deg)."""
+    params = MembraneParams(radius_nm=25, tension_pN_per_nm=0.003)
+    pre = get_preset("accurate")
+    traced = trace(params, np.linspace(0, 0.036, 50), pre)
+    rec, res = [t for t in traced if t[0]["converged"]][-1]
+    assert rec["max_psi_deg"] > 120, rec
+    prob = _problem(params, rec["c0_per_nm"], pre)
+    a, u = dense_samples(prob, res.sol, res.a)
+    G = helfrich.force_balance(prob, a, u)
+    scale = np.max(np.abs(u[X] * np.sin(u[PSI]) * u[LAM])) + np.max(np.abs(u[LAM]))
+    assert np.max(np.abs(G)) <= 20 * pre.tol * scale
+
+
+def monge_height_nm(params: MembraneParams, r_nm: np.ndarray) -> np.ndarray:
+    """Linearised (Monge gauge) height z(r) of a clamped disc with a curved, pressurised patch.
+
+    Small slopes: h = (1/2) lap z, dA = (1 + |grad z|^2 / 2) dA0, and the shape equation
+    linearises (with ' = d/dr, lengths in R0) to
+
+        (1/2) lap^2 z - lam lap z = p [r < R],   lap = d^2/dr^2 + (1/r) d/dr,
+
+    with R = 2 r_patch / R0 the patch's projected radius (patch area 4 pi r_patch^2 = pi R^2)
+    and the clamp at Rmax = 3 R. With w = lap z and ell^2 = 1 / (2 lam) (the tension length
+    sqrt(kappa / (2 sigma))), (1/2) lap w - lam w = p gives
+
+        inside:  w = A I0(r/ell) - p/lam,          z = A ell^2 I0(r/ell) - p r^2 / (4 lam) + D1
+        outside: w = B I0(r/ell) + C K0(r/ell),    z = ell^2 (B I0 + C K0) + E ln r + D2
+
+    (regular at the pole). At the patch edge z and z' are continuous, the moment (1/2) w - c
+    jumps with the preferred curvature (w_out - w_in = -2 C0, C0 = -R0 c0), and the shear
+    d/dr[(1/2) w - c] - lam z' is continuous, so w' is continuous. At Rmax: z = z' = 0.
+    Six linear conditions fix A, D1, B, C, E, D2.
+    """
+    d = params.dimensionless()
+    lam, p, C0 = d.lam, d.p, d.C0
+    ell = 1.0 / math.sqrt(2.0 * lam)
+    R = math.sqrt(2.0 * d.a0)
+    Rm = math.sqrt(2.0 * d.a_max)
+    s, sm = R / ell, Rm / ell
+    # unknowns: A, D1, B, C, E, D2
+    M = np.array([
+        [ell**2 * i0(s), 1, -ell**2 * i0(s), -ell**2 * k0(s), -math.log(R), -1],  # z continuous
+        [ell * i1(s), 0, -ell * i1(s), ell * k1(s), -1 / R, 0],  # z' continuous
+        [-i0(s), 0, i0(s), k0(s), 0, 0],  # w jump
+        [i1(s), 0, -i1(s), k1(s), 0, 0],  # w' continuous
+        [0, 0, ell**2 * i0(sm), ell**2 * k0(sm), math.log(Rm), 1],  # z(Rmax) = 0
+        [0, 0, ell * i1(sm), -ell * k1(sm), 1 / Rm, 0],  # z'(Rmax) = 0
+    ])
+    rhs = np.array([p * R**2 / (4 * lam), p * R / (2 * lam), -2 * C0 - p / lam, 0, 0, 0])
+    A, D1, B, C, E, D2 = np.linalg.solve(M, rhs)
+    r = r_nm / R0_NM
+    rr = r / ell
+    z_in = A * ell**2 * i0(rr) - p * r**2 / (4 * lam) + D1
+    z_out = ell**2 * (B * i0(rr) + C * k0(np.maximum(rr, 1e-12))) + E * np.log(np.maximum(r, 1e-12)) + D2
+    return np.where(r < R, z_in, z_out) * R0_NM
+
+
+def _monge_error(params: MembraneParams) -> float:
+    prob, res = direct(params, "accurate")
+    assert res.converged, res.message
+    a, u = dense_samples(prob, res.sol, res.a)
+    r_nm, z_nm = u[X] * R0_NM, u[Y] * R0_NM
+    z_lin = monge_height_nm(params, r_nm)
+    return float(np.max(np.abs(z_nm - z_lin)) / np.max(np.abs(z_lin)))
+
+
+@pytest.mark.parametrize(
+    "base, key, values",
+    [
+        (dict(radius_nm=50, tension_pN_per_nm=0.05), "c0_per_nm", (1e-3, 5e-4, 2.5e-4)),
+        (dict(radius_nm=60, tension_pN_per_nm=0.05), "pressure_pN_per_nm2", (4e-5, 2e-5, 1e-5)),
+    ],
+    ids=["curvature", "pressure"],
+)
+def test_small_deformations_match_monge_gauge(base, key, values):
+    """At small c0 (or pressure) the shape is the linear Monge-gauge solution (monge_height_nm).
+
+    The relative error is the nonlinear correction. Up-down symmetry of the bending energy
+    makes it second order in the amplitude: observed here, halving c0 (or pressure) divides
+    the error by 3.5-4.5 (order ~2). Assert it is small and falls at least 2.5x per halving.
+    """
+    errors = [_monge_error(MembraneParams(**base, **{key: v})) for v in values]
+    assert errors[0] < 1e-3, errors
+    for big, small in zip(errors, errors[1:]):
+        assert small < big / 2.5, errors
+
+
+def test_error_falls_under_refinement():
+    """Against a polished reference, the profile error falls as the preset tightens.
+
+    Observed here (r = 179.375 nm, tension 0.0385 pN/nm, P = 6.2e-5 pN/nm^2, c0 = 0.01 1/nm):
+    error ~ tol^1.1 (fast 0.04 nm, balanced 0.01 nm, accurate 6e-4 nm). Assert monotone decrease
+    and an observed order above 0.7 in tol.
+    """
+    params = MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.0385, pressure_pN_per_nm2=6.2e-5, c0_per_nm=0.01)
+    results = {name: direct(params, name) for name in ("fast", "balanced", "accurate")}
+    prob_a, acc = results["accurate"]
+    ref = polish(params, params.c0_per_nm, acc, "reference")
+    assert ref.converged
+    errs, tols = [], []
+    for name, (prob, res) in results.items():
+        assert res.converged
+        errs.append(profile_distance_nm(prob, res.sol, res.a, ref.sol, ref.a))
+        tols.append(get_preset(name).tol)
+    assert errs[0] > errs[1] > errs[2], errs
+    order = np.polyfit(np.log(tols), np.log(errs), 1)[0]
+    assert order > 0.7, (order, errs)
+    assert errs[1] < 0.5  # the default preset's error budget (nm)
+
+
+def test_pole_offset_does_not_matter():
+    """eps = 1e-4 and 1e-5 give profiles within 0.01 nm (measured: 0.002 nm, the offset itself).
+
+    eps = 1e-6 is not reachable in this formulation: the 1/x^2 terms make the collocation
+    system so ill-conditioned at x ~ 1e-6 that round-off keeps solve_bvp adding pole nodes
+    until its node limit; that is reported as a max_nodes failure, never as a shape.
+    """
+    params = MembraneParams(radius_nm=80, tension_pN_per_nm=0.02, c0_per_nm=0.008)
+    grid = np.linspace(0, params.c0_per_nm, 12)
+    shapes = {}
+    for eps in (1e-4, 1e-5):
+        pre = get_preset("accurate", eps=eps)
+        rec, res = trace(params, grid, pre)[-1]
+        assert res.converged, rec["message"]
+        shapes[eps] = res
+    prob = _problem(params, params.c0_per_nm, get_preset("accurate"))
+    assert profile_distance_nm(prob, shapes[1e-4].sol, shapes[1e-4].a, shapes[1e-5].sol, shapes[1e-5].a) < 0.01
+
+
+CORNERS = [
+    dict(tension_pN_per_nm=t, radius_nm=r, pressure_pN_per_nm2=p, rigidity_ratio=d)
+    for t in (0.003, 0.15) for r in (25.0, 500.0) for p in (0.0, 3e-4) for d in (0.125, 1.25)
+]
+
+
+@pytest.mark.parametrize("corner", CORNERS, ids=lambda c: "-".join(f"{v:g}" for v in c.values()))
+def test_extremes_return_a_shape_or_a_reason(corner):
+    """Every corner of the parameter box (c0 from 0 to 0.07 1/nm) ends, in bounded time and
+    memory, with converged finite shapes or failures that say why; never NaN called converged."""
+    pre = get_preset("balanced")
+    t0 = time.perf_counter()
+    records = sweep(MembraneParams(**corner), np.linspace(0, 0.07, 8), pre)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 8 * pre.time_limit_s + 10
+    assert len([r for r in records if r["primary"]]) == 8
+    known = {s.value for s in Status}
+    for r in records:
+        assert r["status"] in known
+        assert r["n_nodes"] <= pre.max_nodes
+        if r["converged"]:
+            assert np.all(np.isfinite(r["r_nm"])) and np.all(np.isfinite(r["z_nm"]))
+            assert r["residual"] <= pre.check_tol
+            assert r["label"] in ("omega", "hill")
+        else:
+            assert r["message"] and r["label"] is None
+
+
+def test_no_solution_reads_as_failure():
+    """A 500 nm patch at 3e-4 pN/nm^2 and low tension has no shape even at c0 = 0: a clear failure."""
+    records = sweep(MembraneParams(radius_nm=500, tension_pN_per_nm=0.003, pressure_pN_per_nm2=3e-4),
+                    np.linspace(0, 0.07, 5), "balanced")
+    assert not any(r["converged"] for r in records)
+    assert "no shape at c0 = 0" in records[1]["message"]
+
+
+def test_first_omega_rises_with_tension():
+    """The paper's trend (its Fig. 3): on a small patch (45 nm) the first omega needs more c0 at higher tension.
+
+    Observed here: 0.0156 1/nm at 0.003 pN/nm, 0.0318 at 0.1, 0.0396 at 0.15.
+    """
+    grid = np.linspace(0, 0.07, 100)
+    first = []
+    for tension in (0.003, 0.1, 0.15):
+        records = sweep(MembraneParams(radius_nm=45, tension_pN_per_nm=tension), grid, "balanced")
+        omegas = [r["c0_per_nm"] for r in records if r["converged"] and r["omega"]]
+        assert omegas, tension
+        first.append(omegas[0])
+    assert first[0] < first[1] < first[2], first
+
+
+def test_invalid_parameters_name_the_parameter():
+    for bad in (dict(radius_nm=-1.0), dict(tension_pN_per_nm=float("nan")), dict(pressure_pN_per_nm2=-1e-5),
+                dict(rigidity_ratio=0.0), dict(c0_per_nm=-0.01)):
+        kwargs = dict(radius_nm=50.0, tension_pN_per_nm=0.02) | bad
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            MembraneParams(**kwargs)
+
+
+def test_presets_are_named_and_unknown_is_an_error():
+    assert {"fast", "balanced", "accurate", "reference", "paper"} <= set(PRESETS)
+    with pytest.raises(ValueError, match="nonsense"):
+        get_preset("nonsense")
