@@ -67,6 +67,7 @@ training:
         tree_method: hist
         max_bin: 256
         early_stopping_rounds: null
+        monotone_increasing_in_c0: false
       nn_classifier:
         layers: [{dense: 10}, {dense: 100}, {dense: 100}, {dropout: 0.5}, {dense: 10}]
         activation: relu
@@ -95,15 +96,16 @@ training:
       xgb:
         objective: binary:logistic
         learning_rate: 0.05
-        max_depth: 8
+        max_depth: 6
         min_child_weight: 1
         gamma: 0.0
         subsample: 0.8
         colsample_bytree: 1.0
-        n_estimators: 2000
+        n_estimators: 3000
         tree_method: hist
         max_bin: 256
-        early_stopping_rounds: 100
+        early_stopping_rounds: 200
+        monotone_increasing_in_c0: true
       nn_classifier:
         layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dropout: 0.1}]
         activation: silu
@@ -153,5 +155,4 @@ figures:
     tension_steps: 30
     band_steps: 2
     target_agreement: 0.97
-    seconds_per_grid_point: 0.5
   solver_benchmark: benchmarks/out/solver.csv

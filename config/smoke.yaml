@@ -58,7 +58,6 @@ figures:
     tension_steps: 4
     band_steps: 1
     target_agreement: 0.97
-    seconds_per_grid_point: 0.5
   solver_benchmark: benchmarks/out/solver.csv
 
 training:
@@ -85,6 +84,7 @@ training:
         tree_method: hist
         max_bin: 256
         early_stopping_rounds: 10
+        monotone_increasing_in_c0: true
       nn_classifier:
         layers: [{dense: 32}, {dense: 32}, {dropout: 0.1}]
         activation: silu

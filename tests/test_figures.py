@@ -78,6 +78,19 @@ class NoisyRegressor:
         return r + rng.normal(0, 2.0, r.shape), z + rng.normal(0, 2.0, z.shape)
 
 
+BENCHMARK = pd.DataFrame(
+    {
+        "preset": ["fast", "balanced", "reference"],
+        "seconds_per_step": [0.02, 0.08, 0.9],
+        "max_error_nm": [4.0, 0.6, 0.0],
+        "median_error_nm": [0.9, 0.1, 0.0],
+        "label_agreement": [0.98, 0.998, 1.0],
+        "fraction_converged": [0.9, 0.95, 0.97],
+    }
+)
+"""A made-up solver benchmark table in benchmarks/solver.py's columns (figure tests only)."""
+
+
 def assert_not_blank(png: Path) -> None:
     """Non-empty, and its pixels vary (a blank or single-colour canvas has zero variance)."""
     assert png.stat().st_size > 5_000, f"{png} is only {png.stat().st_size} bytes"
@@ -218,16 +231,7 @@ def test_bad_slice_settings_are_named(fixed, match):
 
 
 def test_speed_accuracy_renders_and_checks_its_table(tmp_path):
-    table = pd.DataFrame(
-        {
-            "preset": ["fast", "balanced", "reference"],
-            "seconds_per_step": [0.02, 0.08, 0.9],
-            "max_error_nm": [4.0, 0.6, 0.0],
-            "median_error_nm": [0.9, 0.1, 0.0],
-            "label_agreement": [0.98, 0.998, 1.0],
-            "fraction_converged": [0.9, 0.95, 0.97],
-        }
-    )
+    table = BENCHMARK.copy()
     path = tmp_path / "solver.csv"
     table.to_csv(path, index=False)
     render(plot_speed_accuracy(read_benchmark(path), "balanced"), tmp_path, "speed")
@@ -252,7 +256,7 @@ SMOKE_FIGURES = [
         "regression_errors_paper",
         "regression_errors_scaled",
     )
-]
+] + ["results/figures/speed_accuracy.png"]
 
 
 @pytest.fixture(scope="module")
@@ -260,6 +264,9 @@ def smoke_report(tmp_path_factory):
     from workflow_helpers import copy_repo, snakemake
 
     repo = copy_repo(tmp_path_factory.mktemp("smoke_figures"))
+    # a stand-in for benchmarks/solver.py's table, so the speed/accuracy rule joins the targets
+    (repo / "benchmarks" / "out").mkdir(parents=True)
+    BENCHMARK.to_csv(repo / "benchmarks" / "out" / "solver.csv", index=False)
     done = snakemake(repo, "-j2", "--configfile", "config/smoke.yaml")
     assert done.returncode == 0, done.stderr[-5000:]
     report = snakemake(repo, "--configfile", "config/smoke.yaml", "--report", "results/report.html")
@@ -291,3 +298,22 @@ def test_smoke_writes_the_agreement(smoke_report, scene):
     for scores in out["classifiers"].values():
         assert scores["n_points"] == 4 * 10  # config/smoke.yaml: 4 tensions x 10 c0 steps
         assert scores["overall"] is None or 0.0 <= scores["overall"] <= 1.0
+
+
+@pytest.mark.workflow
+def test_bad_figure_settings_stop_the_workflow_before_any_job(tmp_path):
+    import yaml
+
+    from workflow_helpers import copy_repo, snakemake
+
+    repo = copy_repo(tmp_path / "repo")
+    cfg = yaml.safe_load((repo / "config" / "smoke.yaml").read_text())
+    cfg["figures"]["at"]["pressure"]["radius_nm"] = 900.0
+    del cfg["figures"]["at"]["rigidity"]
+    (repo / "config" / "bad.yaml").write_text(yaml.safe_dump(cfg))
+    done = snakemake(repo, "-n", "--configfile", "config/bad.yaml", "--replace-workflow-config")
+    output = done.stdout + done.stderr
+    assert done.returncode != 0
+    assert "radius_nm = 900.0 lies outside" in output
+    assert "figures.at.rigidity: missing; give radius_nm and rigidity_ratio" in output
+    assert not (repo / "results").exists()

@@ -21,7 +21,9 @@ from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models import metrics, train  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
 from budmap.models.io import load_classifier, load_regressor, sidecar_path  # noqa: E402
+from budmap.cli import build_parser  # noqa: E402
 from budmap.models.predict import main as predict_main  # noqa: E402
+from budmap.models.predict import run_predict  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
 
@@ -191,5 +193,33 @@ def test_predict_cli_prints_probabilities_and_writes_profiles(trained, tmp_path,
     table = pd.read_csv(out)
     assert set(table["model"]) == {"regressor_paper", "regressor_scaled"}
     assert len(table) == 100
-    with pytest.raises(SystemExit, match="--pressure-pN-per-nm2"):
-        predict_main(argv[:-4] + ["--out", str(out)])
+    with pytest.raises(ValueError, match="--pressure-pN-per-nm2"):
+        run_predict(build_parser().parse_args(argv[:-4] + ["--out", str(out)]))
+    assert predict_main([*argv[:4], "-1", *argv[5:]]) == 2
+    assert "--c0-per-nm" in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore:.*only positive or negative samples:UserWarning")
+def test_one_class_train_split_trains_and_says_so(frame, training):
+    hills = frame[~frame["omega"].fillna(False).astype(bool)]
+    model, scores = train.train_classifier(hills, FEATURES, "xgb", training, threads=1)
+    assert any("one class" in w for w in scores["warnings"])
+    assert scores["test"]["auprc"] is None  # undefined without positives, not a made-up number
+
+
+def test_paper_preset_is_the_papers_settings():
+    paper = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"]["presets"]["paper"]
+    assert paper["xgb"] | {"tree_method": None, "max_bin": None} == {
+        "objective": "binary:logistic", "learning_rate": 0.01, "max_depth": 100, "min_child_weight": 10,
+        "gamma": 1.0, "subsample": 0.2, "colsample_bytree": 0.9, "n_estimators": 700,
+        "tree_method": None, "max_bin": None, "early_stopping_rounds": None, "monotone_increasing_in_c0": False,
+    }
+    nn = paper["nn_classifier"]
+    assert nn["layers"] == [{"dense": 10}, {"dense": 100}, {"dense": 100}, {"dropout": 0.5}, {"dense": 10}]
+    assert (nn["activation"], nn["learning_rate"], nn["weight_decay"], nn["batch_size"]) == ("relu", 0.001, 0.0, 32)
+    assert (nn["max_epochs"], nn["patience"], nn["schedule"], nn["resample_ratio"]) == (4000, 200, "none", 7)
+    reg = paper["regressors"]["paper"]
+    widths = [20, 20, 100, 0.25, 100, 0.25, 100, 20]
+    assert [layer.get("dense", layer.get("dropout")) for layer in reg["layers"]] == widths
+    assert (reg["learning_rate"], reg["batch_size"], reg["loss"], reg["target"]) == (0.001, 64, "mae", "nm")
+    assert (reg["max_epochs"], reg["patience"], reg["schedule"]) == (4000, 200, "none")

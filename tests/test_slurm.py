@@ -252,3 +252,6 @@ def test_failing_job_is_reported_failed(runs, slurm_env):
     assert (jobs["State"] == "FAILED").all() and (jobs["ExitCode"] != "0:0").all(), jobs
     for job_id in jobs["JobID"]:
         assert re.search(rf"SLURM-job '{job_id}' failed, SLURM status is: 'FAILED'", output), output[-5000:]
+        # A failed job's SLURM log is kept, and it shows the rule's own exit status.
+        slurm_log = work / ".snakemake" / "slurm_logs" / "rule_fail" / f"{job_id}.log"
+        assert "returned non-zero exit status 3" in slurm_log.read_text(), slurm_log

@@ -22,7 +22,8 @@ if [ "$(id -u)" != 0 ]; then
   exit 1
 fi
 
-dir=${1:-$(mktemp -d -t budmap-slurm.XXXXXX)}
+# Under /tmp whatever TMPDIR says: the munge user must be able to reach its key and socket.
+dir=${1:-$(mktemp -d /tmp/budmap-slurm.XXXXXX)}
 mkdir -p "$dir"
 dir=$(cd "$dir" && pwd)
 # Other users (munge, the mysql client) must traverse it; the key and DB password stay private below.
@@ -63,6 +64,21 @@ wait_ready() {
   done
   log "$name ready (pid $pid, ${SECONDS}s)"
 }
+
+# The one path outside $dir: the snakemake jobstep plugin drops every SLURM_* variable (SLURM_CONF
+# too) before its `srun` inside a job, so srun must find the config at the compiled-in default path.
+# A real cluster has that file; here it is a link, made only where there is none (or a dangling one
+# from an earlier run), and removed by stop.sh.
+default_conf=/etc/slurm/slurm.conf
+if [ -L "$default_conf" ] && [ ! -e "$default_conf" ]; then
+  rm -f "$default_conf"
+fi
+if [ -e "$default_conf" ] || [ -L "$default_conf" ]; then
+  fail "$default_conf exists (-> $(readlink -f "$default_conf")): another SLURM is configured here; stop it first"
+fi
+mkdir -p "$(dirname "$default_conf")"
+ln -s "$dir/etc/slurm.conf" "$default_conf"
+echo "$default_conf" >"$dir/default_conf_link"
 
 # --- munge: its own key and socket ---------------------------------------------------------------
 munge_sock=$dir/munge/munge.socket
@@ -162,21 +178,6 @@ EOF
 chmod 600 "$dir/etc/slurmdbd.conf"
 
 export SLURM_CONF=$dir/etc/slurm.conf # slurmdbd finds slurmdbd.conf beside it
-# The one path outside $dir: the snakemake jobstep plugin drops every SLURM_* variable (SLURM_CONF
-# too) before its `srun` inside a job, so srun must find the config at the compiled-in default path.
-# A real cluster has that file; here it is a link that stop.sh removes. Never replace a real one.
-default_conf=/etc/slurm/slurm.conf
-if [ -L "$default_conf" ] && [[ "$(readlink "$default_conf")" == /tmp/budmap-slurm.* || ! -e "$default_conf" ]]; then
-  rm -f "$default_conf" # left behind by an earlier run
-fi
-if [ -e "$default_conf" ] || [ -L "$default_conf" ]; then
-  [ "$(readlink -f "$default_conf")" = "$SLURM_CONF" ] ||
-    fail "$default_conf exists and is not ours: this script only runs where no SLURM is configured"
-else
-  mkdir -p "$(dirname "$default_conf")"
-  ln -s "$SLURM_CONF" "$default_conf"
-  echo "$default_conf" >"$dir/default_conf_link"
-fi
 cat >"$dir/env" <<EOF
 export SLURM_CONF=$SLURM_CONF
 export BUDMAP_SLURM_DIR=$dir

@@ -149,12 +149,11 @@ def all_classifiers(wildcards):
 
 
 def truth_slice_runtime(wildcards, threads):
-    """Minutes: 3x the expected time of the slice's grid points over the workers, at least 5."""
-    slice_cfg = FIGURES["truth_slice"]
-    points = slice_cfg["tension_steps"] * SCENES[wildcards.scene].c0_per_nm.steps
-    return max(
-        5, math.ceil(3 * points * slice_cfg["seconds_per_grid_point"] / threads / 60)
-    )
+    """Minutes: 3x the expected solve time of the slice's grid points over the workers, at least 5."""
+    steps = FIGURES["truth_slice"]["tension_steps"]
+    points = steps * SCENES[wildcards.scene].c0_per_nm.steps
+    seconds = points * config["solver"]["seconds_per_grid_point"] / threads
+    return max(5, math.ceil(3 * seconds / 60))
 
 
 def figure_targets():

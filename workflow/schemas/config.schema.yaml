@@ -115,6 +115,7 @@ properties:
           tree_method: {type: string, enum: [hist, approx, exact], default: hist}
           max_bin: {type: integer, minimum: 2, default: 256}
           early_stopping_rounds: {description: "Stop when validation AUPRC has not improved for this many rounds; null trains all n_estimators (the paper).", type: [integer, "null"], minimum: 1, default: null}
+          monotone_increasing_in_c0: {description: "Constrain the omega probability to grow with c0 (c0 is the first feature); the paper: false.", type: boolean, default: false}
       net:
         description: A PyTorch MLP and its training (Adam(W), minibatches, early stopping, best weights restored).
         type: object
@@ -209,11 +210,6 @@ properties:
             minimum: 0
             maximum: 1
             default: 0.97
-          seconds_per_grid_point:
-            description: Expected wall time of one slice grid point (s), used only to size the rule's runtime request.
-            type: number
-            exclusiveMinimum: 0
-            default: 0.5
       solver_benchmark:
         description: >-
           Table written by benchmarks/solver.py (CSV or JSON: preset, seconds_per_step,

@@ -77,17 +77,36 @@ def _advance(params, preset, history: list[Point], c0: float, deadline: float) -
     return history[-1].result, history
 
 
-def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced") -> list[dict]:
-    """One record per requested c0 grid point (ascending, starting at or above 0). Never raises for a failed solve."""
+def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
+          follow_folds: bool = False, label_policy: str = "first") -> list[dict]:
+    """Records for the requested c0 grid (ascending, >= 0). Never raises for a failed solve.
+
+    Without follow_folds: one record per grid point, the sweep stopping at the first fold.
+    With it (budmap.folds): every solution found on the branch traced through its folds, each
+    with its branch_id, and `primary` marking the one that labels the grid point
+    (label_policy "first" reached from the flat membrane, or "lowest_energy").
+    """
+    if follow_folds:
+        from .folds import trace_branches
+
+        grid = _check_grid(c0_grid_per_nm)
+        if get_preset(preset).protocol == "paper":
+            raise ValueError("follow_folds does not apply to the 'paper' protocol, which stops at the first failure")
+        return trace_branches(params, grid, preset, label_policy=label_policy).records
     return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)]
+
+
+def _check_grid(c0_grid_per_nm) -> np.ndarray:
+    grid = np.asarray(c0_grid_per_nm, dtype=float)
+    if grid.ndim != 1 or grid.size == 0 or np.any(grid < 0) or np.any(np.diff(grid) <= 0):
+        raise ValueError(f"c0_grid_per_nm must be a non-empty increasing 1-D array of values >= 0, got {grid!r}")
+    return grid
 
 
 def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced") -> list[tuple[dict, ShapeResult | None]]:
     """Like sweep, with each record's ShapeResult (None where nothing was solved)."""
     preset = get_preset(preset)
-    grid = np.asarray(c0_grid_per_nm, dtype=float)
-    if grid.ndim != 1 or grid.size == 0 or np.any(grid < 0) or np.any(np.diff(grid) <= 0):
-        raise ValueError(f"c0_grid_per_nm must be a non-empty increasing 1-D array of values >= 0, got {grid!r}")
+    grid = _check_grid(c0_grid_per_nm)
     if preset.protocol == "paper":
         return _sweep_paper(params, grid, preset)
     return _sweep_default(params, grid, preset)

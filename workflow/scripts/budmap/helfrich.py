@@ -186,3 +186,29 @@ def force_balance(prob: Problem, a: np.ndarray, u: np.ndarray) -> np.ndarray:
     s = np.sin(psi)
     dh = h - pr.c
     return pr.b * Lv * np.cos(psi) + x * s * (pr.b * dh * (h - s / x + pr.c) - lam)
+
+
+# --- Height control: C0 as an unknown parameter, the pole height prescribed (fold passing) ---
+
+
+def with_C0(prob: Problem, C0: float) -> Problem:
+    from dataclasses import replace
+
+    return Problem(replace(prob.d, C0=float(C0)), eps=prob.eps)
+
+
+def dfdC0(prob: Problem, a: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """d(rhs)/dC0, shape (6, m): c = C0 step(a) and c' = C0 step'(a) enter rhs linearly and quadratically."""
+    x, _, psi, h, Lv, lam = u
+    pr = profiles(prob, a)
+    d = prob.d
+    t = np.tanh(d.g * (a - d.a0))
+    step = 0.5 * (1.0 - t)
+    dstep = -0.5 * d.g * (1.0 - t * t)
+    q = h - np.sin(psi) / x
+    dh = h - pr.c
+    out = np.zeros_like(u)
+    out[H] = dstep + pr.db / pr.b * step
+    out[L] = step * (-4.0 * h * dh + 2.0 * (h * h + q * q))
+    out[LAM] = step * (2.0 * pr.db * dh - 2.0 * pr.b * pr.dc) + dstep * 2.0 * pr.b * dh
+    return out

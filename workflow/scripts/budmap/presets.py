@@ -25,7 +25,8 @@ class SolverPreset:
     protocol: str = "default"  # "default" continuation, or "paper"
     secant_predictor: bool = True  # extrapolate the guess from the last two shapes
     max_halvings: int = 4  # step shrinking before a grid point is declared failed
-    time_limit_s: float = 60.0  # per requested grid point, all retries included
+    time_limit_s: float = 60.0  # per requested grid point, all retries included: a safety net
+    # against hangs; the work is bounded by node_growth and max_halvings, which are deterministic
     eps: float = 1e-4  # pole offset x(0)
     node_growth: float = 4.0  # a solve may grow its mesh at most this many times (failing steps stay cheap)
 
@@ -36,17 +37,17 @@ PRESETS: dict[str, SolverPreset] = {
         SolverPreset(
             name="fast", tol=3e-3, bc_tol=1e-6, n_bulk=80, edge_spacing=0.5, edge_halfwidth=6.0,
             pole_nodes=6, max_nodes=6000, check_tol=5e-2, max_refinements=1, max_halvings=3,
-            time_limit_s=1.5, node_growth=2.0,
+            time_limit_s=10.0, node_growth=2.0,
         ),
         SolverPreset(
             name="balanced", tol=1e-3, bc_tol=1e-7, n_bulk=120, edge_spacing=0.4, edge_halfwidth=8.0,
             pole_nodes=8, max_nodes=10000, check_tol=2e-2, max_refinements=2, max_halvings=3,
-            time_limit_s=3.0, node_growth=2.0,
+            time_limit_s=10.0, node_growth=2.0,
         ),
         SolverPreset(
             name="accurate", tol=1e-4, bc_tol=1e-8, n_bulk=200, edge_spacing=0.25, edge_halfwidth=10.0,
             pole_nodes=12, max_nodes=20000, check_tol=5e-3, max_refinements=3,
-            time_limit_s=10.0,
+            time_limit_s=30.0,
         ),
         SolverPreset(
             name="reference", tol=1e-5, bc_tol=1e-10, n_bulk=400, edge_spacing=0.1, edge_halfwidth=12.0,

@@ -9,6 +9,7 @@ prevalence in average precision.)
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.distance import cdist
 from sklearn.linear_model import LinearRegression
 from sklearn.metrics import (
     auc,
@@ -16,7 +17,6 @@ from sklearn.metrics import (
     confusion_matrix,
     f1_score,
     mean_absolute_error,
-    pairwise_distances,
     precision_recall_curve,
     roc_auc_score,
 )
@@ -34,7 +34,15 @@ CLASSIFIER_KEYS = (
     "f1_at_0.5",
     "confusion_matrix_at_0.5",
 )
-REGRESSOR_KEYS = ("n", "mae_nm", "normalised_error", "n_flat_excluded", "r2_mae_vs_distance", "r2_normalised_vs_distance")
+REGRESSOR_KEYS = (
+    "n",
+    "mae_nm",
+    "normalised_error",
+    "normalised_error_median",
+    "n_flat_excluded",
+    "r2_mae_vs_distance",
+    "r2_normalised_vs_distance",
+)
 
 
 def auprc(y_true: np.ndarray, score: np.ndarray) -> float:
@@ -75,7 +83,7 @@ def normalised_errors(true: np.ndarray, pred: np.ndarray, flat_height_nm: float)
             continue
         t_pts = np.column_stack([t[:n] / r_max, t[n:] / z_max])
         p_pts = np.column_stack([p[:n] / r_max, p[n:] / z_max])
-        errors[i] = pairwise_distances(p_pts, t_pts).min(axis=1).mean()
+        errors[i] = cdist(p_pts, t_pts).min(axis=1).mean()  # scipy: no per-call input checks
     return errors
 
 
@@ -93,19 +101,28 @@ def _r2(x: np.ndarray, y: np.ndarray) -> float | None:
     return float(fit.score(x[keep, None], y[keep]))
 
 
+def per_curve_errors(true: np.ndarray, pred: np.ndarray, flat_height_nm: float) -> tuple[np.ndarray, np.ndarray]:
+    """(MAE over each curve's 100 coordinates in nm, normalised error of each curve)."""
+    if len(true) == 0:
+        return np.zeros(0), np.zeros(0)
+    mae = mean_absolute_error(true.T, pred.T, multioutput="raw_values")  # one value per curve
+    return mae, normalised_errors(true, pred, flat_height_nm)
+
+
 def regressor_metrics(
-    true: np.ndarray, pred: np.ndarray, distance: np.ndarray, flat_height_nm: float
+    true: np.ndarray, pred: np.ndarray, distance: np.ndarray, flat_height_nm: float, _errors=None
 ) -> dict:
     """MAE (nm, over the 100 coordinates), the normalised error, and R^2 of each against distance."""
     if len(true) == 0:
         return {key: None for key in REGRESSOR_KEYS} | {"n": 0}
-    per_curve_mae = np.array([mean_absolute_error(t, p) for t, p in zip(true, pred)])
-    norm = normalised_errors(true, pred, flat_height_nm)
+    per_curve_mae, norm = _errors if _errors is not None else per_curve_errors(true, pred, flat_height_nm)
     finite = np.isfinite(norm)
     return {
         "n": int(len(true)),
         "mae_nm": float(mean_absolute_error(true, pred)),
         "normalised_error": float(norm[finite].mean()) if finite.any() else None,
+        # the mean is dominated by the lowest hills (a 1 nm miss on a 0.1 nm hill scores 10)
+        "normalised_error_median": float(np.median(norm[finite])) if finite.any() else None,
         "n_flat_excluded": int((~finite).sum()),
         "r2_mae_vs_distance": _r2(distance, per_curve_mae),
         "r2_normalised_vs_distance": _r2(distance, norm),
@@ -117,8 +134,9 @@ def regressor_metrics_by_class(
 ) -> dict:
     """All rows, then omega rows and hill rows alone."""
     label = np.asarray(label).astype(str)
-    out = {"all": regressor_metrics(true, pred, distance, flat_height_nm)}
+    mae, norm = per_curve_errors(true, pred, flat_height_nm)
+    out = {"all": regressor_metrics(true, pred, distance, flat_height_nm, (mae, norm))}
     for cls in ("omega", "hill"):
         keep = label == cls
-        out[cls] = regressor_metrics(true[keep], pred[keep], distance[keep], flat_height_nm)
+        out[cls] = regressor_metrics(true[keep], pred[keep], distance[keep], flat_height_nm, (mae[keep], norm[keep]))
     return out

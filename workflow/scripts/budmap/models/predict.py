@@ -44,29 +44,30 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
 def _point(args: argparse.Namespace) -> pd.DataFrame:
     given = {c: getattr(args, c) for c in FLAGS if getattr(args, c) is not None}
     if "radius_nm" not in given or "tension_pN_per_nm" not in given:
-        raise SystemExit("budmap predict: --radius-nm and --tension-pN-per-nm are required")
+        raise ValueError("--radius-nm and --tension-pN-per-nm are required")
     try:
-        MembraneParams(**given)  # the library's validation: positivity, finiteness, naming the flag's column
+        MembraneParams(**given)  # the library's checks (finite, positive), which name the column
     except ValueError as err:
-        raise SystemExit(f"budmap predict: {err}") from None
+        flag = next((f for c, (f, _) in FLAGS.items() if str(err).startswith(c)), None)
+        raise ValueError(f"{flag}: {err}" if flag else str(err)) from None
     return pd.DataFrame([given])
 
 
 def _require(frame: pd.DataFrame, features: list[str], path: Path) -> None:
     missing = [FLAGS[f][0] if f in FLAGS else f for f in features if f not in frame.columns]
     if missing:
-        raise SystemExit(f"budmap predict: the model {path} needs {missing}")
+        raise ValueError(f"the model {path} needs {missing}")
 
 
 def run_predict(args: argparse.Namespace) -> int:
     frame = _point(args)
     models_dir: Path = args.models_dir
     if not models_dir.is_dir():
-        raise SystemExit(f"budmap predict: --models-dir {models_dir} is not a directory")
+        raise ValueError(f"--models-dir {models_dir} is not a directory")
     classifiers = [models_dir / n for n in CLASSIFIER_FILES if (models_dir / n).exists()]
     regressors = sorted(p for p in models_dir.glob("regressor_*.pt"))
     if not classifiers and not regressors:
-        raise SystemExit(f"budmap predict: no models in {models_dir}")
+        raise ValueError(f"--models-dir {models_dir} holds no models ({', '.join(CLASSIFIER_FILES)}, regressor_*.pt)")
     models = [(p, load_classifier(p)) for p in classifiers] + [(p, load_regressor(p)) for p in regressors]
     for path, model in models:
         _require(frame, model.features, path)
@@ -93,11 +94,15 @@ def run_predict(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point (the budmap CLI registers the same parser)."""
+    """Stand-alone entry point; `budmap predict` (budmap.cli) registers the same parser."""
     parser = argparse.ArgumentParser(prog="budmap")
     add_predict_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
-    return args.handler(args)
+    try:
+        return args.handler(args)
+    except ValueError as exc:
+        print(f"budmap predict: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -116,7 +116,7 @@ def train_classifier(
     out["reference"] = {
         "no_skill": {s: _cls_or_none(y[idx[s]], np.full(len(idx[s]), prevalence)) for s in ("validation", "test")},
         f"knn_{int(training['knn_neighbors'])}": {
-            s: _cls_or_none(y[idx[s]], knn.predict_proba(x[idx[s]])[:, 1] if len(idx[s]) else []) for s in ("validation", "test")
+            s: _cls_or_none(y[idx[s]], _omega_proba(knn, x[idx[s]])) for s in ("validation", "test")
         },
     }
     out["no_skill_prevalence"] = prevalence
@@ -131,6 +131,14 @@ def _class_warnings(y_train: np.ndarray, y_val: np.ndarray) -> list[str]:
     if len(np.unique(y_val)) < 2:
         out.append("the validation split lacks a class: early stopping cannot use AUPRC")
     return out
+
+
+def _omega_proba(knn: KNeighborsClassifier, x: np.ndarray) -> np.ndarray:
+    if len(x) == 0:
+        return np.zeros(0)
+    if 1 not in knn.classes_:  # fitted on hills only
+        return np.zeros(len(x))
+    return knn.predict_proba(x)[:, list(knn.classes_).index(1)]
 
 
 def _cls_or_none(y, score):

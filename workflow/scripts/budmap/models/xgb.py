@@ -19,6 +19,7 @@ XGB_KEYS = (
     "tree_method",
     "max_bin",
     "early_stopping_rounds",
+    "monotone_increasing_in_c0",
 )
 
 
@@ -51,6 +52,10 @@ def fit_xgb(
     check_xgb_settings(settings)
     params = dict(settings)
     early = params.pop("early_stopping_rounds", None)
+    if params.pop("monotone_increasing_in_c0", False):
+        # c0 is the first feature (Scene.features): omega never turns back into a hill as c0 grows
+        # along a combination's sweep, so the model may not either.
+        params["monotone_constraints"] = tuple([1] + [0] * (x_train.shape[1] - 1))
     if early is not None and len(np.unique(y_val)) < 2:
         # AUPRC is undefined on a one-class validation split: train the full n_estimators instead.
         early = None

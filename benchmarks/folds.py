@@ -1,0 +1,102 @@
+"""Fold passing: coverage of checked shapes and cost, against the paper protocol and the default sweep.
+
+For each sampled combination of the paper's files (both scenes), the c0 grid (100 points,
+0-0.07 1/nm) is swept three ways:
+
+- `paper`: the paper's protocol (its solve_bvp settings; descent rows included),
+- `default`: the balanced preset, natural continuation stopping at the first failure,
+- `folds`: the balanced preset with fold passing (budmap.folds).
+
+A grid point is covered when at least one of its shapes passed the a-posteriori check
+(residual on points that resolve the patch edge) -- solve_bvp's own word does not count.
+Printed: covered and uncovered grid points per protocol, the ratio of uncovered points
+(target: folds leaves at most half as many as paper), folds found, and seconds per
+combination (target: folds at most 2x default).
+
+    PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 40 --jobs 2 --out benchmarks/out/folds.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scripts"))
+
+from budmap.continuation import sweep  # noqa: E402
+from budmap.folds import trace_branches  # noqa: E402
+from budmap.params import MembraneParams  # noqa: E402
+
+RESOURCES = Path(__file__).resolve().parents[1] / "resources"
+COLUMNS = ["radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_ratio"]
+
+
+def one(args) -> dict:
+    scene, idx, row, steps, protocols = args
+    params = MembraneParams(**{k: float(row[k]) for k in COLUMNS})
+    grid = np.linspace(0.0, 0.07, steps)
+    out = dict(scene=scene, paper_index=int(idx), **{k: float(row[k]) for k in COLUMNS})
+    for name in protocols:
+        t0 = time.perf_counter()
+        if name == "folds":
+            traced = trace_branches(params, grid, "balanced")
+            records, n_folds = traced.records, len(traced.folds)
+        else:
+            records, n_folds = sweep(params, grid, "paper" if name == "paper" else "balanced"), 0
+        out[f"{name}_seconds"] = time.perf_counter() - t0
+        out[f"{name}_covered"] = len({r["step"] for r in records if r["converged"]})
+        out[f"{name}_bvp_only"] = len({r["step"] for r in records if r["bvp_converged"]}) - out[f"{name}_covered"]
+        out[f"{name}_folds"] = n_folds
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--combos", type=int, default=40, help="combinations sampled (half per scene); 0 = all 830")
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--protocols", default="paper,default,folds")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    protocols = args.protocols.split(",")
+    tasks = []
+    for scene in ("pressure", "rigidity"):
+        df = pd.read_csv(RESOURCES / f"paper_combos_{scene}.csv")
+        if args.combos:
+            df = df.sample(n=min(len(df), args.combos // 2), random_state=args.seed)
+        tasks += [(scene, r["paper_index"], r, args.steps, protocols) for _, r in df.iterrows()]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(one, tasks))
+    df = pd.DataFrame(rows)
+    total = len(df) * args.steps
+    print(f"{len(df)} combinations x {args.steps} c0 grid points = {total} grid points")
+    for name in protocols:
+        cov = int(df[f"{name}_covered"].sum())
+        print(f"  {name:8s} covered {cov:6d} ({cov / total:.1%})  uncovered {total - cov:6d}  "
+              f"solve_bvp-only (failed the check) {int(df[f'{name}_bvp_only'].sum()):5d}  "
+              f"folds {int(df[f'{name}_folds'].sum()):4d}  "
+              f"seconds/combination {df[f'{name}_seconds'].mean():.2f} (max {df[f'{name}_seconds'].max():.2f})")
+    if {"paper", "folds"} <= set(protocols):
+        up, uf = total - df["paper_covered"].sum(), total - df["folds_covered"].sum()
+        print(f"uncovered folds / uncovered paper = {uf / max(up, 1):.3f} (target <= 0.5)")
+    if {"default", "folds"} <= set(protocols):
+        ratio = df["folds_seconds"] / df["default_seconds"]
+        print(f"time folds / default per combination: mean of sums {df['folds_seconds'].sum() / df['default_seconds'].sum():.2f}, "
+              f"median {ratio.median():.2f}, max {ratio.max():.2f} (target <= 2)")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        df.to_csv(args.out, index=False)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

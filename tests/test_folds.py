@@ -1,0 +1,108 @@
+"""Continuation through snap-through folds (budmap.folds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from budmap.continuation import sweep
+from budmap.folds import choose_primary_records, trace_branches
+from budmap.params import MembraneParams
+
+GRID = np.linspace(0.0, 0.07, 100)
+
+
+@pytest.fixture(scope="module")
+def hysteresis():
+    """Tension 0.02 pN/nm, radius 45 nm: the open U folds back near c0 = 0.018 1/nm."""
+    params = MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.02)
+    return params, sweep(params, GRID, "balanced"), trace_branches(params, GRID, "balanced")
+
+
+def test_plain_sweep_stops_at_the_upper_fold(hysteresis):
+    """Natural continuation from the flat membrane reaches max |psi| ~ 80-86 deg near c0 = 0.018 and fails."""
+    _, plain, _ = hysteresis
+    ok = [r for r in plain if r["converged"]]
+    last = ok[-1]
+    assert 0.016 < last["c0_per_nm"] < 0.019
+    assert 75.0 < last["max_psi_deg"] < 90.0
+    assert last["label"] == "hill"
+    assert not plain[ok[-1]["step"] + 1]["converged"]
+
+
+def test_traced_branch_passes_both_folds(hysteresis):
+    """The U branch folds back (upper fold), the traced branch comes back as an omega bud, and
+    sweeping that omega branch down meets a second fold at a lower c0 (hysteresis: U and omega
+    coexist between the two folds)."""
+    _, plain, traced = hysteresis
+    assert len(traced.folds) >= 2
+    upper, lower = traced.folds[0], traced.folds[1]
+    last_plain = max(r["c0_per_nm"] for r in plain if r["converged"])
+    assert last_plain <= upper.c0_per_nm < last_plain + 0.001
+    assert upper.label_before == "hill" and upper.label_after == "omega"
+    assert lower.c0_per_nm < upper.c0_per_nm - 0.001
+    assert lower.label_after == "omega"
+    assert (upper.branch_before, upper.branch_after, lower.branch_after) == (0, 1, 2)
+    # labels on each stable branch
+    rows = [r for r in traced.records if r["converged"]]
+    assert {r["label"] for r in rows if r["branch_id"] == 0 and r["c0_per_nm"] > 0.01} == {"hill"}
+    assert {r["label"] for r in rows if r["branch_id"] == 2} == {"omega"}
+    # the omega branch goes on above the upper fold, where the plain sweep found nothing
+    assert any(r["branch_id"] == 2 and r["c0_per_nm"] > upper.c0_per_nm for r in rows)
+
+
+def test_every_fold_is_verified(hysteresis):
+    """On both sides of each fold the trace holds converged grid solutions, and the c0 of the
+    branch turns back there: solutions on the branches before and after lie below the fold's c0
+    for an upper fold (above it for a lower fold)."""
+    _, _, traced = hysteresis
+    rows = [r for r in traced.records if r["converged"]]
+    for k, fold in enumerate(traced.folds[:2]):
+        before = [r["c0_per_nm"] for r in rows if r["branch_id"] == fold.branch_before]
+        after = [r["c0_per_nm"] for r in rows if r["branch_id"] == fold.branch_after]
+        assert before and after
+        if k == 0:  # upper fold: both sides below it
+            assert max(before) <= fold.c0_per_nm + 1e-9 and max(after) <= fold.c0_per_nm + 1e-9
+        else:  # lower fold: both sides above it
+            assert min(before) >= fold.c0_per_nm - 1e-9 and min(after) >= fold.c0_per_nm - 1e-9
+
+
+def test_stable_branch_energies_compared_over_the_overlap(hysteresis):
+    """Between the folds the U (branch 0) and omega (branch 2) shapes coexist: both energies are
+    computed (finite, pN nm) and the lowest-energy policy picks the cheaper one at each point."""
+    _, _, traced = hysteresis
+    rows = [r for r in traced.records if r["converged"]]
+    u = {r["step"]: r for r in rows if r["branch_id"] == 0}
+    om = {r["step"]: r for r in rows if r["branch_id"] == 2}
+    overlap = sorted(set(u) & set(om))
+    assert overlap, "U and omega must coexist on some grid points"
+    for s in overlap:
+        assert np.isfinite(u[s]["energy_pN_nm"]) and np.isfinite(om[s]["energy_pN_nm"])
+        assert u[s]["energy_pN_nm"] != om[s]["energy_pN_nm"]
+    # near the upper fold the closed omega is the cheaper shape
+    top = overlap[-1]
+    assert om[top]["energy_pN_nm"] < u[top]["energy_pN_nm"]
+    # policies: 'first' keeps the U, 'lowest_energy' takes the omega there
+    records = [dict(r) for r in traced.records]
+    first = {r["step"]: r for r in choose_primary_records(records, "first") if r["primary"]}
+    assert first[top]["branch_id"] == 0
+    low = {r["step"]: r for r in choose_primary_records(records, "lowest_energy") if r["primary"]}
+    assert low[top]["branch_id"] == 2
+
+
+def test_one_primary_row_per_grid_point(hysteresis):
+    _, _, traced = hysteresis
+    steps = [r["step"] for r in traced.records if r["primary"]]
+    assert sorted(steps) == list(range(GRID.size))
+
+
+def test_fold_passing_covers_more_grid_points(hysteresis):
+    _, plain, traced = hysteresis
+    covered_plain = {r["step"] for r in plain if r["converged"]}
+    covered = {r["step"] for r in traced.records if r["converged"]}
+    assert covered_plain < covered
+
+
+def test_label_policy_is_validated():
+    with pytest.raises(ValueError, match="cheapest"):
+        choose_primary_records([], "cheapest")
