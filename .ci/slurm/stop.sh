@@ -11,7 +11,8 @@ grace=${BUDMAP_SLURM_STOP_GRACE:-15} # seconds per daemon before SIGKILL
 for pidfile in $(ls -1 "$dir"/pids/*.pid 2>/dev/null | sort -r); do
   pid=$(cat "$pidfile")
   name=$(basename "$pidfile" .pid)
-  if kill -0 "$pid" 2>/dev/null; then
+  # Only the daemon we started: a dead daemon's PID may belong to another process by now.
+  if [ "$(cat "/proc/$pid/comm" 2>/dev/null)" = "${name#*-}" ]; then
     kill -TERM "$pid" 2>/dev/null
     for _ in $(seq $((grace * 10))); do
       kill -0 "$pid" 2>/dev/null || break

@@ -179,7 +179,7 @@ def _label(res: ShapeResult) -> str:
 
 
 def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-                   max_folds: int = 4, max_arc_steps: int = 80, label_policy: str = "first") -> BranchTrace:
+                   max_folds: int = 2, max_arc_steps: int = 80, label_policy: str = "first") -> BranchTrace:
     """Sweep the grid in c0, passing folds by pseudo-arclength. One record per solution found at a
     grid point (branch_id counts folds passed), one failure record where none was found."""
     preset = get_preset(preset)
