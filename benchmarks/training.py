@@ -3,8 +3,8 @@
     OMP_NUM_THREADS=1 python benchmarks/training.py results/pressure/dataset.parquet
     python benchmarks/training.py DATASET --presets default paper --threads 1 2 --max-epochs 20
 
-Features come from the dataset's provenance (its scene's varied parameters); --features
-overrides them. --max-epochs caps every network's epochs (to time the paper preset's epochs
+Features are c0 and the varied parameters of the dataset's scene in --config, in config order
+(as the workflow's rules pass them); --features overrides them. --max-epochs caps every network's epochs (to time the paper preset's epochs
 without its hour-long runs): capped rows say so, and their s/epoch is the figure to extrapolate.
 Scores are on the test split. Output: a table on stdout, and --out CSV if given.
 """
@@ -23,18 +23,22 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
-from budmap.config import Scene  # noqa: E402
-from budmap.dataset import read_dataset, read_provenance  # noqa: E402
+from budmap.config import ConfigError, validate_config  # noqa: E402
+from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models.train import preset_settings, train_classifier, train_regressor  # noqa: E402
 
 
-def _features(path: Path, override: list[str] | None) -> list[str]:
+def _features(config: dict, frame: pd.DataFrame, override: list[str] | None) -> list[str]:
     if override:
         return override
     try:
-        return list(Scene.from_dict(read_provenance(path)["scene"]).features)
-    except (KeyError, ValueError) as err:
-        raise SystemExit(f"{path}: no scene provenance to take features from ({err}); pass --features") from None
+        scenes = validate_config(config, base_dir=ROOT)
+    except ConfigError as err:
+        raise SystemExit(str(err)) from None
+    names = frame["scene"].unique().tolist()
+    if len(names) != 1 or names[0] not in scenes:
+        raise SystemExit(f"dataset scene(s) {names} not among the config's scenes {sorted(scenes)}; pass --features")
+    return list(scenes[names[0]].features)
 
 
 def _capped(training: dict, preset: str, max_epochs: int | None) -> dict:
@@ -59,9 +63,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.dataset.exists():
         raise SystemExit(f"no dataset at {args.dataset}")
-    training = yaml.safe_load(args.config.read_text())["training"]
+    config = yaml.safe_load(args.config.read_text())
     frame = read_dataset(args.dataset)
-    features = _features(args.dataset, args.features)
+    features = _features(config, frame, args.features)
+    training = config["training"]
+    print(f"features: {features}")
     rows = []
     for preset in args.presets:
         settings = preset_settings(training, preset)

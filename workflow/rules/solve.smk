@@ -16,5 +16,7 @@ rule solve:
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],
+        follow_folds=config["solver"]["follow_folds"],
+        label_policy=config["solver"]["label_policy"],
     script:
         "../scripts/solve.py"

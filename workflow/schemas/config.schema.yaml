@@ -28,6 +28,21 @@ properties:
         description: Named solver preset from budmap.presets (e.g. fast, balanced, reference, paper).
         type: string
         default: balanced
+      follow_folds:
+        description: >-
+          Pass snap-through folds in c0 by pseudo-arclength continuation (budmap.folds) and keep
+          every branch found: grid points where U and omega coexist get one row per solution
+          (branch_id). False stops each sweep at its first failure (issue 2's default). Not used by
+          the paper preset, whose protocol stops at the first failure and sweeps back down.
+        type: boolean
+        default: true
+      label_policy:
+        description: >-
+          Which solution labels a grid point with several (the dataset's `primary` rows, used by
+          the classifiers): `first` reached from the flat membrane (the paper's meaning) or
+          `lowest_energy` (Helfrich energy, bending + tension x excess area).
+        enum: [first, lowest_energy]
+        default: first
       seconds_per_grid_point:
         description: >-
           Expected wall time of one c0 grid point (s), used only to size the runtime request of a
@@ -139,6 +154,7 @@ properties:
           schedule: {description: "Learning-rate schedule over max_epochs: none, cosine or onecycle.", enum: [none, cosine, onecycle], default: none}
           loss: {description: "Regressor loss: mae (the paper), mse or smooth_l1.", enum: [mae, mse, smooth_l1], default: mae}
           resample_ratio: {description: "Classifier only: oversample omega rows of the train split to this many majority rows per omega row (the paper: 7); null keeps the split as it is.", type: [number, "null"], exclusiveMinimum: 0, default: null}
+          monitor: {description: "Classifier only: the validation figure early stopping watches, auprc (the paper) or loss (binary cross-entropy). Regressors watch their loss.", enum: [auprc, loss], default: auprc}
           target: {description: "Regressor only: nm (raw coordinates, the paper) or radius_standardised (r, z over radius_nm, z-scored per coordinate).", enum: [nm, radius_standardised], default: nm}
           clamp_r_nonnegative: {description: "Regressor only: clip predicted r at 0 (r >= 0 on any physical profile).", type: boolean, default: false}
   figures:

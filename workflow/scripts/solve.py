@@ -18,14 +18,17 @@ from budmap.dataset import PHYSICAL_COLUMNS, read_samples, records_to_table, wri
 from budmap.params import MembraneParams
 
 
-def solve_shard(samples: pd.DataFrame, scene: Scene, shard: int, preset: str, log: logging.Logger) -> list[dict]:
+def solve_shard(
+    samples: pd.DataFrame, scene: Scene, shard: int, preset: str, log: logging.Logger,
+    follow_folds: bool = False, label_policy: str = "first",
+) -> list[dict]:
     combos = samples[samples["shard"] == shard]
     grid = scene.c0_per_nm.grid()
     log.info("scene %s shard %d: %d combinations x %d c0 points, preset %s", scene.name, shard, len(combos), len(grid), preset)
     records, start = [], time.perf_counter()
     for done, combo in enumerate(combos.itertuples(index=False), start=1):
         params = MembraneParams(**{name: getattr(combo, name) for name in PHYSICAL_COLUMNS})
-        rows = sweep(params, grid, preset=preset)
+        rows = sweep(params, grid, preset=preset, follow_folds=follow_folds and preset != "paper", label_policy=label_policy)
         for row in rows:
             row.update(
                 scene=scene.name,
@@ -52,6 +55,8 @@ def main(smk) -> None:
             int(smk.wildcards.shard),
             smk.params.preset,
             log,
+            smk.params.follow_folds,
+            smk.params.label_policy,
         )
         write_parquet_atomic(records_to_table(records), smk.output[0])
     log.info("wrote %d rows to %s", len(records), smk.output[0])

@@ -201,6 +201,8 @@ def polish(params: MembraneParams, c0: float, start: ShapeResult, preset: str | 
     """
     preset = get_preset(preset)
     prob = _problem(params, c0, preset)
-    a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, preset.pole_nodes)
+    # the start's own pole nodes, not the preset's: re-meshing the pole layer from scratch at a
+    # tight tolerance is what makes solve_bvp run out of nodes there
+    a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, 0)
     a = np.unique(np.concatenate([a, start.a]))
     return solve_shape(prob, a, start.sol(a), preset, time.perf_counter() + preset.time_limit_s)

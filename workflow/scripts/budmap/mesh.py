@@ -11,9 +11,8 @@ import numpy as np
 
 from .helfrich import Problem
 
-POLE_START = 1e-8
-"""Smallest pole node (area units). Below a ~ 1e-8 (x ~ 1e-4 R0 = 2 pm) the 1/x^2 terms make the
-collocation system so ill-conditioned that round-off, not the shape, sets the residual."""
+POLE_SPAN = 0.1
+"""The pole nodes start at POLE_SPAN * eps^2: the layer x = sqrt(eps^2 + 2a) has width eps^2 in a."""
 
 
 def _edge_cluster(a0: float, g: float, spacing: float, halfwidth: float, growth: float, coarse: float) -> np.ndarray:
@@ -39,7 +38,7 @@ def graded_mesh(prob: Problem, n_bulk: int, edge_spacing: float, edge_halfwidth:
     edge = _edge_cluster(d.a0, d.g, edge_spacing, edge_halfwidth, 1.25, coarse)
     lo, hi = edge[0], edge[-1]
     bulk = bulk[(bulk < lo) | (bulk > hi)]
-    pole = np.geomspace(POLE_START, bulk[1], pole_nodes + 1)[:-1] if pole_nodes else np.empty(0)
+    pole = np.geomspace(POLE_SPAN * prob.eps**2, bulk[1], pole_nodes + 1)[:-1] if pole_nodes else np.empty(0)
     a = np.concatenate([bulk, edge, pole])
     a = np.unique(a[(a >= 0.0) & (a <= d.a_max)])
     return _drop_close(a)
@@ -61,7 +60,8 @@ def check_points(prob: Problem, nodes: np.ndarray, per_interval: int = 3) -> np.
     t = (np.arange(1, per_interval + 1) / (per_interval + 1))[:, None]
     inner = (nodes[:-1] + t * np.diff(nodes)).ravel()
     edge = d.a0 + np.arange(-12.0, 12.0 + 1e-9, 0.05) / d.g
-    pole = np.geomspace(POLE_START, max(nodes[1], 2 * POLE_START), 40)
+    start = POLE_SPAN * prob.eps**2
+    pole = np.geomspace(start, max(nodes[1], 2 * start), 40)
     pts = np.concatenate([inner, edge, pole])
     return np.unique(pts[(pts > 0.0) & (pts < d.a_max)])
 

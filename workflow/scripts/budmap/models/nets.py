@@ -34,6 +34,7 @@ NET_KEYS = (
     "resample_ratio",
     "target",
     "clamp_r_nonnegative",
+    "monitor",
 )
 
 
@@ -49,6 +50,8 @@ def check_settings(settings: Mapping, kind: str) -> None:
         raise ValueError(f"{kind} activation {settings['activation']!r} not in {list(ACTIVATIONS)}")
     if settings.get("loss", "mae") not in LOSSES:
         raise ValueError(f"{kind} loss {settings['loss']!r} not in {list(LOSSES)}")
+    if settings.get("monitor", "auprc") not in ("auprc", "loss"):
+        raise ValueError(f"{kind} monitor {settings['monitor']!r} not in ['auprc', 'loss']")
     if settings.get("schedule", "none") not in ("none", "cosine", "onecycle"):
         raise ValueError(f"{kind} schedule {settings['schedule']!r} not in ['none', 'cosine', 'onecycle']")
 

@@ -85,12 +85,13 @@ def train_classifier(
         net = nets.build_mlp(len(features), model_settings["layers"], 1, model_settings.get("activation", "relu"))
         xr, yr = nets.resample_minority(xt, yt, model_settings.get("resample_ratio"), seed)
         bce = torch.nn.BCEWithLogitsLoss()  # sigmoid + binary cross-entropy, fused for stability
-        # Monitor validation AUPRC (the paper); where it is undefined (one class), the
-        # validation loss; with no validation rows at all, the train loss.
+        # Monitor validation AUPRC (the paper) or validation loss (monitor: loss; it does not
+        # saturate at 1 on a small validation split, so it keeps ranking epochs); the loss where
+        # AUPRC is undefined (one class); with no validation rows at all, the train loss.
         xm, ym = (xv, yv) if len(yv) else (xr, yr)
         xm_t = torch.as_tensor(xm, device=device)
         ym_t = torch.as_tensor(ym, dtype=torch.float32, device=device)
-        use_auprc = len(np.unique(yv)) == 2
+        use_auprc = len(np.unique(yv)) == 2 and model_settings.get("monitor", "auprc") == "auprc"
 
         def score(m: torch.nn.Module) -> float:
             logits = m(xm_t)[:, 0]
@@ -100,6 +101,8 @@ def train_classifier(
 
         report = nets.fit(net, xr, yr, score, model_settings, seed, threads, device, bce, higher_is_better=use_auprc)
         monitor = "validation_auprc" if use_auprc else ("validation_bce" if len(yv) else "train_bce")
+        if model_settings.get("monitor", "auprc") == "auprc" and not use_auprc:
+            warnings_.append(f"early stopping monitored {monitor}: validation AUPRC is undefined here")
         fit_report = report.to_json() | {"monitor": monitor, "train_rows_after_resampling": int(len(yr))}
         model = TorchClassifier("nn_classifier", scaler, net, meta | {"fit": fit_report})
     seconds = time.perf_counter() - started
@@ -128,8 +131,6 @@ def _class_warnings(y_train: np.ndarray, y_val: np.ndarray) -> list[str]:
     out = []
     if y_train.sum() == 0 or y_train.sum() == len(y_train):
         out.append(f"the train split holds one class only ({len(y_train)} rows): the classifier learns a constant")
-    if len(np.unique(y_val)) < 2:
-        out.append("the validation split lacks a class: early stopping cannot use AUPRC")
     return out
 
 

@@ -36,11 +36,9 @@ def plot_speed_accuracy(table: pd.DataFrame, default_preset: str):
     off_axis = []
     for i, row in enumerate(table.itertuples(index=False)):
         colour = colours(i % 10)
+        # NaN compares False: a preset with nothing to compare is listed, not drawn
         drawable = row.seconds_per_step > 0 and row.median_error_nm > 0
-        label = (
-            f"{row.preset}: labels agree {100 * row.label_agreement:.1f}%, "
-            f"{100 * row.fraction_converged:.0f}% converged"
-        )
+        label = f"{row.preset}: labels agree {_percent(row.label_agreement, 1)}, {_percent(row.fraction_converged, 0)} converged"
         if not drawable:
             off_axis.append(f"{row.preset} ({row.seconds_per_step:.3g} s/step, error {row.median_error_nm:g} nm)")
             continue
@@ -58,9 +56,14 @@ def plot_speed_accuracy(table: pd.DataFrame, default_preset: str):
         ax.plot([], [], " ", label="not on log axes: " + "; ".join(off_axis))
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.margins(0.15)  # room for the preset names at the extremes
     ax.set_xlabel("wall time per c0 step (s)")
     ax.set_ylabel("profile error against the reference (nm)")
     ax.set_title("Solver presets: speed against accuracy (benchmarks/solver.py)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return fig
+
+
+def _percent(fraction: float, digits: int) -> str:
+    return "n/a" if not np.isfinite(fraction) else f"{100 * fraction:.{digits}f}%"
