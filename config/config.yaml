@@ -33,7 +33,7 @@ scenes:
 
 solver:
   preset: balanced # budmap.presets: fast, balanced, accurate, reference, paper
-  seconds_per_grid_point: 0.2 # sizes the solve jobs' runtime request only
+  seconds_per_grid_point: 0.05 # sizes the solve jobs' runtime request only
 
 sharding:
   combos_per_shard: 20
@@ -53,6 +53,7 @@ training:
   knn_neighbors: 5
   flat_height_nm: 0.01
   presets:
+    # The paper's training exactly (Table 1, sections 2.4.3 and 2.5): about an hour per network.
     paper:
       runtime_minutes: 240
       xgb:
@@ -78,6 +79,7 @@ training:
         patience: 200
         schedule: none
         resample_ratio: 7
+        monitor: auprc
       regressors:
         paper:
           layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]
@@ -91,6 +93,13 @@ training:
           loss: mae
           target: nm
           clamp_r_nonnegative: false
+    # Ours: far faster (batch 256, onecycle schedule, <= 300-400 epochs, 1 thread) and as good or
+    # better; the numbers behind each choice are in benchmarks/training.py's output (issue 4 notes).
+    # xgb: shallower trees with early stopping on validation AUPRC, and omega monotone in c0 (true
+    #   of every sweep in the data). nn_classifier: early stopping on validation loss, since AUPRC
+    #   saturates near 1 on a small validation split and then stops at an arbitrary epoch.
+    # regressors.scaled: r, z over the radius and standardised (shapes scale with the patch),
+    #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison.
     default:
       runtime_minutes: 20
       xgb:
@@ -107,7 +116,7 @@ training:
         early_stopping_rounds: 200
         monotone_increasing_in_c0: true
       nn_classifier:
-        layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dropout: 0.1}]
+        layers: [{dense: 64}, {dense: 64}, {dense: 64}, {dropout: 0.1}]
         activation: silu
         learning_rate: 0.003
         weight_decay: 0.0001
@@ -116,6 +125,7 @@ training:
         patience: 60
         schedule: onecycle
         resample_ratio: 7
+        monitor: loss
       regressors:
         paper:
           layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]
@@ -130,12 +140,12 @@ training:
           target: nm
           clamp_r_nonnegative: false
         scaled:
-          layers: [{dense: 256}, {dense: 256}, {dense: 256}, {dense: 256}]
+          layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dense: 128}]
           activation: silu
           learning_rate: 0.003
           weight_decay: 0.0001
           batch_size: 256
-          max_epochs: 400
+          max_epochs: 250
           patience: 60
           schedule: onecycle
           loss: mae

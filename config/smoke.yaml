@@ -35,7 +35,7 @@ scenes:
 
 solver:
   preset: balanced # budmap.presets: fast, balanced, accurate, reference, paper
-  seconds_per_grid_point: 0.2 # sizes the solve jobs' runtime request only
+  seconds_per_grid_point: 0.05 # sizes the solve jobs' runtime request only
 
 sharding:
   combos_per_shard: 2
@@ -95,6 +95,7 @@ training:
         patience: 5
         schedule: onecycle
         resample_ratio: 7
+        monitor: loss
       regressors:
         paper:
           layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]

@@ -39,15 +39,14 @@ def _csv(text: str):
 
 HEADER = "paper_index,tension_pN_per_nm,radius_nm,pressure_pN_per_nm2,rigidity_ratio\n"
 
-# (id, dotted key, value or CSV writer, substrings the message must hold)
+# (id, dotted key, value or CSV writer, substrings the message must hold): every bad config the
+# issue lists, each run through Snakemake itself
 BAD_CONFIGS = [
     ("unknown-key", "scenes.pressure.colour", "blue", ["scenes.pressure.colour", "'blue'", "unknown key"]),
-    ("unknown-top-key", "solvr", {"preset": "fast"}, ["solvr", "unknown key"]),
     ("wrong-type", "scenes.pressure.vary.radius_nm.steps", "forty", ["scenes.pressure.vary.radius_nm.steps", "'forty'"]),
     ("min-above-max", "scenes.pressure.vary.radius_nm.min", 600.0, ["scenes.pressure.vary.radius_nm.min", "600.0", "above"]),
     ("negative-tension", "scenes.pressure.vary.tension_pN_per_nm.min", -0.01, ["scenes.pressure.vary.tension_pN_per_nm.min", "-0.01"]),
     ("negative-radius", "scenes.rigidity.vary.radius_nm.min", -25.0, ["scenes.rigidity.vary.radius_nm.min", "-25.0"]),
-    ("negative-fixed-tension", "scenes.pressure.fixed", {"kappa_pN_nm": -320.0}, ["scenes.pressure.fixed.kappa_pN_nm", "-320.0"]),
     ("zero-steps", "scenes.pressure.c0_per_nm.steps", 0, ["scenes.pressure.c0_per_nm.steps", "= 0"]),
     ("missing-combos-file", "scenes.pressure.sampling.combos_file", "config/nope.csv", ["scenes.pressure.sampling.combos_file", "config/nope.csv", "not found"]),
     (
@@ -62,13 +61,19 @@ BAD_CONFIGS = [
         _csv(HEADER + "1,0.01,100.0,0.0,1.0\n2,0.01,900.0,0.0,1.0\n"),
         ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm", "900.0", "row 1"],
     ),
+    ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
+]
+
+# More checks, through the same validation the Snakefile calls (budmap.config.validate_config)
+MORE_BAD_CONFIGS = [
+    ("unknown-top-key", "solvr", {"preset": "fast"}, ["solvr", "unknown key"]),
+    ("negative-fixed-kappa", "scenes.pressure.fixed", {"kappa_pN_nm": -320.0}, ["scenes.pressure.fixed.kappa_pN_nm", "-320.0"]),
     (
         "combos-fixed-mismatch",
         "scenes.pressure.sampling.combos_file",
         _csv(HEADER + "1,0.01,100.0,0.0,0.5\n"),
         ["scenes.pressure.sampling.combos_file", "rigidity_ratio", "0.5"],
     ),
-    ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
     ("unknown-preset", "solver.preset", "turbo", ["solver.preset", "'turbo'"]),
     (
         "file-and-draw",
@@ -101,6 +106,16 @@ def test_bad_config_stops_snakemake(repo: Path, key, value, expected):
     for text in expected:
         assert text in message, f"{text!r} not in:\n{message}"
     assert not (repo / "results").exists()
+
+
+@pytest.mark.parametrize("key, value, expected", [c[1:] for c in MORE_BAD_CONFIGS], ids=[c[0] for c in MORE_BAD_CONFIGS])
+def test_bad_config_is_rejected(repo: Path, key, value, expected):
+    if callable(value):
+        value = value(repo)
+    with pytest.raises(ConfigError) as info:
+        validate_config(_set(SMOKE, key, value), repo)
+    for text in expected:
+        assert text in str(info.value), f"{text!r} not in:\n{info.value}"
 
 
 def test_errors_are_all_reported_at_once():

@@ -164,7 +164,10 @@ def test_regression_errors_render(frame, tmp_path):
 def test_example_shapes_render_and_mark_the_neck(frame, tmp_path):
     hill, omega = pick_examples(frame)
     assert hill["label"] == "hill" and omega["label"] == "omega"
-    assert hill["combo_id"] == omega["combo_id"] and hill["step"] == omega["step"] - 1
+    assert hill["combo_id"] == omega["combo_id"] and hill["step"] < omega["step"]
+    omegas = frame[frame["omega"].fillna(False).astype(bool)]
+    median = np.median(omegas["max_psi_deg"])
+    assert abs(omega["max_psi_deg"] - median) == np.min(np.abs(omegas["max_psi_deg"] - median))
     render(plot_example_shapes(frame, "pressure", list(SCENE.vary)), tmp_path, "shapes")
 
 

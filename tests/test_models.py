@@ -41,7 +41,7 @@ def training():
     """The shipped config's training section, with the default preset cut short to run in seconds."""
     cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
     default = cfg["presets"]["default"]
-    default["xgb"]["n_estimators"] = 200
+    default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 300, 20  # stops early
     default["nn_classifier"]["max_epochs"], default["nn_classifier"]["patience"] = 150, 40
     for settings in default["regressors"].values():
         settings["max_epochs"], settings["patience"] = 40, 10
@@ -79,6 +79,8 @@ def test_classifier_reloads_and_predicts_identically(trained, frame, kind):
     model, _, path = trained[kind]
     loaded = load_classifier(path)
     assert loaded.name == kind and loaded.features == FEATURES
+    if kind == "xgb":  # the reloaded booster predicts with the early-stopped best iteration too
+        assert model.model.best_iteration < 299 and loaded.model.best_iteration == model.model.best_iteration
     rows = frame[frame["converged"]]
     np.testing.assert_array_equal(loaded.predict_proba(rows), model.predict_proba(rows))
     assert loaded.training_ranges["radius_nm"] == model.training_ranges["radius_nm"]
@@ -218,6 +220,7 @@ def test_paper_preset_is_the_papers_settings():
     assert nn["layers"] == [{"dense": 10}, {"dense": 100}, {"dense": 100}, {"dropout": 0.5}, {"dense": 10}]
     assert (nn["activation"], nn["learning_rate"], nn["weight_decay"], nn["batch_size"]) == ("relu", 0.001, 0.0, 32)
     assert (nn["max_epochs"], nn["patience"], nn["schedule"], nn["resample_ratio"]) == (4000, 200, "none", 7)
+    assert nn["monitor"] == "auprc"
     reg = paper["regressors"]["paper"]
     widths = [20, 20, 100, 0.25, 100, 0.25, 100, 20]
     assert [layer.get("dense", layer.get("dropout")) for layer in reg["layers"]] == widths

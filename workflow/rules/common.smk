@@ -65,6 +65,21 @@ def solve_runtime(wildcards):
     return max(5, math.ceil(3 * seconds / 60))
 
 
+def _scene_grid_points(wildcards):
+    scene = SCENES[wildcards.scene]
+    return sum(SHARD_SIZES[wildcards.scene]) * scene.c0_per_nm.steps
+
+
+def merge_mem_mb(wildcards):
+    """The merge holds the scene's rows twice (shards and the sorted table), ~1.1 kB each."""
+    return 1000 + math.ceil(_scene_grid_points(wildcards) * 2.2e-3)
+
+
+def merge_runtime(wildcards):
+    """Minutes: about 1 per million rows, at least 10."""
+    return max(10, math.ceil(_scene_grid_points(wildcards) / 1e6))
+
+
 def dataset_targets():
     return expand("results/{scene}/dataset.parquet", scene=SCENE_NAMES)
 
@@ -179,5 +194,5 @@ def figure_targets():
 
 
 def final_targets():
-    """What `rule all` builds: the datasets, the models' metrics, the figures."""
+    """The default targets (input of `all`): datasets, model metrics, figures."""
     return dataset_targets() + model_targets() + figure_targets()

@@ -10,8 +10,8 @@ rule merge:
         "../../envs/data.yaml"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=merge_mem_mb,
+        runtime=merge_runtime,
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],

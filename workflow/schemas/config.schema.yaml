@@ -49,7 +49,7 @@ properties:
           solve job (runtime = 3 x this x grid points in the shard, at least 5 min).
         type: number
         exclusiveMinimum: 0
-        default: 0.2
+        default: 0.05
   sharding:
     description: How combinations are grouped into solve jobs.
     type: object

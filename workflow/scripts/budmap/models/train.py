@@ -26,7 +26,6 @@ from budmap.models.xgb import check_xgb_settings, fit_xgb
 log = logging.getLogger(__name__)
 
 
-
 def preset_settings(training: Mapping, preset: str | None = None) -> dict:
     """The named (or configured) preset's settings: {xgb, nn_classifier, regressors}."""
     name = preset or training["preset"]

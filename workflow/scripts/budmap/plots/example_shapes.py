@@ -11,23 +11,22 @@ from budmap.plots.common import format_value, note
 def pick_examples(dataset):
     """(hill row, omega row), either None when the dataset holds no such converged shape.
 
-    The omega is the first omega of the combination whose first omega has the median neck
-    radius (typical, not extreme); the hill is the last hill before it in the same sweep, or
-    else the converged hill nearest in c0.
+    The omega is a typical one: its max tangent angle is the median over all converged omegas
+    (a clear overhang, far from both 90 degrees and pinch-off). The hill is the last hill before
+    it in the same sweep, or else the converged hill nearest in c0; with no omega, the hill that
+    bends most.
     """
     good = dataset[dataset["converged"].astype(bool)]
     is_omega = good["omega"].astype(bool)
-    hills = good[~is_omega]
-    first = good[is_omega].sort_values(["combo_id", "step"]).groupby("combo_id", sort=False).head(1)
-    first = first[np.isfinite(first["neck_radius_nm"].to_numpy(dtype=float))]
-    if first.empty:
-        omega_row = None
-    else:
-        order = np.argsort(first["neck_radius_nm"].to_numpy(), kind="stable")
-        omega_row = first.iloc[order[len(order) // 2]]
+    hills, omegas = good[~is_omega], good[is_omega]
+    omegas = omegas[np.isfinite(omegas["neck_radius_nm"].to_numpy(dtype=float))]
+    omega_row = None
+    if not omegas.empty:
+        psi = omegas["max_psi_deg"].to_numpy(dtype=float)
+        omega_row = omegas.iloc[int(np.argmin(np.abs(psi - np.median(psi))))]
     if hills.empty:
         return None, omega_row
-    if omega_row is None:  # no omega: the hill that bends most
+    if omega_row is None:
         return hills.loc[hills["max_psi_deg"].idxmax()], None
     before = hills[(hills["combo_id"] == omega_row["combo_id"]) & (hills["step"] < omega_row["step"])]
     if not before.empty:
@@ -45,7 +44,8 @@ def neck_index(r_nm: np.ndarray, neck_radius_nm: float) -> int:
 
 def plot_example_shapes(dataset, scene_name: str, varied: list[str]):
     hill, omega = pick_examples(dataset)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 6), layout="constrained")
+    # stacked: whole membranes at true proportions are wide and low
+    fig, axes = plt.subplots(2, 1, figsize=(10, 8.5), layout="constrained")
     panels = ((axes[0], hill, "hill", "tab:blue", "A"), (axes[1], omega, "omega", "tab:red", "B"))
     for ax, row, kind, colour, letter in panels:
         if row is None:
@@ -56,17 +56,14 @@ def plot_example_shapes(dataset, scene_name: str, varied: list[str]):
         # the shape is axisymmetric: draw both halves of the meridian
         ax.plot(r, z, color=colour, lw=2, label=f"{kind} profile (50 points)")
         ax.plot(-r, z, color=colour, lw=2, alpha=0.5)
-        ax.axvspan(-row["radius_nm"], row["radius_nm"], color="0.9", zorder=0, label=f"patch radius {row['radius_nm']:.0f} nm")
         if kind == "omega":
             i = neck_index(r, float(row["neck_radius_nm"]))
             ax.plot([-r[i], r[i]], [z[i], z[i]], color="k", lw=1.5, ls="--", marker="|", ms=12,
                     label=f"neck, radius {row['neck_radius_nm']:.1f} nm")
-        # true proportions, framed on the patch (the membrane goes on to 3 patch radii)
-        half = min(np.nanmax(r), 1.5 * row["radius_nm"])
-        window = np.abs(r) <= half
-        pad = 0.1 * half
-        ax.set_xlim(-half, half)
-        ax.set_ylim(np.nanmin(z[window]) - pad, np.nanmax(z[window]) + pad)
+        # the whole membrane at true proportions
+        pad = 0.05 * np.nanmax(r)
+        ax.set_xlim(-np.nanmax(r) - pad, np.nanmax(r) + pad)
+        ax.set_ylim(np.nanmin(z) - pad, np.nanmax(z) + pad)
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("r (nm)")
         ax.set_ylabel("z (nm)")

@@ -85,6 +85,7 @@ def plot_regression_errors(regressor, dataset, scene_name: str, flat_height_nm: 
             values = err[(e.label == cls) & np.isfinite(err)]
             if values.size:
                 ax.hist(values, bins=bins, alpha=0.6, density=True, label=f"{cls}: mean {values.mean():.3g} (n = {values.size})")
+        ax.set_yscale("log")  # the tails (the worst curves) are the point of this panel
         ax.set_xlabel(title)
         ax.set_ylabel("density")
         ax.set_title(f"A) distribution of {title} by class", fontsize=10)
