@@ -11,7 +11,7 @@ the last converged shape.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import interp1d
@@ -49,10 +49,30 @@ def _predict(history: list[Point], c0: float, use_secant: bool) -> tuple[np.ndar
 
 
 def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> Point:
-    """The shape at c0 = 0: flat without pressure (exact), inflated by pressure otherwise."""
+    """The shape at c0 = 0: flat without pressure (exact), inflated by pressure otherwise.
+
+    A strong pressure on a slack membrane inflates the patch far from the flat guess; when the
+    direct solve fails, the pressure is ramped up from zero (continuation in pressure).
+    """
     prob = _problem(params, 0.0, preset)
     a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, preset.pole_nodes)
-    return Point(0.0, solve_shape(prob, a, flat_state(prob, a), preset, deadline))
+    res = solve_shape(prob, a, flat_state(prob, a), preset, deadline)
+    if res.converged or params.pressure_pN_per_nm2 == 0.0:
+        return Point(0.0, res)
+    p_full = params.pressure_pN_per_nm2
+    last, done, h = None, 0.0, 0.25
+    while done < 1.0:
+        f = min(1.0, done + h)
+        prob_f = _problem(replace(params, pressure_pN_per_nm2=f * p_full), 0.0, preset)
+        a_f, u_f = (a, flat_state(prob_f, a)) if last is None else (last.a, last.u)
+        r = solve_shape(prob_f, a_f, u_f, preset, deadline)
+        if r.converged:
+            last, done, h = r, f, h * 1.5
+        else:
+            h *= 0.5
+            if h < 1.0 / 256 or r.status is Status.TIME_LIMIT:
+                return Point(0.0, res)
+    return Point(0.0, last)
 
 
 def _advance(params, preset, history: list[Point], c0: float, deadline: float) -> tuple[ShapeResult, list[Point]]:
