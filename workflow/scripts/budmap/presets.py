@@ -60,7 +60,7 @@ PRESETS: dict[str, SolverPreset] = {
             name="paper", tol=1e-2, bc_tol=1e-2, n_bulk=2001, edge_spacing=0.0, edge_halfwidth=0.0,
             pole_nodes=0, max_nodes=2001 * 1000, check_tol=2e-2, max_refinements=0,
             analytic_jacobian=False, protocol="paper", secant_predictor=False, max_halvings=0, node_growth=float("inf"),
-            time_limit_s=600.0,
+            time_limit_s=60.0,  # the paper had no cap; a step that grows its mesh for minutes ends here
         ),
     )
 }
