@@ -22,7 +22,7 @@ from budmap.models import metrics, train  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
 from budmap.models.io import load_classifier, load_regressor, sidecar_path  # noqa: E402
 from budmap.cli import build_parser  # noqa: E402
-from budmap.models.predict import main as predict_main  # noqa: E402
+from budmap.cli import main as predict_main  # noqa: E402 (`budmap predict` goes through the CLI)
 from budmap.models.predict import run_predict  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]

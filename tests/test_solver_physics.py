@@ -284,3 +284,22 @@ def test_presets_are_named_and_unknown_is_an_error():
     assert {"fast", "balanced", "accurate", "reference", "paper"} <= set(PRESETS)
     with pytest.raises(ValueError, match="nonsense"):
         get_preset("nonsense")
+
+
+def test_large_patch_edge_is_resolved_where_the_paper_settings_are_not():
+    """A 452.5 nm patch (rigidity study: tension 0.1196 pN/nm, rigidity ratio 0.707).
+
+    The paper's settings let solve_bvp "converge" on a shape that stays flat: its residual,
+    checked on points that resolve the sub-nanometre patch edge, is O(1), so the row is
+    `failed_check`, not a shape. The graded mesh resolves the edge: the bud rises about
+    13.5 nm at c0 = 0.00707 1/nm (the converged reference), within 0.5 nm.
+    """
+    params = MembraneParams(radius_nm=452.5, tension_pN_per_nm=0.11958620689655172, rigidity_ratio=0.7068965517241379)
+    grid = np.linspace(0, 0.07, 100)[:11]
+    paper = sweep(params, grid, "paper")[10]
+    assert paper["bvp_converged"] and not paper["converged"]
+    assert paper["status"] == "failed_check" and paper["residual"] > 0.3
+    assert abs(paper["height_nm"]) < 1.0
+    ours = sweep(params, grid, "balanced")[10]
+    assert ours["converged"]
+    assert ours["height_nm"] == pytest.approx(13.5, abs=0.5)

@@ -91,19 +91,3 @@ def run_predict(args: argparse.Namespace) -> int:
         else:
             print(table.to_string(index=False))
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point; `budmap predict` (budmap.cli) registers the same parser."""
-    parser = argparse.ArgumentParser(prog="budmap")
-    add_predict_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return args.handler(args)
-    except ValueError as exc:
-        print(f"budmap predict: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
