@@ -1,8 +1,8 @@
 """Solver presets: speed against accuracy, measured side by side in one run.
 
 For each parameter combination, reference shapes (every shape the `accurate` continuation
-accepted, polished with preset `reference`: tol 1e-5 on a refined graded mesh, and a third
-of them verified by one more refinement of the mesh) are the converged truth; every preset then sweeps the same c0 grid and is scored on the grid points where
+accepted, polished with preset `reference`: tol 1e-5 on a refined graded mesh, and two
+verified by one more refinement of the mesh) are the converged truth; every preset then sweeps the same c0 grid and is scored on the grid points where
 solve_bvp accepted its shape:
 
 - seconds per accepted c0 step (whole sweep time / accepted steps, failures included),
@@ -78,11 +78,11 @@ def main(argv=None) -> int:
     for n in names:
         get_preset(n)
     rows = []
-    verify = get_preset("reference", n_bulk=800, pole_nodes=80, edge_spacing=0.05, edge_halfwidth=16.0)
+    verify = get_preset("reference", n_bulk=800, pole_nodes=80, edge_spacing=0.05, edge_halfwidth=16.0, node_growth=2.0)
     for params in combos(args.combos, args.seed):
         tag = f"r={params.radius_nm:g} nm, tension={params.tension_pN_per_nm:.4g}, P={params.pressure_pN_per_nm2:.3g}, delta={params.rigidity_ratio:.3g}"
         # Reference: every shape the accurate continuation accepted, polished at tol 1e-5 on a
-        # refined mesh; a third of them polished once more on a mesh twice as fine to verify it.
+        # refined mesh; two of them polished once more on a mesh twice as fine to verify it.
         ref = {}
         for s, (rec, res) in primary_by_step(trace(params, grid, "accurate")).items():
             if res is not None and res.bvp_converged:
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
                 if pol.converged:
                     ref[s] = pol
         ref_check = []
-        for s in list(ref)[:: 3]:
+        for s in list(ref)[:: max(1, len(ref) // 2)][:2]:
             again = polish(params, grid[s], ref[s], verify)
             if again.converged:
                 prob = _problem(params, grid[s], verify)

@@ -165,4 +165,4 @@ figures:
     tension_steps: 30
     band_steps: 2
     target_agreement: 0.97
-  solver_benchmark: benchmarks/out/solver.csv
+  solver_benchmark: resources/solver_benchmark.csv

@@ -58,7 +58,7 @@ figures:
     tension_steps: 4
     band_steps: 1
     target_agreement: 0.97
-  solver_benchmark: benchmarks/out/solver.csv
+  solver_benchmark: resources/solver_benchmark.csv
 
 training:
   preset: smoke

@@ -230,9 +230,11 @@ properties:
         description: >-
           Table written by benchmarks/solver.py (CSV or JSON: preset, seconds_per_step,
           max_error_nm, median_error_nm, label_agreement, fraction_converged). The speed/accuracy
-          figure is a final target only while this file exists.
+          figure is a final target only while this file exists. The committed table
+          (resources/solver_benchmark.csv) is the run quoted in README.md; point this at
+          benchmarks/out/solver.csv to draw a fresh run.
         type: string
-        default: benchmarks/out/solver.csv
+        default: resources/solver_benchmark.csv
 
 $defs:
   range:
