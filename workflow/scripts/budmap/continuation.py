@@ -21,7 +21,7 @@ from .mesh import graded_mesh, paper_mesh
 from .params import MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
-from .solve import ShapeResult, Status, solve_shape
+from .solve import ShapeResult, Status, cpu_deadline, solve_shape
 
 
 @dataclass
@@ -135,7 +135,7 @@ def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
 def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
     records: list[tuple[dict, ShapeResult | None]] = []
     t0 = time.perf_counter()
-    first = _initial(params, preset, t0 + preset.time_limit_s)
+    first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
     history = [first] if first.result.converged else []
     stopped: str | None = None if history else f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
     for step, c0 in enumerate(grid):
@@ -147,7 +147,7 @@ def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPrese
             res = first.result
             seconds = res.seconds
         else:
-            res, history = _advance(params, preset, history, c0, t_step + preset.time_limit_s)
+            res, history = _advance(params, preset, history, c0, cpu_deadline(preset.time_limit_s))
             seconds = time.perf_counter() - t_step
         if res.converged:
             records.append((shape_record(params, step, c0, _problem(params, c0, preset), res, seconds), res))
@@ -179,7 +179,7 @@ def _sweep_paper(params: MembraneParams, grid: np.ndarray, preset: SolverPreset)
     for step, c0 in enumerate(grid):
         t_step = time.perf_counter()
         prob = _problem(params, c0, preset)
-        res = solve_shape(prob, t, guess, preset, t_step + preset.time_limit_s)
+        res = solve_shape(prob, t, guess, preset, cpu_deadline(preset.time_limit_s))
         seconds = time.perf_counter() - t_step
         if not res.bvp_converged:
             records.append((failure_record(params, step, c0, res.status, res.message, t_step, res), res))
@@ -204,7 +204,7 @@ def _sweep_paper(params: MembraneParams, grid: np.ndarray, preset: SolverPreset)
     for s in range(step0 - 1, -1, -1):
         t_step = time.perf_counter()
         prob = _problem(params, grid[s], preset)
-        res = solve_shape(prob, t, guess, preset, t_step + preset.time_limit_s)
+        res = solve_shape(prob, t, guess, preset, cpu_deadline(preset.time_limit_s))
         if not res.bvp_converged:
             break
         rec = shape_record(params, s, grid[s], prob, res, time.perf_counter() - t_step, branch_id=1, primary=False)
@@ -225,4 +225,4 @@ def polish(params: MembraneParams, c0: float, start: ShapeResult, preset: str | 
     # tight tolerance is what makes solve_bvp run out of nodes there
     a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, 0)
     a = np.unique(np.concatenate([a, start.a]))
-    return solve_shape(prob, a, start.sol(a), preset, time.perf_counter() + preset.time_limit_s)
+    return solve_shape(prob, a, start.sol(a), preset, cpu_deadline(preset.time_limit_s))

@@ -29,7 +29,7 @@ from .helfrich import Y, Problem
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
-from .solve import ShapeResult, Status, check_residual, solve_shape
+from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
 
 
 PINCH_GROWTH = 3
@@ -42,7 +42,7 @@ failure was not a fold (a pinching neck, a lost branch) and the pass gives up.""
 
 SAFETY_SHARE = 10.0
 """A safety net only: after the first failure the rest of the trace may take at most this many
-times what the sweep up to it took. The work itself is bounded deterministically (arclength
+times the CPU time the sweep up to it took. The work itself is bounded deterministically (arclength
 steps per pass, mesh growth, folds), so the same combination gives the same branches on any
 machine; the benchmark measures the cost (benchmarks/folds.py)."""
 
@@ -106,7 +106,7 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         return (sol1(x) - sol0(x)) / norm
 
     def fun(x, y, p):
-        if time.perf_counter() > deadline:
+        if time.process_time() > deadline:
             raise TimeoutError
         pr = helfrich.with_C0(prob, p[0])
         f = np.empty_like(y)
@@ -192,7 +192,8 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         rec = shape_record(params, step, c0, _problem(params, c0, preset), res, seconds, branch_id=branch, primary=False)
         found[step].append((rec, res))
 
-    first = _initial(params, preset, t_start + preset.time_limit_s)
+    cpu_start = time.process_time()
+    first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
     reason = f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
     branch = 0
     deadline = float("inf")  # set at the first failure (SAFETY_SHARE)
@@ -202,17 +203,17 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         if grid[0] == 0.0:
             record(0, 0.0, first.result, 0, first.result.seconds)
             k = 1
-        while k < grid.size and time.perf_counter() < deadline:
+        while k < grid.size and time.process_time() < deadline:
             # natural continuation in c0 while it works
             t_step = time.perf_counter()
-            res, history = _advance(params, preset, history, grid[k], min(t_step + preset.time_limit_s, deadline))
+            res, history = _advance(params, preset, history, grid[k], min(cpu_deadline(preset.time_limit_s), deadline))
             if res.converged and history[-1].c0_per_nm == grid[k]:
                 record(k, grid[k], res, branch, time.perf_counter() - t_step)
                 k += 1
                 continue
             reason = f"continuation in c0 failed after c0 = {history[-1].c0_per_nm:.6g} 1/nm ({res.status.value})"
             if deadline == float("inf"):
-                deadline = time.perf_counter() + SAFETY_SHARE * (time.perf_counter() - t_start)
+                deadline = time.process_time() + SAFETY_SHARE * (time.process_time() - cpu_start)
             if len(out.folds) >= max_folds or history[-1].result.n_nodes > PINCH_GROWTH * first.result.n_nodes:
                 break  # (a mesh grown this much means a pinching neck, which no fold passing helps)
             # pass the fold by pseudo-arclength continuation from the last accepted shapes
@@ -222,7 +223,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
                 break
             history, branch, k = passed
             reason = f"branch lost after {len(out.folds)} fold(s)"
-        if time.perf_counter() >= deadline:
+        if time.process_time() >= deadline:
             reason += "; time safety net reached"
     out.seconds = time.perf_counter() - t_start
     for s, c0 in enumerate(grid):
@@ -261,9 +262,9 @@ def _pass_folds(params, preset, history: list[Point], grid, branch, record, out:
     folds_here = 0
     rising = 0  # consecutive steps with c0 growing
     for _ in range(max_steps):
-        if time.perf_counter() > budget:
+        if time.process_time() > budget:
             return None
-        res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, min(time.perf_counter() + preset.time_limit_s, budget))
+        res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, min(cpu_deadline(preset.time_limit_s), budget))
         if not res.converged:
             ds *= 0.5
             if ds < ds_min:
@@ -292,7 +293,7 @@ def _pass_folds(params, preset, history: list[Point], grid, branch, record, out:
             w = (g - last.c0_per_nm) / dc
             u_g = (1 - w) * last.result.sol(res.a) + w * res.u
             t_g = time.perf_counter()
-            sol_g = solve_shape(_problem(params, g, preset), res.a, u_g, preset, min(t_g + preset.time_limit_s, budget))
+            sol_g = solve_shape(_problem(params, g, preset), res.a, u_g, preset, min(cpu_deadline(preset.time_limit_s), budget))
             if sol_g.converged:
                 record(int(s), g, sol_g, branch, time.perf_counter() - t_g)
         pts = [last, new]

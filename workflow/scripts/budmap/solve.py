@@ -42,6 +42,12 @@ class _Timeout(Exception):
     pass
 
 
+def cpu_deadline(seconds: float) -> float:
+    """A deadline in this process's CPU time (time.process_time), not wall time: other jobs on a
+    loaded machine cannot make a time limit bind, so the same inputs give the same results."""
+    return time.process_time() + seconds
+
+
 @dataclass
 class ShapeResult:
     status: Status
@@ -92,11 +98,14 @@ def solve_shape(
     preset: SolverPreset,
     deadline: float | None = None,
 ) -> ShapeResult:
-    """Solve one shape from a guess on nodes a. Never raises for a failed solve."""
+    """Solve one shape from a guess on nodes a. Never raises for a failed solve.
+
+    deadline: a cpu_deadline() past which the solve stops with status time_limit.
+    """
     t0 = time.perf_counter()
 
     def fun(x, y):
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and time.process_time() > deadline:
             raise _Timeout
         return helfrich.rhs(prob, x, y)
 
