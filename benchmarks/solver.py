@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scrip
 from budmap.continuation import _problem, polish, trace  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
 from budmap.presets import PRESETS, get_preset  # noqa: E402
-from budmap.shapes import profile_distance_nm, summarise  # noqa: E402
+from budmap.shapes import label_of, profile_distance_nm, summarise  # noqa: E402
 
 RESOURCES = Path(__file__).resolve().parents[1] / "resources"
 
@@ -111,8 +111,7 @@ def main(argv=None) -> int:
                     continue
                 prob = _problem(params, grid[s], get_preset(name))
                 errors.append(profile_distance_nm(prob, res.sol, res.a, xref.sol, xref.a))
-                lab = "omega" if rec["max_psi_deg"] > 90 else "hill"
-                agree.append(lab == ref_label[s])
+                agree.append(label_of(rec["max_psi_deg"]) == ref_label[s])
             rows.append(dict(
                 combo=tag, preset=name, seconds=seconds, accepted_steps=len(accepted),
                 converged_steps=sum(r["converged"] for r, _ in got.values()),

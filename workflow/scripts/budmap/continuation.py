@@ -134,7 +134,6 @@ def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
 
 def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
     records: list[tuple[dict, ShapeResult | None]] = []
-    t0 = time.perf_counter()
     first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
     history = [first] if first.result.converged else []
     stopped: str | None = None if history else f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from functools import partial
 
 import numpy as np
 from scipy.integrate import solve_bvp, trapezoid
@@ -29,6 +28,7 @@ from .helfrich import Y, Problem
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
+from .shapes import label_of
 from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
 
 
@@ -175,7 +175,7 @@ class _Sub:
 
 
 def _label(res: ShapeResult) -> str:
-    return "omega" if np.degrees(np.max(np.abs(res.u[helfrich.PSI]))) > 90.0 else "hill"
+    return label_of(float(np.degrees(np.max(np.abs(res.u[helfrich.PSI])))))
 
 
 def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",

@@ -17,6 +17,11 @@ N_PROFILE = 50
 OMEGA_PSI_DEG = 90.0  # the paper's rule: omega when the tangent turns past vertical
 
 
+def label_of(max_psi_deg: float) -> str:
+    """The paper's rule: omega when the tangent turns past vertical, else hill."""
+    return "omega" if max_psi_deg > OMEGA_PSI_DEG else "hill"
+
+
 @dataclass(frozen=True)
 class ShapeSummary:
     label: str  # "omega" or "hill"
@@ -84,7 +89,7 @@ def summarise(prob: Problem, sol, nodes: np.ndarray, kappa_pN_nm: float = KAPPA0
     a, u = dense_samples(prob, sol, nodes)
     x, y, psi = u[X], u[Y], u[PSI]
     max_psi = float(np.degrees(np.max(np.abs(psi))))
-    label = "omega" if max_psi > OMEGA_PSI_DEG else "hill"
+    label = label_of(max_psi)
     neck = neck_radius(x, psi) * R0_NM if label == "omega" else math.nan
     r, z = arc_length_profile(x * R0_NM, (y - y[-1]) * R0_NM)
     return ShapeSummary(
