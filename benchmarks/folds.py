@@ -39,15 +39,17 @@ COLUMNS = ["radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_ra
 
 
 def one(args) -> dict:
-    scene, idx, row, steps, protocols = args
+    scene, idx, row, steps, protocols, work_budget = args
     params = MembraneParams(**{k: float(row[k]) for k in COLUMNS})
     grid = np.linspace(0.0, 0.07, steps)
     out = dict(scene=scene, paper_index=int(idx), **{k: float(row[k]) for k in COLUMNS})
     for name in protocols:
         t0 = time.perf_counter()
         if name == "folds":
-            traced = trace_branches(params, grid, "balanced")
+            traced = trace_branches(params, grid, "balanced", work_budget=work_budget)
             records, n_folds = traced.records, len(traced.folds)
+            out["folds_budget_reached"] = traced.budget_reached
+            out["folds_several"] = sum(n > 1 for n in pd.Series([r["step"] for r in records if r["converged"]]).value_counts())
         else:
             records, n_folds = sweep(params, grid, "paper" if name == "paper" else "balanced"), 0
         out[f"{name}_seconds"] = time.perf_counter() - t0
@@ -64,6 +66,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--protocols", default="paper,default,folds")
+    ap.add_argument("--work-budget", type=float, default=3.0, help="trace_branches(work_budget=...)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -73,7 +76,7 @@ def main(argv=None) -> int:
         df = pd.read_csv(RESOURCES / f"paper_combos_{scene}.csv")
         if args.combos:
             df = df.sample(n=min(len(df), args.combos // 2), random_state=args.seed)
-        tasks += [(scene, r["paper_index"], r, args.steps, protocols) for _, r in df.iterrows()]
+        tasks += [(scene, r["paper_index"], r, args.steps, protocols, args.work_budget) for _, r in df.iterrows()]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(one, tasks))
     df = pd.DataFrame(rows)
@@ -92,6 +95,9 @@ def main(argv=None) -> int:
         ratio = df["folds_seconds"] / df["default_seconds"]
         print(f"time folds / default per combination: mean of sums {df['folds_seconds'].sum() / df['default_seconds'].sum():.2f}, "
               f"median {ratio.median():.2f}, max {ratio.max():.2f} (target <= 2)")
+        print(f"combinations whose trace spent its work budget ({args.work_budget:g} x the plain sweep): "
+              f"{int(df['folds_budget_reached'].sum())} of {len(df)}; grid points with several solutions: "
+              f"{int(df['folds_several'].sum())}")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         df.to_csv(args.out, index=False)

@@ -33,6 +33,9 @@ scenes:
 
 solver:
   preset: balanced # budmap.presets: fast, balanced, accurate, reference, paper
+  follow_folds: true # pass snap-through folds, keep every branch (budmap.folds)
+  label_policy: first # or lowest_energy: which solution labels a grid point with several
+  fold_work_budget: 3.0 # fold passing may spend this x the solver work of the plain sweep
   seconds_per_grid_point: 0.05 # sizes the solve jobs' runtime request only
 
 sharding:

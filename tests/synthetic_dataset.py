@@ -78,6 +78,7 @@ def synthetic_dataset(n_combos: int = 80, n_c0: int = 25, seed: int = 0, scene: 
                     "n_nodes": 200,
                     "residual": 1e-4,
                     "seconds": 0.01,
+                    "n_solutions": int(converged),
                     "split": split_of[combo],
                 }
             )

@@ -75,6 +75,8 @@ MORE_BAD_CONFIGS = [
         ["scenes.pressure.sampling.combos_file", "rigidity_ratio", "0.5"],
     ),
     ("unknown-preset", "solver.preset", "turbo", ["solver.preset", "'turbo'"]),
+    ("unknown-label-policy", "solver.label_policy", "cheapest", ["solver.label_policy", "'cheapest'"]),
+    ("zero-fold-budget", "solver.fold_work_budget", 0, ["solver.fold_work_budget", "0"]),
     (
         "file-and-draw",
         "scenes.pressure.sampling",

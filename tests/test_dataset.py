@@ -13,11 +13,13 @@ from workflow_helpers import ROOT, comparable
 
 from budmap import dataset
 from budmap.dataset import (
+    FOLD_SCHEMA,
     PHYSICAL_COLUMNS,
     PROFILE_POINTS,
     SCHEMA,
     SHARD_SCHEMA,
     assign_splits,
+    merge_fold_shards,
     merge_shards,
     records_to_table,
     write_parquet_atomic,
@@ -63,8 +65,8 @@ def _write_shards(tmp_path, samples: pd.DataFrame, extra_branch: bool = False) -
     return paths
 
 
-def test_shard_schema_is_schema_without_split():
-    assert SHARD_SCHEMA.names == [n for n in SCHEMA.names if n != "split"]
+def test_shard_schema_is_schema_without_merge_columns():
+    assert SHARD_SCHEMA.names == [n for n in SCHEMA.names if n not in ("n_solutions", "split")]
     assert SCHEMA.field("r_nm").type.list_size == PROFILE_POINTS
 
 
@@ -95,6 +97,51 @@ def test_merge_sorts_checks_and_splits(tmp_path):
         frame[["combo_id", "step", "branch_id"]].sort_values(["combo_id", "step", "branch_id"]).reset_index(drop=True)
     )
     assert (frame.groupby("combo_id")["split"].nunique() == 1).all()
+    # the extra branch-1 row (step 1, converged) makes step 1 of the first combination of each
+    # shard a grid point with two solutions; every other converged grid point has one
+    first = set(samples.groupby("shard")["combo_id"].min())
+    two = frame["combo_id"].isin(first) & (frame["step"] == 1)
+    assert (frame.loc[two, "n_solutions"] == 2).all()
+    assert (frame.loc[~two, "n_solutions"] == frame.loc[~two, "converged"].astype(int)).all()
+
+
+def _fold(combo: pd.Series, index: int) -> dict:
+    row = {name: float(combo[name]) for name in PHYSICAL_COLUMNS}
+    row.update(scene="s", combo_id=int(combo.combo_id), paper_index=None, shard=int(combo.shard), fold_index=index,
+               kind="upper", c0_per_nm=0.02, height_nm=100.0, label_before="hill", label_after="omega",
+               branch_before=index, branch_after=index + 1, c0_before_per_nm=0.019, c0_after_per_nm=0.0195)
+    return row
+
+
+def test_merge_fold_shards_sorts_and_checks_the_shard(tmp_path):
+    samples = _samples(4, 2)
+    for shard, combos in samples.groupby("shard"):
+        rows = [_fold(c, i) for _, c in combos.iloc[::-1].iterrows() for i in (1, 0)]
+        write_parquet_atomic(records_to_table(rows, FOLD_SCHEMA), tmp_path / f"{shard}.folds.parquet")
+    paths = [tmp_path / "1.folds.parquet", tmp_path / "0.folds.parquet"]
+    folds = merge_fold_shards(paths, samples).to_pandas()
+    assert folds[["combo_id", "fold_index"]].values.tolist() == [[c, i] for c in range(4) for i in (0, 1)]
+    # a shard's file holding another shard's combination is refused, naming it
+    wrong = [_fold(samples.iloc[3], 0) | {"shard": 0}]
+    write_parquet_atomic(records_to_table(wrong, FOLD_SCHEMA), tmp_path / "0.folds.parquet")
+    with pytest.raises(ValueError, match=r"outside them: \[3\]"):
+        merge_fold_shards(paths, samples)
+
+
+def test_primary_mask_policies():
+    """One grid point with a hill on branch 0 (energy 5) and an omega on branch 2 (energy 3), one
+    with a failed branch-0 row and a checked branch-1 row, one where nothing converged."""
+    frame = pd.DataFrame({
+        "combo_id": [0, 0, 0, 0, 0, 0],
+        "step": [0, 0, 1, 1, 2, 2],
+        "branch_id": [0, 2, 0, 1, 0, 1],
+        "converged": [True, True, False, True, False, False],
+        "energy_pN_nm": [5.0, 3.0, np.nan, 4.0, np.nan, np.nan],
+    })
+    assert dataset.primary_mask(frame, "first").tolist() == [True, False, False, True, True, False]
+    assert dataset.primary_mask(frame, "lowest_energy").tolist() == [False, True, False, True, True, False]
+    with pytest.raises(ValueError, match="cheapest"):
+        dataset.primary_mask(frame, "cheapest")
 
 
 def test_merge_finds_a_missing_combination(tmp_path):

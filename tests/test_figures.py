@@ -130,6 +130,26 @@ def test_data_phase_map_renders(frame, tmp_path):
     render(plot_data_phase_map(frame, SCENE, "pressure"), tmp_path, "data")
 
 
+def test_data_phase_map_follows_the_label_policy(frame, tmp_path):
+    """A grid point with a hill (branch 0) and a cheaper omega (branch 2): 'first' draws the hill,
+    'lowest_energy' the omega, and both rings the point whose label the other policy changes."""
+    row = frame[frame["converged"] & ~frame["omega"].astype(bool)].iloc[0]
+    extra = row.copy()
+    extra["branch_id"], extra["primary"], extra["omega"], extra["label"] = 2, False, True, "omega"
+    extra["energy_pN_nm"] = row["energy_pN_nm"] - 1.0
+    two = pd.concat([frame, extra.to_frame().T.astype(frame.dtypes.to_dict())], ignore_index=True)
+    for policy, shown in (("first", "hill"), ("lowest_energy", "omega")):
+        fig = plot_data_phase_map(two, SCENE, "pressure", policy=policy)
+        render(fig, tmp_path, f"data_{policy}")
+        labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()] + \
+                 [t.get_text() for ax in fig.axes[1:3] for t in ax.get_legend().get_texts()]
+        assert any("label changes with the other policy (1)" in t for t in labels), labels
+        assert f"label policy '{policy}'" in fig._suptitle.get_text()
+        assert "1 have several solutions" in fig._suptitle.get_text()
+    with pytest.raises(ValueError, match="cheapest"):
+        plot_data_phase_map(two, SCENE, "pressure", policy="cheapest")
+
+
 def test_data_phase_map_rejects_bad_bins(frame):
     with pytest.raises(ValueError, match="radius_bins"):
         plot_data_phase_map(frame, SCENE, "pressure", radius_bins=(0.0, 0.5, 0.3, 1.0))
@@ -251,7 +271,8 @@ SMOKE_FIGURES = [
     f"results/{scene}/figures/{name}.png"
     for scene in ("pressure", "rigidity")
     for name in (
-        "data_phase_map",
+        "data_phase_map_first",
+        "data_phase_map_lowest_energy",
         "example_shapes",
         "truth_slice",
         "model_phase_map_xgb",

@@ -7,6 +7,8 @@ import pytest
 
 from budmap.continuation import sweep
 from budmap.folds import choose_primary_records, trace_branches
+from budmap.helfrich import PSI, X, Y
+from budmap.shapes import crosses_itself
 from budmap.params import MembraneParams
 
 GRID = np.linspace(0.0, 0.07, 100)
@@ -79,6 +81,11 @@ def test_stable_branch_energies_compared_over_the_overlap(hysteresis):
     for s in overlap:
         assert np.isfinite(u[s]["energy_pN_nm"]) and np.isfinite(om[s]["energy_pN_nm"])
         assert u[s]["energy_pN_nm"] != om[s]["energy_pN_nm"]
+    # the unstable middle branch (between the folds) is the energy barrier: above both stable ones
+    mid = {r["step"]: r for r in rows if r["branch_id"] == 1}
+    for s in set(mid) & set(overlap):
+        assert mid[s]["energy_pN_nm"] > max(u[s]["energy_pN_nm"], om[s]["energy_pN_nm"])
+    assert set(mid) & set(overlap)
     # near the upper fold the closed omega is the cheaper shape
     top = overlap[-1]
     assert om[top]["energy_pN_nm"] < u[top]["energy_pN_nm"]
@@ -106,3 +113,57 @@ def test_fold_passing_covers_more_grid_points(hysteresis):
 def test_label_policy_is_validated():
     with pytest.raises(ValueError, match="cheapest"):
         choose_primary_records([], "cheapest")
+
+
+def _tangent_angle(x, y):
+    return np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
+
+
+@pytest.mark.parametrize(
+    "name, t, curve, crosses",
+    [
+        # prolate cycloid x = t - 2 sin t, y = 1 - 2 cos t on [-pi, pi]: x is odd and y even in t,
+        # so the curve crosses itself on x = 0 at t = -+1.8955, the root of t = 2 sin t
+        ("looped cycloid", np.linspace(-np.pi, np.pi, 2001), lambda t: (t - 2 * np.sin(t), 1 - 2 * np.cos(t)), True),
+        # three quarters of a circle: the tangent turns 270 degrees, the curve never meets itself
+        ("3/4 circle", np.linspace(0.0, 1.5 * np.pi, 2001), lambda t: (np.sin(t), 1 - np.cos(t)), False),
+        # a half circle: within a half-turn, no test needed
+        ("half circle", np.linspace(0.0, np.pi, 2001), lambda t: (np.sin(t), 1 - np.cos(t)), False),
+    ],
+)
+def test_crossing_contours_are_found(name, t, curve, crosses):
+    """crosses_itself against curves whose crossings are known in closed form."""
+    x, y = curve(t)
+    assert crosses_itself(x, y, _tangent_angle(x, y)) is crosses, name
+
+
+def test_a_branch_ends_where_its_contour_crosses_itself():
+    """Rigidity scene, r = 416.875 nm, tension 0.0385 pN/nm, rigidity ratio 0.513 (paper index
+    9610): past the upper fold the middle branch winds up (max |psi| above 270 deg) until its
+    contour crosses itself. The trace stops there: no accepted shape crosses itself."""
+    params = MembraneParams(radius_nm=416.875, tension_pN_per_nm=0.038482758620689665, rigidity_ratio=0.5129310344827587)
+    traced = trace_branches(params, GRID, "balanced")
+    assert traced.folds and traced.folds[0].kind == "upper"
+    messages = {r["message"] for r in traced.records if not r["converged"]}
+    assert any("self_crossing" in m for m in messages), messages
+    for rec, res in zip(traced.records, traced.results):
+        if res is not None and rec["converged"]:
+            assert not crosses_itself(res.u[X], res.u[Y], res.u[PSI])
+
+
+def test_cli_writes_the_folds(tmp_path, capsys):
+    """`budmap sweep --follow-folds --folds-out`: the 45 nm, 0.02 pN/nm patch's two folds, upper
+    then lower, as Parquet rows; --folds-out without --follow-folds is refused, naming the flag."""
+    import pyarrow.parquet as pq
+
+    from budmap.cli import main
+
+    args = ["sweep", "--radius-nm", "45", "--tension-pN-per-nm", "0.02", "--out", str(tmp_path / "rows.parquet")]
+    assert main([*args, "--follow-folds", "--folds-out", str(tmp_path / "folds.parquet")]) == 0
+    folds = pq.read_table(tmp_path / "folds.parquet").to_pandas()
+    assert folds["kind"].tolist()[:2] == ["upper", "lower"]
+    assert 0.0180 < folds["c0_per_nm"].iloc[0] < 0.0185 and 0.0150 < folds["c0_per_nm"].iloc[1] < 0.0157
+    assert (folds["radius_nm"] == 45.0).all()
+    assert "upper at c0 = 0.018" in capsys.readouterr().out
+    assert main([*args, "--folds-out", str(tmp_path / "f.parquet")]) == 2
+    assert "--folds-out" in capsys.readouterr().err

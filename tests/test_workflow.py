@@ -18,7 +18,7 @@ import pytest
 
 from workflow_helpers import ROOT, comparable, copy_repo, run_env, snakemake, snakemake_command
 
-from budmap.dataset import SCHEMA, SPLITS, read_dataset, read_provenance
+from budmap.dataset import FOLD_SCHEMA, SCHEMA, SPLITS, read_dataset, read_provenance
 
 SMOKE = ("--configfile", "config/smoke.yaml")
 SCENES = ("pressure", "rigidity")
@@ -51,11 +51,32 @@ def test_smoke_dataset(smoke_j2: Path, scene: str):
     # failed solves are rows with their status, never a failed job
     assert data.loc[~data["converged"], "status"].ne("converged").all()
     assert data.loc[data["converged"], "label"].isin(["omega", "hill"]).all()
+    # n_solutions: the checked shapes at each grid point, on every row of it
+    counted = data.groupby(["combo_id", "step"])["converged"].transform("sum")
+    assert (data["n_solutions"] == counted).all()
     info = read_provenance(path)
     assert info["scene"]["name"] == scene and info["scene"]["c0_per_nm"]["steps"] == N_STEPS
     assert info["solver"]["preset"] == "balanced" and info["solver"]["settings"]["name"] == "balanced"
     assert info["versions"]["numpy"] == metadata.version("numpy")
     assert {"commit", "dirty"} <= set(info["git"])
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_smoke_folds_table(smoke_j2: Path, scene: str):
+    """results/{scene}/folds.parquet: every fold of a combination of the dataset, each verified
+    by its checked neighbours (both below an upper fold's c0, both above a lower fold's)."""
+    path = smoke_j2 / "results" / scene / "folds.parquet"
+    assert pq.read_schema(path).remove_metadata().equals(FOLD_SCHEMA)
+    folds = pq.read_table(path).to_pandas()
+    data = read_dataset(smoke_j2 / "results" / scene / "dataset.parquet")
+    assert set(folds["combo_id"]) <= set(data["combo_id"])
+    upper = folds["kind"] == "upper"
+    assert (folds.loc[upper, ["c0_before_per_nm", "c0_after_per_nm"]].max(axis=1) <= folds.loc[upper, "c0_per_nm"]).all()
+    assert (folds.loc[~upper, ["c0_before_per_nm", "c0_after_per_nm"]].min(axis=1) >= folds.loc[~upper, "c0_per_nm"]).all()
+    # a combination with folds has rows on the branches they join
+    for row in folds.itertuples():
+        branches = set(data.loc[data["combo_id"] == row.combo_id, "branch_id"])
+        assert row.branch_before in branches
 
 
 @pytest.mark.parametrize("scene", SCENES)
@@ -103,7 +124,7 @@ def _kill_a_solve_job(proc: subprocess.Popen, shards: Path, deadline_s: float = 
     end = time.monotonic() + deadline_s
     finishing: set[int] | None = None  # the job that wrote the first shard, maybe still exiting
     while time.monotonic() < end and proc.poll() is None:
-        if finishing is None and any(shards.glob("*.parquet")):
+        if finishing is None and _shard_tables(shards):
             finishing = {job.pid for job in _solve_jobs(proc)}
         if finishing is not None:
             for job in _solve_jobs(proc):
@@ -112,6 +133,11 @@ def _kill_a_solve_job(proc: subprocess.Popen, shards: Path, deadline_s: float = 
                     return
         time.sleep(0.05)
     raise AssertionError("no solve job to kill: the run ended or timed out first")
+
+
+def _shard_tables(shards: Path) -> list[Path]:
+    """The solve jobs' row tables (each job also writes a .folds.parquet beside it)."""
+    return [p for p in shards.glob("*.parquet") if not p.name.endswith(".folds.parquet")]
 
 
 def _solved_shards(output: str, scene: str) -> set[int]:
@@ -136,14 +162,14 @@ def test_resume_after_killed_solve_job(smoke_j2: Path, tmp_path: Path):
     finally:
         proc.kill()
     assert proc.returncode != 0, out
-    done_before = {p.name: p.stat().st_mtime_ns for p in shards.glob("*.parquet")}
+    done_before = {p.name: p.stat().st_mtime_ns for p in _shard_tables(shards)}
     assert 0 < len(done_before) < N_SHARDS, out  # atomic writes: the killed shard left no file
     missing = {s for s in range(N_SHARDS) if f"{s}.parquet" not in done_before}
 
     rerun = snakemake(repo, target, "-j1", *SMOKE)
     assert rerun.returncode == 0, rerun.stderr[-5000:]
     assert _solved_shards(rerun.stdout + rerun.stderr, "pressure") == missing
-    assert {p.name: p.stat().st_mtime_ns for p in shards.glob("*.parquet") if p.name in done_before} == done_before
+    assert {p.name: p.stat().st_mtime_ns for p in _shard_tables(shards) if p.name in done_before} == done_before
     pd.testing.assert_frame_equal(
         comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
     )

@@ -8,6 +8,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 
 from budmap.config import ConfigError, validate_config
+from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import n_combos, shard_sizes
 from budmap.plots.common import fourth_parameter
 from budmap.truth import check_slice
@@ -49,6 +50,15 @@ def shard_files(wildcards):
     )
 
 
+def fold_shard_files(wildcards):
+    n = len(SHARD_SIZES[wildcards.scene])
+    return expand(
+        "results/{scene}/shards/{shard}.folds.parquet",
+        scene=wildcards.scene,
+        shard=range(n),
+    )
+
+
 def _shard_grid_points(wildcards):
     scene = SCENES[wildcards.scene]
     return SHARD_SIZES[wildcards.scene][int(wildcards.shard)] * scene.c0_per_nm.steps
@@ -81,7 +91,9 @@ def merge_runtime(wildcards):
 
 
 def dataset_targets():
-    return expand("results/{scene}/dataset.parquet", scene=SCENE_NAMES)
+    return expand(
+        "results/{scene}/{table}.parquet", scene=SCENE_NAMES, table=("dataset", "folds")
+    )
 
 
 # Models (train.smk): the active training preset and the regressors it names.
@@ -173,7 +185,8 @@ def truth_slice_runtime(wildcards, threads):
 
 def figure_targets():
     """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
-    names = ["data_phase_map", "example_shapes", "truth_slice"]
+    names = [f"data_phase_map_{p}" for p in LABEL_POLICIES]
+    names += ["example_shapes", "truth_slice"]
     names += [f"model_phase_map_{c}" for c in CLASSIFIER_FILES]
     names += [f"regression_errors_{v}" for v in REGRESSORS]
     targets = expand(

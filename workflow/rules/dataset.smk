@@ -2,8 +2,10 @@ rule merge:
     input:
         samples="results/{scene}/samples.parquet",
         shards=shard_files,
+        fold_shards=fold_shard_files,
     output:
-        "results/{scene}/dataset.parquet",
+        dataset="results/{scene}/dataset.parquet",
+        folds="results/{scene}/folds.parquet",
     log:
         "results/{scene}/logs/merge.log",
     conda:

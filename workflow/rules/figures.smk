@@ -6,6 +6,7 @@ report: "../report/workflow.rst"
 
 wildcard_constraints:
     classifier="|".join(CLASSIFIER_FILES),
+    policy="|".join(LABEL_POLICIES),
 
 
 rule truth_slice:
@@ -26,6 +27,9 @@ rule truth_slice:
         at=slice_at,
         tension_steps=FIGURES["truth_slice"]["tension_steps"],
         preset=config["solver"]["preset"],
+        follow_folds=config["solver"]["follow_folds"],
+        label_policy=config["solver"]["label_policy"],
+        work_budget=config["solver"]["fold_work_budget"],
     script:
         "../scripts/truth_slice.py"
 
@@ -89,15 +93,19 @@ rule plot_data_phase_map:
         "results/{scene}/dataset.parquet",
     output:
         png=report(
-            "results/{scene}/figures/data_phase_map.png",
+            "results/{scene}/figures/data_phase_map_{policy}.png",
             caption="../report/data_phase_map.rst",
             category="Data phase maps",
             subcategory="{scene}",
-            labels={"scene": "{scene}", "figure": "data phase map"},
+            labels={
+                "scene": "{scene}",
+                "figure": "data phase map",
+                "label policy": "{policy}",
+            },
         ),
-        pdf="results/{scene}/figures/data_phase_map.pdf",
+        pdf="results/{scene}/figures/data_phase_map_{policy}.pdf",
     log:
-        "results/{scene}/logs/plot_data_phase_map.log",
+        "results/{scene}/logs/plot_data_phase_map_{policy}.log",
     conda:
         "../../envs/figures.yaml"
     threads: 1

@@ -2,7 +2,8 @@ rule solve:
     input:
         "results/{scene}/samples.parquet",
     output:
-        "results/{scene}/shards/{shard}.parquet",
+        rows="results/{scene}/shards/{shard}.parquet",
+        folds="results/{scene}/shards/{shard}.folds.parquet",
     log:
         "results/{scene}/logs/solve/{shard}.log",
     benchmark:
@@ -18,5 +19,6 @@ rule solve:
         preset=config["solver"]["preset"],
         follow_folds=config["solver"]["follow_folds"],
         label_policy=config["solver"]["label_policy"],
+        work_budget=config["solver"]["fold_work_budget"],
     script:
         "../scripts/solve.py"

@@ -43,6 +43,15 @@ properties:
           `lowest_energy` (Helfrich energy, bending + tension x excess area).
         enum: [first, lowest_energy]
         default: first
+      fold_work_budget:
+        description: >-
+          Bound on fold passing: after natural continuation first fails (where the plain sweep
+          stops), the trace may spend at most this many times the solver work the sweep took to
+          get there (counted, not timed, so results do not depend on machine load). A safety net
+          for the worst combinations; the typical trace needs far less (benchmarks/folds.py).
+        type: number
+        exclusiveMinimum: 0
+        default: 3.0
       seconds_per_grid_point:
         description: >-
           Expected wall time of one c0 grid point (s), used only to size the runtime request of a

@@ -1,4 +1,4 @@
-"""The solver's phase map of a scene's dataset (paper Fig. 3 / 4)."""
+"""The solver's phase map of a scene's dataset (paper Fig. 3 / 4), under one label policy."""
 
 import logging
 import sys
@@ -13,7 +13,9 @@ def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     frame = read_dataset(smk.input[0])
-    fig = plot_data_phase_map(frame, Scene.from_dict(smk.params.scene), smk.wildcards.scene, smk.params.radius_bins)
+    fig = plot_data_phase_map(
+        frame, Scene.from_dict(smk.params.scene), smk.wildcards.scene, smk.params.radius_bins, smk.wildcards.policy
+    )
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("%d rows -> %s, %s", len(frame), smk.output.png, smk.output.pdf)
 

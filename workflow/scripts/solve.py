@@ -1,4 +1,5 @@
-"""Solve one shard: each of its combinations swept over the scene's c0 grid -> one Parquet file.
+"""Solve one shard: each of its combinations swept over the scene's c0 grid -> its rows and its
+folds, one Parquet file each.
 
 A failed solve is a row with its status (budmap.continuation.sweep never raises for one), so the
 job fails only on a bug. Progress (combinations done, rate, ETA) goes to the log.
@@ -13,34 +14,39 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from budmap.config import Scene
-from budmap.continuation import sweep
-from budmap.dataset import PHYSICAL_COLUMNS, read_samples, records_to_table, write_parquet_atomic
+from budmap.continuation import sweep_branches
+from budmap.dataset import FOLD_SCHEMA, PHYSICAL_COLUMNS, read_samples, records_to_table, write_parquet_atomic
+from budmap.folds import fold_records
 from budmap.params import MembraneParams
 
 
 def solve_shard(
     samples: pd.DataFrame, scene: Scene, shard: int, preset: str, log: logging.Logger,
-    follow_folds: bool = False, label_policy: str = "first",
-) -> list[dict]:
+    follow_folds: bool = False, label_policy: str = "first", work_budget: float = 3.0,
+) -> tuple[list[dict], list[dict]]:
     combos = samples[samples["shard"] == shard]
     grid = scene.c0_per_nm.grid()
     log.info("scene %s shard %d: %d combinations x %d c0 points, preset %s", scene.name, shard, len(combos), len(grid), preset)
-    records, start = [], time.perf_counter()
+    records, folds, start = [], [], time.perf_counter()
     for done, combo in enumerate(combos.itertuples(index=False), start=1):
         params = MembraneParams(**{name: getattr(combo, name) for name in PHYSICAL_COLUMNS})
-        rows = sweep(params, grid, preset=preset, follow_folds=follow_folds and preset != "paper", label_policy=label_policy)
+        rows, found = sweep_branches(params, grid, preset=preset, follow_folds=follow_folds and preset != "paper",
+                                     label_policy=label_policy, work_budget=work_budget)
+        keys = dict(
+            scene=scene.name,
+            combo_id=int(combo.combo_id),
+            paper_index=None if pd.isna(combo.paper_index) else int(combo.paper_index),
+            shard=shard,
+        )
         for row in rows:
-            row.update(
-                scene=scene.name,
-                combo_id=int(combo.combo_id),
-                paper_index=None if pd.isna(combo.paper_index) else int(combo.paper_index),
-                shard=shard,
-            )
+            row.update(keys)
         records.extend(rows)
-        converged = sum(bool(row["converged"]) for row in rows)
+        folds.extend({**keys, **params.as_dict(), **fold} for fold in fold_records(found))
+        points = len({row["step"] for row in rows if row["converged"]})
         meter = tqdm.format_meter(done, len(combos), time.perf_counter() - start, unit="combo")
-        log.info("%s | combo %d: %d/%d points converged", meter, combo.combo_id, converged, len(rows))
-    return records
+        log.info("%s | combo %d: %d/%d points with a shape, %d rows, %d folds", meter, combo.combo_id, points,
+                 len(grid), len(rows), len(found))
+    return records, folds
 
 
 def main(smk) -> None:
@@ -49,7 +55,7 @@ def main(smk) -> None:
     log = logging.getLogger("solve")
     # BLAS pools follow the rule's threads, so -j N runs N single-threaded solves side by side.
     with threadpool_limits(limits=smk.threads):
-        records = solve_shard(
+        records, folds = solve_shard(
             read_samples(smk.input[0]),
             Scene.from_dict(smk.params.scene),
             int(smk.wildcards.shard),
@@ -57,9 +63,12 @@ def main(smk) -> None:
             log,
             smk.params.follow_folds,
             smk.params.label_policy,
+            smk.params.work_budget,
         )
-        write_parquet_atomic(records_to_table(records), smk.output[0])
-    log.info("wrote %d rows to %s", len(records), smk.output[0])
+        # the folds first: the shard table is the job's completion mark for a reader
+        write_parquet_atomic(records_to_table(folds, FOLD_SCHEMA), smk.output.folds)
+        write_parquet_atomic(records_to_table(records), smk.output.rows)
+    log.info("wrote %d rows to %s and %d folds to %s", len(records), smk.output.rows, len(folds), smk.output.folds)
 
 
 main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -16,7 +16,10 @@ def main(smk) -> None:
         "scene %s: truth slice at %s, %d tensions x %d c0 steps, preset %s, %d workers",
         scene.name, smk.params.at, smk.params.tension_steps, scene.c0_per_nm.steps, smk.params.preset, smk.threads,
     )
-    records = solve_slice(scene, smk.params.at, smk.params.tension_steps, smk.params.preset, workers=smk.threads)
+    records = solve_slice(
+        scene, smk.params.at, smk.params.tension_steps, smk.params.preset, workers=smk.threads,
+        follow_folds=smk.params.follow_folds, label_policy=smk.params.label_policy, work_budget=smk.params.work_budget,
+    )
     write_parquet_atomic(records_to_table(records), smk.output[0])
     logging.info("wrote %d rows to %s", len(records), smk.output[0])
 

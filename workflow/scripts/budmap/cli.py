@@ -30,18 +30,24 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--c0-max", type=float, default=0.07, help="largest preferred curvature of the patch, 1/nm (default 0.07)")
     p.add_argument("--steps", type=int, default=100, help="c0 grid points from 0 to --c0-max inclusive (default 100)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help=f"solver preset (default {DEFAULT_PRESET}); 'paper' runs the paper's protocol")
+    p.add_argument("--follow-folds", action="store_true", help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds)")
+    p.add_argument("--label-policy", default="first", choices=("first", "lowest_energy"), help="with --follow-folds: which solution labels a grid point with several (default first)")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
+    p.add_argument("--folds-out", type=Path, default=None, help="with --follow-folds: also write the folds found to this Parquet file")
     p.set_defaults(handler=_sweep)
 
 
 def _sweep(args) -> int:
-    from .continuation import sweep
-    from .dataset import SHARD_SCHEMA, records_to_table, write_parquet_atomic
+    from .continuation import sweep_branches
+    from .dataset import FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
+    from .folds import fold_records
 
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     if not np.isfinite(args.c0_max) or args.c0_max < 0:
         raise ValueError(f"--c0-max must be finite and >= 0, got {args.c0_max}")
+    if args.folds_out is not None and not args.follow_folds:
+        raise ValueError(f"--folds-out {args.folds_out} needs --follow-folds")
     params = MembraneParams(
         radius_nm=args.radius_nm,
         tension_pN_per_nm=args.tension_pN_per_nm,
@@ -52,16 +58,25 @@ def _sweep(args) -> int:
         gaussian_modulus_step=args.gaussian_modulus_step,
     )
     grid = np.linspace(0.0, args.c0_max, args.steps) if args.steps > 1 else np.array([args.c0_max])
-    records = sweep(params, grid, args.preset)
-    schema = SHARD_SCHEMA
-    for name in ("scene", "combo_id", "paper_index", "shard"):
-        schema = schema.remove(schema.get_field_index(name))
-    write_parquet_atomic(records_to_table(records, schema), args.out)
+    records, folds = sweep_branches(params, grid, args.preset, args.follow_folds, args.label_policy)
+    write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]
     n_ok = sum(r["converged"] for r in primary)
     n_omega = sum(bool(r["omega"]) for r in primary)
     print(f"{n_ok}/{len(primary)} grid points converged ({n_omega} omega); wrote {len(records)} rows to {args.out}")
+    if args.follow_folds:
+        print(f"{len(folds)} fold(s): " + ", ".join(f"{f.kind} at c0 = {f.c0_per_nm:.5g} 1/nm" for f in folds))
+    if args.folds_out is not None:
+        rows = [{**params.as_dict(), **fold} for fold in fold_records(folds)]
+        write_parquet_atomic(records_to_table(rows, _without_keys(FOLD_SCHEMA)), args.folds_out)
     return 0
+
+
+def _without_keys(schema):
+    """A workflow schema without the columns only a workflow run has (scene, combination, shard)."""
+    for name in ("scene", "combo_id", "paper_index", "shard"):
+        schema = schema.remove(schema.get_field_index(name))
+    return schema
 
 
 def build_parser() -> argparse.ArgumentParser:

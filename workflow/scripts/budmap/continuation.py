@@ -75,30 +75,54 @@ def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> P
     return Point(0.0, last)
 
 
-def _advance(params, preset, history: list[Point], c0: float, deadline: float) -> tuple[ShapeResult, list[Point]]:
-    """Continue from the last accepted shape to c0, halving the step on failure."""
-    start = history[-1].c0_per_nm
-    h = c0 - start
-    halvings = 0
-    cur = start
-    while cur < c0:
-        target = min(cur + h, c0)
+@dataclass
+class Advance:
+    """What one _advance call did: its last solve, the updated history, the work of all its
+    solves, and the last step size that converged (the next call may start from it)."""
+
+    result: ShapeResult
+    history: list[Point]
+    work: int
+    step: float
+
+
+def _advance(params, preset, history: list[Point], c0: float, deadline: float, max_halvings: int | None = None,
+             last_try_grows: bool = True, step: float | None = None) -> Advance:
+    """Continue from the last accepted shape to c0 (up or down), halving the step on failure.
+
+    Every try but the last gets a small mesh budget (a diverging Newton iteration fails fast
+    instead of doubling the mesh); the last may grow the mesh by the preset's node_growth unless
+    last_try_grows is False (budmap.folds, which hands a failure to arclength continuation).
+    step: the first step's size (default: all the way to c0); the returned step is the one to
+    start the next call from: the last that converged, doubled.
+    """
+    max_halvings = preset.max_halvings if max_halvings is None else max_halvings
+    cur = history[-1].c0_per_nm
+    h = c0 - cur if step is None else np.copysign(min(step, abs(c0 - cur)), c0 - cur)
+    work, halvings = 0, 0
+    while (c0 - cur) * h > 0:
+        target = c0 if abs(h) >= abs(c0 - cur) else cur + h
         prob = _problem(params, target, preset)
         a, u = _predict(history, target, preset.secant_predictor)
-        res = solve_shape(prob, a, u, preset, deadline)
+        trial = halvings < max_halvings or not last_try_grows
+        cap = int(preset.trial_node_growth * a.size) + 20 if trial else None
+        res = solve_shape(prob, a, u, preset, deadline, max_nodes=cap)
+        work += res.work
         if res.converged:
             history = history[-1:] + [Point(target, res)]
             cur = target
+            h *= 2.0  # a halved step grows back once past the hard spot (and stops at c0)
             continue
-        if res.status is Status.TIME_LIMIT or halvings >= preset.max_halvings:
-            return res, history
+        # (a crossing contour is the end of the physical branch: smaller steps do not help)
+        if res.status in (Status.TIME_LIMIT, Status.SELF_CROSSING) or halvings >= max_halvings:
+            return Advance(res, history, work, abs(h))
         halvings += 1
         h *= 0.5
-    return history[-1].result, history
+    return Advance(history[-1].result, history, work, abs(h))
 
 
 def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-          follow_folds: bool = False, label_policy: str = "first") -> list[dict]:
+          follow_folds: bool = False, label_policy: str = "first", work_budget: float = 3.0) -> list[dict]:
     """Records for the requested c0 grid (ascending, >= 0). Never raises for a failed solve.
 
     Without follow_folds: one record per grid point, the sweep stopping at the first fold.
@@ -106,14 +130,22 @@ def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
     with its branch_id, and `primary` marking the one that labels the grid point
     (label_policy "first" reached from the flat membrane, or "lowest_energy").
     """
+    return sweep_branches(params, c0_grid_per_nm, preset, follow_folds, label_policy, work_budget)[0]
+
+
+def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
+                   follow_folds: bool = False, label_policy: str = "first",
+                   work_budget: float = 3.0) -> tuple[list[dict], list]:
+    """sweep's records, and the folds found (budmap.folds.Fold; none without follow_folds)."""
     if follow_folds:
         from .folds import trace_branches
 
         grid = _check_grid(c0_grid_per_nm)
         if get_preset(preset).protocol == "paper":
             raise ValueError("follow_folds does not apply to the 'paper' protocol, which stops at the first failure")
-        return trace_branches(params, grid, preset, label_policy=label_policy).records
-    return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)]
+        traced = trace_branches(params, grid, preset, label_policy=label_policy, work_budget=work_budget)
+        return traced.records, traced.folds
+    return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)], []
 
 
 def _check_grid(c0_grid_per_nm) -> np.ndarray:
@@ -146,7 +178,8 @@ def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPrese
             res = first.result
             seconds = res.seconds
         else:
-            res, history = _advance(params, preset, history, c0, cpu_deadline(preset.time_limit_s))
+            adv = _advance(params, preset, history, c0, cpu_deadline(preset.time_limit_s))
+            res, history = adv.result, adv.history
             seconds = time.perf_counter() - t_step
         if res.converged:
             records.append((shape_record(params, step, c0, _problem(params, c0, preset), res, seconds), res))

@@ -38,6 +38,9 @@ PHYSICAL_COLUMNS = (
 
 SPLITS = ("train", "validation", "test")
 
+LABEL_POLICIES = ("first", "lowest_energy")
+"""Which solution labels a grid point with several (config solver.label_policy)."""
+
 METADATA_KEY = b"budmap"
 """Parquet key-value metadata entry holding the provenance JSON."""
 
@@ -69,19 +72,61 @@ SCHEMA = pa.schema(
         pa.field("n_nodes", pa.int32()),
         pa.field("residual", pa.float64()),
         pa.field("seconds", pa.float64()),
+        pa.field("n_solutions", pa.int32(), nullable=False),
         pa.field("split", pa.string(), nullable=False),
     ]
 )
 """A merged dataset: one primary row per combination x c0 grid point, plus any extra rows on
-other traced branches (primary false)."""
+other traced branches (primary false); n_solutions counts the checked shapes at the grid point."""
 
-SHARD_SCHEMA = SCHEMA.remove(SCHEMA.get_field_index("split"))
-"""A solve job's output: SCHEMA before the merge adds the split."""
+MERGE_COLUMNS = ("n_solutions", "split")
+"""Columns only the merge can fill: they need every row of a grid point, or every combination."""
+
+SHARD_SCHEMA = pa.schema([f for f in SCHEMA if f.name not in MERGE_COLUMNS])
+"""A solve job's output: SCHEMA before the merge adds n_solutions and the split."""
+
+_FOLD_KEYS = [SCHEMA.field(name) for name in ("scene", "combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)]
+
+FOLD_SCHEMA = pa.schema(
+    [
+        *_FOLD_KEYS,
+        pa.field("fold_index", pa.int32(), nullable=False),
+        pa.field("kind", pa.string(), nullable=False),
+        pa.field("c0_per_nm", pa.float64(), nullable=False),
+        pa.field("height_nm", pa.float64(), nullable=False),
+        pa.field("label_before", pa.string(), nullable=False),
+        pa.field("label_after", pa.string(), nullable=False),
+        pa.field("branch_before", pa.int32(), nullable=False),
+        pa.field("branch_after", pa.int32(), nullable=False),
+        pa.field("c0_before_per_nm", pa.float64(), nullable=False),
+        pa.field("c0_after_per_nm", pa.float64(), nullable=False),
+    ]
+)
+"""The folds (turning points in c0) found by budmap.folds: one row per fold, in trace order.
+kind "upper": c0 has a maximum there (the branch turns back down), "lower": a minimum; the
+c0 of the checked shapes either side lies below (upper) or above (lower) the fold's."""
 
 SAMPLES_SCHEMA = pa.schema([SCHEMA.field(name) for name in ("combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)])
 """The sample table: one row per combination, with its shard."""
 
 PROVENANCE_PACKAGES = ("budmap", "numpy", "scipy", "pandas", "pyarrow", "snakemake")
+
+
+def primary_mask(frame: pd.DataFrame, policy: str) -> np.ndarray:
+    """Per grid point (combo_id, step), the row that labels it: the first reached from the flat
+    membrane ("first": lowest branch_id, the paper's meaning) or the checked shape of lowest
+    energy ("lowest_energy"); a grid point without a checked shape keeps its first row."""
+    if policy not in LABEL_POLICIES:
+        raise ValueError(f"label policy must be one of {LABEL_POLICIES}, got {policy!r}")
+    keys = ["combo_id", "step"] if "combo_id" in frame.columns else ["step"]
+    converged = frame["converged"].astype(bool).to_numpy()
+    rank = frame["branch_id"].to_numpy(dtype=float) if policy == "first" else frame["energy_pN_nm"].to_numpy(dtype=float)
+    # failed rows rank after every checked one; ties go to the lower branch id
+    order = pd.DataFrame({"failed": ~converged, "rank": np.where(converged, rank, 0.0),
+                          "branch": frame["branch_id"].to_numpy()}, index=frame.index)
+    order[keys] = frame[keys]
+    best = order.sort_values([*keys, "failed", "rank", "branch"], kind="stable").groupby(keys, sort=False).head(1).index
+    return frame.index.isin(best)
 
 
 def records_to_table(records: Sequence[dict[str, Any]], schema: pa.Schema = SHARD_SCHEMA) -> pa.Table:
@@ -211,9 +256,29 @@ def merge_shards(
 
     # Shard order and job order must not show in the result: -j1 and -j2 give equal datasets.
     merged = merged.sort_by([("combo_id", "ascending"), ("step", "ascending"), ("branch_id", "ascending")])
+    keys = merged.select(["combo_id", "step", "converged"]).to_pandas()
+    n_solutions = keys.groupby(["combo_id", "step"])["converged"].transform("sum").to_numpy(np.int32)
+    merged = merged.append_column(SCHEMA.field("n_solutions"), pa.array(n_solutions, pa.int32()))
     splits = assign_splits(samples["combo_id"], split, split["seed"])
     column = pa.array([splits[c] for c in merged.column("combo_id").to_pylist()], pa.string())
     return merged.append_column(SCHEMA.field("split"), column).cast(SCHEMA)
+
+
+def merge_fold_shards(shard_paths: Sequence[str | Path], samples: pd.DataFrame) -> pa.Table:
+    """Concatenate a scene's fold tables (FOLD_SCHEMA), sorted by (combo_id, fold_index); each
+    must hold only combinations of its own shard."""
+    tables = []
+    for path in shard_paths:
+        table = pq.read_table(path)
+        _check_schema(table, FOLD_SCHEMA, str(path))
+        shards = set(table.column("shard").unique().to_pylist())
+        got = set(table.column("combo_id").unique().to_pylist())
+        allowed = set(samples.loc[samples["shard"].isin(shards), "combo_id"].tolist())
+        if len(shards) > 1 or not got <= allowed:
+            raise ValueError(f"{path}: folds of shard(s) {sorted(shards)} for combinations outside them: {sorted(got - allowed)[:10]}")
+        tables.append(table)
+    merged = pa.concat_tables(tables) if tables else FOLD_SCHEMA.empty_table()
+    return merged.sort_by([("combo_id", "ascending"), ("fold_index", "ascending")]).cast(FOLD_SCHEMA)
 
 
 def git_commit(repo_dir: str | Path) -> dict[str, Any]:

@@ -5,9 +5,12 @@ a closed omega). When a c0 step fails, the trace switches to pseudo-arclength co
 (shape, C0): C0 becomes an unknown parameter of solve_bvp and the arclength constraint, an
 integral, becomes one more state with two boundary conditions, so the extended problem is
 still a plain BVP with analytic Jacobians. Each turning point of c0 along the arc is a fold;
-every requested c0 grid point the arc crosses is solved at exactly that c0; once c0 grows
-again after an even number of folds (the stable branch beyond the snap-through) the trace
-hands back to the cheaper c0 control.
+every requested c0 grid point the arc crosses is solved at exactly that c0; two steps past a
+fold the trace hands back to the cheaper c0 control, now running in the other direction (the
+unstable middle branch of a snap-through runs down in c0, the omega branch beyond up again).
+Natural continuation there starts from the step that last worked and, near a fold, gives up
+early and on a small mesh, since arclength steps get round a fold far more cheaply than
+halvings. Where a contour would cross itself the branch ends (budmap.shapes.crosses_itself).
 
 Why not control by the pole height (prescribe y(0), C0 unknown)? It was tried first: on
 the 45 nm, 0.02 pN/nm patch the pole height saturates (162.7 nm) at the lower fold of the
@@ -17,18 +20,20 @@ omega branch, so it stops being monotone exactly where it is needed; arclength d
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import pandas as pd
 from scipy.integrate import solve_bvp, trapezoid
 
 from . import helfrich
 from .continuation import Point, _advance, _initial, _problem
-from .helfrich import Y, Problem
+from .dataset import primary_mask
+from .helfrich import PSI, X, Y, Problem
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
-from .shapes import label_of
+from .shapes import crosses_itself, label_of
 from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
 
 
@@ -40,11 +45,13 @@ FOLD_SEARCH_STEPS = 8
 """Arclength steps after a failed c0 step within which c0 must turn back; if it does not, the
 failure was not a fold (a pinching neck, a lost branch) and the pass gives up."""
 
-SAFETY_SHARE = 10.0
-"""A safety net only: after the first failure the rest of the trace may take at most this many
-times the CPU time the sweep up to it took. The work itself is bounded deterministically (arclength
-steps per pass, mesh growth, folds), so the same combination gives the same branches on any
-machine; the benchmark measures the cost (benchmarks/folds.py)."""
+TRACE_HALVINGS = 1
+"""Natural continuation gives up after this many halvings, on small meshes only, and hands over to
+arclength continuation: near a fold, further halvings and a grown mesh only fail more expensively."""
+
+ARC_WORK_WEIGHT = (7 / 6) ** 3
+"""An arclength step's LU works on 7x7 blocks, a plain solve's on 6x6: dense block elimination
+costs the cube of the block size (measured: 10.9 against 6.6 microseconds per node and Jacobian)."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,9 @@ class Fold:
     label_after: str
     branch_before: int
     branch_after: int
+    kind: str  # "upper": c0 has a maximum there (the branch turns back down); "lower": a minimum
+    c0_before_per_nm: float  # the accepted shapes either side: both below an upper fold's c0,
+    c0_after_per_nm: float  # both above a lower fold's
 
 
 @dataclass
@@ -63,6 +73,24 @@ class BranchTrace:
     folds: list[Fold] = field(default_factory=list)
     results: list[ShapeResult | None] = field(default_factory=list)
     seconds: float = 0.0
+    work_sweep: int = 0  # solver work (ShapeResult.work) up to the first failure: the plain sweep's
+    work_folds: int = 0  # ... and after it, passing folds
+    budget_reached: bool = False
+
+
+class _Budget:
+    """Solver work left to fold passing: deterministic, so the same inputs trace the same branches."""
+
+    def __init__(self):
+        self.limit = None  # set when natural continuation first fails
+        self.spent = 0
+
+    def add(self, work: int) -> None:
+        self.spent += work
+
+    @property
+    def exhausted(self) -> bool:
+        return self.limit is not None and self.spent >= self.limit
 
 
 WEIGHTS = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0])
@@ -114,7 +142,11 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - sol1(x)) * tau_u(x), axis=0) / a_max
         return f
 
+    work = 0
+
     def fun_jac(x, y, p):
+        nonlocal work
+        work += x.size
         pr = helfrich.with_C0(prob, p[0])
         J = np.zeros((7, 7, x.size))
         J[:6, :6] = helfrich.jac(pr, x, y[:6])
@@ -142,9 +174,15 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
     guess = np.vstack([p1.result.u + ds * tau_u(a1), np.linspace(0.0, ds - ds * tau_C * tau_C, a1.size)])
     # a diverging step fails fast: it may not grow the mesh much (the step is halved instead)
     max_nodes = int(min(preset.max_nodes, 1.5 * a1.size + 100))
+    res, C0 = _arc_solve(fun, bc, a1, guess, p1.C0 + ds * tau_C, fun_jac, bc_jac, preset, max_nodes, prob, t0)
+    res.work = int(round(ARC_WORK_WEIGHT * work))
+    return res, C0
+
+
+def _arc_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_nodes, prob, t0):
     try:
         with np.errstate(all="ignore"):
-            res = solve_bvp(fun, bc, a1, guess, p=[p1.C0 + ds * tau_C], fun_jac=fun_jac, bc_jac=bc_jac,
+            res = solve_bvp(fun, bc, a1, guess, p=[C0_guess], fun_jac=fun_jac, bc_jac=bc_jac,
                             tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
     except TimeoutError:
         return ShapeResult(Status.TIME_LIMIT, "time limit in arclength step", False, seconds=time.perf_counter() - t0), np.nan
@@ -161,6 +199,8 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
     shape.residual = resid
     if resid > preset.check_tol:
         shape.status = Status.FAILED_CHECK
+    elif crosses_itself(shape.u[X], shape.u[Y], shape.u[PSI]):
+        shape.status = Status.SELF_CROSSING
     return shape, C0
 
 
@@ -179,52 +219,78 @@ def _label(res: ShapeResult) -> str:
 
 
 def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-                   max_folds: int = 2, max_arc_steps: int = 80, label_policy: str = "first") -> BranchTrace:
+                   max_folds: int = 2, max_arc_steps: int = 40, label_policy: str = "first",
+                   work_budget: float = 3.0) -> BranchTrace:
     """Sweep the grid in c0, passing folds by pseudo-arclength. One record per solution found at a
-    grid point (branch_id counts folds passed), one failure record where none was found."""
+    grid point (branch_id counts folds passed), one failure record where none was found.
+
+    Between folds the branch is followed by natural continuation in c0, up or down (the unstable
+    middle branch of a snap-through runs down in c0): it is several times cheaper per grid point
+    than arclength steps, which are used only to get round each fold.
+
+    work_budget bounds the cost: after natural continuation first fails (where the plain sweep
+    stops), fold passing may spend at most this many times the solver work the sweep took to get
+    there (ShapeResult.work, which tracks CPU time; benchmarks/folds.py), so the trace costs at
+    most about 1 + work_budget times the plain sweep. Work is counted, not timed: the same inputs
+    give the same branches on any machine and under any load.
+    """
+    if not work_budget > 0:
+        raise ValueError(f"work_budget must be > 0, got {work_budget!r}")
     preset = get_preset(preset)
     grid = np.asarray(c0_grid_per_nm, dtype=float)
     out = BranchTrace()
     found: dict[int, list[tuple[dict, ShapeResult]]] = {s: [] for s in range(grid.size)}
+    budget = _Budget()
     t_start = time.perf_counter()
 
     def record(step: int, c0: float, res: ShapeResult, branch: int, seconds: float) -> None:
         rec = shape_record(params, step, c0, _problem(params, c0, preset), res, seconds, branch_id=branch, primary=False)
         found[step].append((rec, res))
 
-    cpu_start = time.process_time()
     first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
+    budget.add(first.result.work)
     reason = f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
-    branch = 0
-    deadline = float("inf")  # set at the first failure (SAFETY_SHARE)
     if first.result.converged:
-        history = [first]
-        k = 0  # next grid index to reach
+        node_cap = PINCH_GROWTH * first.result.n_nodes
+        history, branch, direction, k = [first], 0, 1, 0  # k: next grid index to reach
+        step = None
         if grid[0] == 0.0:
             record(0, 0.0, first.result, 0, first.result.seconds)
             k = 1
-        while k < grid.size and time.process_time() < deadline:
-            # natural continuation in c0 while it works
+        while 0 <= k < grid.size and not budget.exhausted:
+            # natural continuation in c0 (in the branch's direction) while it works
             t_step = time.perf_counter()
-            res, history = _advance(params, preset, history, grid[k], min(cpu_deadline(preset.time_limit_s), deadline))
+            adv = _advance(params, preset, history, grid[k], cpu_deadline(preset.time_limit_s),
+                           max_halvings=TRACE_HALVINGS, last_try_grows=False, step=step)
+            res, history = adv.result, adv.history
+            budget.add(adv.work)
+            # the next grid point starts from the step that worked, doubled: a hard stretch of
+            # branch is not re-entered with a step that just failed
+            step = adv.step
             if res.converged and history[-1].c0_per_nm == grid[k]:
                 record(k, grid[k], res, branch, time.perf_counter() - t_step)
-                k += 1
+                k += direction
                 continue
             reason = f"continuation in c0 failed after c0 = {history[-1].c0_per_nm:.6g} 1/nm ({res.status.value})"
-            if deadline == float("inf"):
-                deadline = time.process_time() + SAFETY_SHARE * (time.process_time() - cpu_start)
-            if len(out.folds) >= max_folds or history[-1].result.n_nodes > PINCH_GROWTH * first.result.n_nodes:
+            if out.folds:
+                reason += f" on branch {branch}, after {len(out.folds)} fold(s)"
+            if budget.limit is None:
+                out.work_sweep = budget.spent
+                budget.limit = budget.spent * (1.0 + work_budget)
+            if (len(out.folds) >= max_folds or history[-1].result.n_nodes > node_cap
+                    or res.status is Status.SELF_CROSSING):
                 break  # (a mesh grown this much means a pinching neck, which no fold passing helps)
-            # pass the fold by pseudo-arclength continuation from the last accepted shapes
-            passed = _pass_folds(params, preset, history, grid, branch, record, out, deadline, max_arc_steps,
-                                 PINCH_GROWTH * first.result.n_nodes)
+            passed = _pass_fold(params, preset, history, grid, direction, branch, record, out, budget,
+                                max_arc_steps, node_cap)
             if passed is None:
+                reason += "; arclength continuation found no fold"
                 break
-            history, branch, k = passed
-            reason = f"branch lost after {len(out.folds)} fold(s)"
-        if time.process_time() >= deadline:
-            reason += "; time safety net reached"
+            history, branch, direction, k = passed
+            step = None
+        if budget.exhausted:
+            out.budget_reached = True
+            reason += f"; fold-passing work budget ({work_budget:g} x the plain sweep) spent"
+    out.work_folds = budget.spent - (out.work_sweep or budget.spent)
     out.seconds = time.perf_counter() - t_start
     for s, c0 in enumerate(grid):
         sols = found[s]
@@ -237,15 +303,17 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         for rec, res in sols:
             out.records.append(rec)
             out.results.append(res)
-    choose_primary_records(out.records, "first")
+    choose_primary_records(out.records, label_policy)
     return out
 
 
-def _pass_folds(params, preset, history: list[Point], grid, branch, record, out: BranchTrace, budget, max_steps, node_cap):
-    """Pseudo-arclength continuation from the end of `history` until c0 grows again after an even
-    number of folds (then hand back to c0 control) or the branch leaves the grid's c0 range.
-
-    Returns (history for c0 control, branch id, next grid index) or None when the branch is lost.
+def _pass_fold(params, preset, history: list[Point], grid, direction: int, branch: int, record, out: BranchTrace,
+               budget: _Budget, max_steps: int, node_cap: int):
+    """Pseudo-arclength continuation from the end of `history` (which ran in c0's `direction`)
+    round the fold where natural continuation failed, until the branch has made two steps in the
+    new direction; then hand back to c0 control. Grid points crossed on the way are solved at
+    exactly their c0. Returns (history, branch id, direction, next grid index) or None when no
+    fold turns up within FOLD_SEARCH_STEPS accepted steps, the branch is lost or the budget spent.
     """
     if len(history) < 2:
         return None
@@ -256,15 +324,14 @@ def _pass_folds(params, preset, history: list[Point], grid, branch, record, out:
     dC = pts[-1].C0 - pts[-2].C0
     ds = 0.5 * float(np.sqrt(_inner(a1, du, du, prob.d.a_max) + dC * dC))
     ds_max, ds_min = 8.0 * ds, ds / 16.0
-    accepted = 0
-    direction = 1.0  # sign of dc0 along the trace: growing when the natural sweep failed
-    c0_lo, c0_hi = grid[0], grid[-1]
-    folds_here = 0
-    rising = 0  # consecutive steps with c0 growing
+    accepted, folds_here, moved = 0, 0, 0  # moved: consecutive steps in `direction` since the last fold
     for _ in range(max_steps):
-        if time.process_time() > budget:
+        if budget.exhausted:
             return None
-        res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, min(cpu_deadline(preset.time_limit_s), budget))
+        res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, cpu_deadline(preset.time_limit_s))
+        budget.add(res.work)
+        if res.status is Status.SELF_CROSSING:
+            return None  # the branch goes on only through shapes a membrane cannot take
         if not res.converged:
             ds *= 0.5
             if ds < ds_min:
@@ -274,56 +341,52 @@ def _pass_folds(params, preset, history: list[Point], grid, branch, record, out:
             return None
         accepted += 1
         if folds_here == 0 and accepted > FOLD_SEARCH_STEPS:
-            return None  # the natural sweep failed for another reason than a fold
+            return None  # natural continuation failed for another reason than a fold
         new = ArcPoint(C0, res)
         last, prev = pts[-1], pts[-2]
         dc = new.c0_per_nm - last.c0_per_nm
         if dc * direction < 0:
-            # c0 turned back: a fold at the extreme of the three latest points
+            # c0 turned back: a fold at the extreme of the three latest points (all checked shapes)
             fold = max((prev, last, new), key=lambda p: p.c0_per_nm * direction)
             out.folds.append(Fold(fold.c0_per_nm, float(fold.result.u[Y, 0] * R0_NM),
-                                  _label(prev.result), _label(new.result), branch, branch + 1))
+                                  _label(prev.result), _label(new.result), branch, branch + 1,
+                                  "upper" if direction > 0 else "lower", prev.c0_per_nm, new.c0_per_nm))
             branch += 1
             folds_here += 1
             direction = -direction
+            moved = 0
+        else:
+            moved += 1
         # every requested grid point this piece of branch crosses, solved at exactly that c0
-        lo, hi = sorted((last.c0_per_nm, new.c0_per_nm))
-        for s in np.flatnonzero((grid > lo) & (grid <= hi)):
+        # (strictly past `last`, which may sit on a grid point already solved, up to `new`)
+        for s in np.flatnonzero(((grid - last.c0_per_nm) * dc > 0) & ((grid - new.c0_per_nm) * dc <= 0)):
             g = float(grid[s])
             w = (g - last.c0_per_nm) / dc
             u_g = (1 - w) * last.result.sol(res.a) + w * res.u
             t_g = time.perf_counter()
-            sol_g = solve_shape(_problem(params, g, preset), res.a, u_g, preset, min(cpu_deadline(preset.time_limit_s), budget))
+            sol_g = solve_shape(_problem(params, g, preset), res.a, u_g, preset, cpu_deadline(preset.time_limit_s))
+            budget.add(sol_g.work)
             if sol_g.converged:
                 record(int(s), g, sol_g, branch, time.perf_counter() - t_g)
         pts = [last, new]
-        rising = rising + 1 if dc > 0 else 0
         ds = min(ds * 1.3, ds_max)
-        if new.c0_per_nm > c0_hi or new.c0_per_nm < c0_lo:
+        if not grid[0] <= new.c0_per_nm <= grid[-1]:
             return None
-        if folds_here >= 2 and folds_here % 2 == 0 and rising >= 2:
-            # growing in c0 again on a branch past an even number of folds: back to c0 control
-            hist = [Point(p.c0_per_nm, p.result) for p in pts]
-            return hist, branch, int(np.searchsorted(grid, new.c0_per_nm, side="right"))
+        if folds_here and moved >= 2:
+            c = new.c0_per_nm
+            k = int(np.searchsorted(grid, c, side="right")) if direction > 0 else int(np.searchsorted(grid, c, side="left")) - 1
+            return [Point(p.c0_per_nm, p.result) for p in pts], branch, direction, k
     return None
 
 
 def choose_primary_records(records: list[dict], policy: str = "first") -> list[dict]:
-    """Mark, per grid point, the row that labels it: the first reached from the flat membrane
-    (lowest branch id; the paper's meaning) or the converged one of lowest energy."""
-    if policy not in ("first", "lowest_energy"):
-        raise ValueError(f"label policy must be 'first' or 'lowest_energy', got {policy!r}")
-    by_step: dict[int, list[dict]] = {}
-    for r in records:
-        by_step.setdefault(r["step"], []).append(r)
-    for rows in by_step.values():
-        for r in rows:
-            r["primary"] = False
-        ok = [r for r in rows if r["converged"]]
-        if not ok:
-            rows[0]["primary"] = True
-        elif policy == "first":
-            min(ok, key=lambda r: r["branch_id"])["primary"] = True
-        else:
-            min(ok, key=lambda r: r["energy_pN_nm"])["primary"] = True
+    """Mark, per grid point, the row that labels it (budmap.dataset.primary_mask)."""
+    frame = pd.DataFrame({k: [r[k] for r in records] for k in ("step", "branch_id", "converged", "energy_pN_nm")})
+    for r, primary in zip(records, primary_mask(frame, policy)):
+        r["primary"] = bool(primary)
     return records
+
+
+def fold_records(folds: list[Fold]) -> list[dict]:
+    """Folds as rows of budmap.dataset.FOLD_SCHEMA (without the combination's columns)."""
+    return [dict(asdict(f), fold_index=i) for i, f in enumerate(folds)]

@@ -29,6 +29,8 @@ class SolverPreset:
     # against hangs; the work is bounded by node_growth and max_halvings, which are deterministic
     eps: float = 1e-4  # pole offset x(0)
     node_growth: float = 4.0  # a solve may grow its mesh at most this many times (failing steps stay cheap)
+    trial_node_growth: float = 1.25  # ... and a continuation step that may still be halved, this many
+    # times: a step that needs more is far cheaper to halve than to let fail on a doubled mesh
 
 
 PRESETS: dict[str, SolverPreset] = {

@@ -67,6 +67,31 @@ def arc_length_profile(x: np.ndarray, y: np.ndarray, n: int = N_PROFILE) -> tupl
     return np.interp(s_new, s, x), np.interp(s_new, s, y)
 
 
+CROSSING_POINTS = 400
+"""Points (equally spaced in arc length) of the contour tested for crossings."""
+
+
+def crosses_itself(x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> bool:
+    """Whether the contour (x, y) from pole to edge crosses itself: a shape the Helfrich
+    equations allow but a membrane cannot take (it would have touched and fused first).
+
+    A contour whose tangent angle psi stays within a half-turn is monotone along some direction
+    and cannot cross itself, so only contours that turn further are tested, segment against
+    segment (proper crossings: strict orientation changes).
+    """
+    if np.ptp(psi) < np.pi:
+        return False
+    xs, ys = arc_length_profile(x, y, CROSSING_POINTS)
+    p = np.stack([xs, ys], axis=1)
+    i, j = np.triu_indices(len(p) - 1, 2)  # segment pairs that share no end point
+    a, b, c, d = p[i], p[i + 1], p[j], p[j + 1]
+
+    def side(o, q, r):
+        return np.sign((q[:, 0] - o[:, 0]) * (r[:, 1] - o[:, 1]) - (q[:, 1] - o[:, 1]) * (r[:, 0] - o[:, 0]))
+
+    return bool(np.any((side(a, b, c) * side(a, b, d) < 0) & (side(c, d, a) * side(c, d, b) < 0)))
+
+
 def energy(prob: Problem, a: np.ndarray, u: np.ndarray) -> float:
     """Helfrich energy in units of kappa0: 2 pi [ int b (h - c)^2 da + int kG K da + lam0 (a_max - x_edge^2 / 2) ].
 

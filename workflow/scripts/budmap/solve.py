@@ -4,7 +4,8 @@ solve_bvp estimates its residual at a few points per mesh interval; a patch edge
 than an interval goes unseen and the solver can report success on a shape that is not a
 solution. So no shape is accepted on solve_bvp's word: its residual is evaluated again on
 points that resolve the pole and the patch edge (mesh.check_points), and a shape that fails
-is re-solved on a refined mesh or reported as failed.
+is re-solved on a refined mesh or reported as failed. A solution whose contour crosses itself
+(the equations know nothing of self-contact) is reported as `self_crossing`, not as a shape.
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ import numpy as np
 from scipy.integrate import solve_bvp
 
 from . import helfrich
-from .helfrich import Problem
+from .helfrich import PSI, X, Y, Problem
 from .mesh import check_points
+from .shapes import crosses_itself
 from .presets import SolverPreset
 
 
@@ -32,6 +34,7 @@ class Status(str, Enum):
     NON_FINITE = "non_finite"
     TIME_LIMIT = "time_limit"
     FAILED_CHECK = "failed_check"
+    SELF_CROSSING = "self_crossing"  # a solution of the equations whose contour crosses itself
     NOT_REACHED = "not_reached"  # continuation stopped before this grid point
 
 
@@ -59,6 +62,8 @@ class ShapeResult:
     residual: float = float("nan")  # a-posteriori max relative residual
     seconds: float = 0.0
     niter: int = 0  # solve_bvp calls, refinements included
+    work: int = 0  # Jacobian evaluations times mesh nodes: each is one sparse LU, the bulk of the
+    # cost, so this counts the effort deterministically (budmap.folds budgets fold passing in it)
 
     @property
     def converged(self) -> bool:
@@ -97,11 +102,25 @@ def solve_shape(
     u_guess: np.ndarray,
     preset: SolverPreset,
     deadline: float | None = None,
+    max_nodes: int | None = None,
 ) -> ShapeResult:
     """Solve one shape from a guess on nodes a. Never raises for a failed solve.
 
     deadline: a cpu_deadline() past which the solve stops with status time_limit.
+    max_nodes: a tighter node limit than the preset's (node_growth times the initial mesh).
     """
+    work = [0]
+
+    def fun_jac(x, y):
+        work[0] += x.size
+        return helfrich.jac(prob, x, y)
+
+    res = _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac)
+    res.work = work[0]
+    return res
+
+
+def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> ShapeResult:
     t0 = time.perf_counter()
 
     def fun(x, y):
@@ -109,10 +128,10 @@ def solve_shape(
             raise _Timeout
         return helfrich.rhs(prob, x, y)
 
-    max_nodes = int(min(preset.max_nodes, preset.node_growth * a.size + 200))
+    max_nodes = int(min(preset.max_nodes, preset.node_growth * a.size + 200, max_nodes or np.inf))
     kwargs = dict(tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
     if preset.analytic_jacobian:
-        kwargs.update(fun_jac=partial(helfrich.jac, prob), bc_jac=partial(helfrich.bc_jac, prob))
+        kwargs.update(fun_jac=fun_jac, bc_jac=partial(helfrich.bc_jac, prob))
     bc = partial(helfrich.bc, prob)
 
     niter = 0
@@ -138,6 +157,9 @@ def solve_shape(
             return ShapeResult(Status.NON_FINITE, "non-finite values in the solution", True,
                                res.x, res.y, res.sol, seconds=seconds, niter=niter)
         resid, pts, r = check_residual(prob, res.sol, res.x)
+        if resid <= preset.check_tol and crosses_itself(res.y[X], res.y[Y], res.y[PSI]):
+            return ShapeResult(Status.SELF_CROSSING, "the contour crosses itself: not a membrane shape", True,
+                               res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter)
         if resid <= preset.check_tol:
             return ShapeResult(Status.CONVERGED, "converged and passed the a-posteriori check", True,
                                res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter)
@@ -150,3 +172,4 @@ def solve_shape(
         f"solve_bvp converged but the a-posteriori residual {resid:.3g} exceeds {preset.check_tol:.3g}",
         True, res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter,
     )
+

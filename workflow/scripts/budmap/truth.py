@@ -2,7 +2,8 @@
 
 The slice fixes radius and the scene's fourth varied parameter, and sweeps c0 over the scene's
 grid at `tension_steps` tensions evenly spread over the scene's tension range. Each tension is
-one combination (combo_id = its index), swept with budmap.continuation.sweep like the dataset.
+one combination (combo_id = its index), swept with budmap.continuation.sweep like the dataset
+(fold passing and label policy included); the slice keeps each grid point's primary row.
 """
 
 from __future__ import annotations
@@ -58,19 +59,21 @@ def _limit_threads() -> None:
 def _sweep(args):
     from budmap.continuation import sweep  # imported in the worker: the solver is the heavy part
 
-    params, c0_grid, preset = args
-    return sweep(params, c0_grid, preset)
+    params, c0_grid, preset, solver = args
+    return [row for row in sweep(params, c0_grid, preset, **solver) if row["primary"]]
 
 
 def solve_slice(
-    scene: Scene, fixed: Mapping[str, float], tension_steps: int, preset: str, workers: int = 1
+    scene: Scene, fixed: Mapping[str, float], tension_steps: int, preset: str, workers: int = 1,
+    follow_folds: bool = False, label_policy: str = "first", work_budget: float = 3.0,
 ) -> list[dict]:
     """One record per tension x c0 step in the shard columns (combo_id = tension index, shard 0)."""
     fixed = check_slice(scene, fixed)
     c0_grid = scene.c0_per_nm.grid()
     tensions = slice_tensions(scene, tension_steps)
+    solver = dict(follow_folds=follow_folds and preset != "paper", label_policy=label_policy, work_budget=work_budget)
     jobs = [
-        (MembraneParams(**{**scene.fixed, **fixed, "tension_pN_per_nm": float(t)}), c0_grid, preset)
+        (MembraneParams(**{**scene.fixed, **fixed, "tension_pN_per_nm": float(t)}), c0_grid, preset, solver)
         for t in tensions
     ]
     records, start = [], time.perf_counter()

@@ -9,9 +9,11 @@ import numpy as np
 from matplotlib.colors import Normalize
 
 from budmap.config import Scene
+from budmap.dataset import LABEL_POLICIES, primary_mask
 from budmap.plots.common import axis_label, fourth_parameter, normalise, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
+DIFFERS_STYLE = dict(marker="o", s=30, facecolors="none", edgecolors="tab:red", linewidths=0.7)
 
 
 def _split(frame):
@@ -26,15 +28,24 @@ def plot_data_phase_map(
     scene: Scene,
     scene_name: str,
     radius_bins: Sequence[float] = (0.0, 0.3, 0.5, 1.0),
+    policy: str = "first",
 ):
     """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, plus 3D.
 
+    One point per grid point: the solution `policy` picks (budmap.dataset.primary_mask) where the
+    trace found several. Red rings mark grid points whose label the other policy would change.
     Failed grid points (no converged shape) get their own hollow grey square, so the reader sees
     where the solver found nothing. `radius_bins` are edges in normalised radius (scene range).
     """
     if len(radius_bins) != 4 or list(radius_bins) != sorted(radius_bins):
         raise ValueError(f"radius_bins must be 4 increasing edges (three panels), got {radius_bins!r}")
     fourth = fourth_parameter(scene)
+    everything = dataset.reset_index(drop=True)
+    dataset = everything[primary_mask(everything, policy)].reset_index(drop=True)
+    other = everything[primary_mask(everything, next(p for p in LABEL_POLICIES if p != policy))]
+    other_label = other.set_index(["combo_id", "step"])["label"]
+    differs = (dataset.set_index(["combo_id", "step"])["label"] != other_label.reindex(
+        dataset.set_index(["combo_id", "step"]).index)).to_numpy() & dataset["converged"].to_numpy(bool)
     omega, hill, failed = _split(dataset)
     tension = dataset["tension_pN_per_nm"].to_numpy()
     c0 = dataset["c0_per_nm"].to_numpy()
@@ -60,6 +71,10 @@ def plot_data_phase_map(
             )
         mask = failed & inside
         ax.scatter(tension[mask], c0[mask], label=f"failed ({mask.sum()})", rasterized=True, **FAILED_STYLE)
+        mask = differs & inside
+        if mask.any():
+            ax.scatter(tension[mask], c0[mask], label=f"label changes with the other policy ({mask.sum()})",
+                       rasterized=True, **DIFFERS_STYLE)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
         ax.set_ylabel(axis_label("c0_per_nm"))
         ax.set_xlim(*_padded(value_range(scene, "tension_pN_per_nm")))
@@ -86,9 +101,11 @@ def plot_data_phase_map(
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes + [ax3d], shrink=0.6)
     bar.set_label(axis_label("radius_nm"))
     n_combos = dataset["combo_id"].nunique() if "combo_id" in dataset else "?"
+    several = int((everything.groupby(["combo_id", "step"])["converged"].sum() > 1).sum())
     fig.suptitle(
-        f"Solver phase map, scene '{scene_name}': omega buds (x) and hills (dots) over "
-        f"{n_combos} combinations x c0 steps; {failed.sum()} of {len(dataset)} grid points failed"
+        f"Solver phase map, scene '{scene_name}', label policy '{policy}': omega buds (x) and hills (dots) over "
+        f"{n_combos} combinations x c0 steps; {failed.sum()} of {len(dataset)} grid points failed, "
+        f"{several} have several solutions"
     )
     return fig
 
