@@ -167,3 +167,19 @@ def test_cli_writes_the_folds(tmp_path, capsys):
     assert "upper at c0 = 0.018" in capsys.readouterr().out
     assert main([*args, "--folds-out", str(tmp_path / "f.parquet")]) == 2
     assert "--folds-out" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "params, grid",
+    [
+        (MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.02), GRID),
+        # the smoke run's first pressure combination: its fold pass starts on a grid point, which
+        # the first arclength step must not solve again (c0 round-trips through C0 = -R0 c0)
+        (MembraneParams(radius_nm=143.75, tension_pN_per_nm=0.01820689655172413, pressure_pN_per_nm2=0.00013448275862068965),
+         np.linspace(0.0, 0.07, 10)),
+    ],
+)
+def test_one_row_per_grid_point_and_branch(params, grid):
+    traced = trace_branches(params, grid, "balanced")
+    keys = [(r["step"], r["branch_id"]) for r in traced.records]
+    assert len(keys) == len(set(keys))

@@ -49,6 +49,9 @@ TRACE_HALVINGS = 1
 """Natural continuation gives up after this many halvings, on small meshes only, and hands over to
 arclength continuation: near a fold, further halvings and a grown mesh only fail more expensively."""
 
+GRID_TOL = 1e-9
+"""Relative to the grid's span: c0 values closer than this to a grid point are that grid point."""
+
 ARC_WORK_WEIGHT = (7 / 6) ** 3
 """An arclength step's LU works on 7x7 blocks, a plain solve's on 6x6: dense block elimination
 costs the cube of the block size (measured: 10.9 against 6.6 microseconds per node and Jacobian)."""
@@ -358,8 +361,10 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
         else:
             moved += 1
         # every requested grid point this piece of branch crosses, solved at exactly that c0
-        # (strictly past `last`, which may sit on a grid point already solved, up to `new`)
-        for s in np.flatnonzero(((grid - last.c0_per_nm) * dc > 0) & ((grid - new.c0_per_nm) * dc <= 0)):
+        # (strictly past `last`, which may sit on a grid point already solved, up to `new`; c0
+        # round-trips through C0 = -R0 c0, so "strictly" allows for rounding)
+        past = (grid - last.c0_per_nm) * np.sign(dc) > GRID_TOL * (grid[-1] - grid[0])
+        for s in np.flatnonzero(past & ((grid - new.c0_per_nm) * dc <= 0)):
             g = float(grid[s])
             w = (g - last.c0_per_nm) / dc
             u_g = (1 - w) * last.result.sol(res.a) + w * res.u
