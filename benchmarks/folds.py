@@ -14,6 +14,14 @@ Printed: covered and uncovered grid points per protocol, the ratio of uncovered 
 combination (target: folds at most 2x default).
 
     PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 40 --jobs 2 --out benchmarks/out/folds.csv
+
+The paper protocol takes about 40 s per combination (9 core-hours for all 830), so the committed
+tables split the work: `resources/folds_benchmark_830.csv` is default and folds on all 830,
+`resources/folds_benchmark_paper60.csv` the paper protocol on 60 (--combos 60 --seed 5), and
+--paper-from compares a run with a paper table on their shared combinations:
+
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 0 --jobs 1 \
+        --protocols default,folds --paper-from resources/folds_benchmark_paper60.csv
 """
 
 from __future__ import annotations
@@ -67,6 +75,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--protocols", default="paper,default,folds")
     ap.add_argument("--work-budget", type=float, default=3.0, help="trace_branches(work_budget=...)")
+    ap.add_argument("--paper-from", type=Path, default=None,
+                    help="a table of an earlier --protocols paper run: coverage compared on the shared combinations")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -98,6 +108,13 @@ def main(argv=None) -> int:
         print(f"combinations whose trace spent its work budget ({args.work_budget:g} x the plain sweep): "
               f"{int(df['folds_budget_reached'].sum())} of {len(df)}; grid points with several solutions: "
               f"{int(df['folds_several'].sum())}")
+    if args.paper_from is not None and "folds" in protocols:
+        paper = pd.read_csv(args.paper_from)[["scene", "paper_index", "paper_covered", "paper_bvp_only"]]
+        both = paper.merge(df[["scene", "paper_index", "folds_covered"]], on=["scene", "paper_index"])
+        grid_points = len(both) * args.steps
+        up, uf = grid_points - both["paper_covered"].sum(), grid_points - both["folds_covered"].sum()
+        print(f"on the {len(both)} combinations of {args.paper_from}: uncovered paper {up}, folds {uf}, "
+              f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         df.to_csv(args.out, index=False)
