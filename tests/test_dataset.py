@@ -129,17 +129,19 @@ def test_merge_fold_shards_sorts_and_checks_the_shard(tmp_path):
 
 
 def test_primary_mask_policies():
-    """One grid point with a hill on branch 0 (energy 5) and an omega on branch 2 (energy 3), one
-    with a failed branch-0 row and a checked branch-1 row, one where nothing converged."""
+    """Grid point 0: a hill on branch 0 (energy 5) and an omega on branch 2 (energy 3); 1: a failed
+    branch-0 row and a checked branch-1 row; 2: nothing converged; 3: branch 0 (energy 5), the
+    saddle of branch 1 (energy 2, as it can look when the energy leaves out the pressure's work)
+    and branch 2 (energy 4): the lowest stable shape is branch 2's."""
     frame = pd.DataFrame({
-        "combo_id": [0, 0, 0, 0, 0, 0],
-        "step": [0, 0, 1, 1, 2, 2],
-        "branch_id": [0, 2, 0, 1, 0, 1],
-        "converged": [True, True, False, True, False, False],
-        "energy_pN_nm": [5.0, 3.0, np.nan, 4.0, np.nan, np.nan],
+        "combo_id": [0] * 9,
+        "step": [0, 0, 1, 1, 2, 2, 3, 3, 3],
+        "branch_id": [0, 2, 0, 1, 0, 1, 0, 1, 2],
+        "converged": [True, True, False, True, False, False, True, True, True],
+        "energy_pN_nm": [5.0, 3.0, np.nan, 4.0, np.nan, np.nan, 5.0, 2.0, 4.0],
     })
-    assert dataset.primary_mask(frame, "first").tolist() == [True, False, False, True, True, False]
-    assert dataset.primary_mask(frame, "lowest_energy").tolist() == [False, True, False, True, True, False]
+    assert dataset.primary_mask(frame, "first").tolist() == [True, False, False, True, True, False, True, False, False]
+    assert dataset.primary_mask(frame, "lowest_energy").tolist() == [False, True, False, True, True, False, False, False, True]
     with pytest.raises(ValueError, match="cheapest"):
         dataset.primary_mask(frame, "cheapest")
 

@@ -40,7 +40,8 @@ properties:
         description: >-
           Which solution labels a grid point with several (the dataset's `primary` rows, used by
           the classifiers): `first` reached from the flat membrane (the paper's meaning) or
-          `lowest_energy` (Helfrich energy, bending + tension x excess area).
+          `lowest_energy` among the stable (even) branches (Helfrich energy, bending + tension x
+          excess area; without the pressure's work).
         enum: [first, lowest_energy]
         default: first
       fold_work_budget:

@@ -115,17 +115,29 @@ PROVENANCE_PACKAGES = ("budmap", "numpy", "scipy", "pandas", "pyarrow", "snakema
 def primary_mask(frame: pd.DataFrame, policy: str) -> np.ndarray:
     """Per grid point (combo_id, step), the row that labels it: the first reached from the flat
     membrane ("first": lowest branch_id, the paper's meaning) or the checked shape of lowest
-    energy ("lowest_energy"); a grid point without a checked shape keeps its first row."""
+    energy among the stable ones ("lowest_energy"); a grid point without a checked shape keeps
+    its first row.
+
+    Stable: an even branch_id. Each fold exchanges stability along a traced branch, so from the
+    stable flat membrane the branches past an odd number of folds are saddles (tests/test_folds.py:
+    above both stable branches in energy); a membrane rests in a minimum, not on a saddle. Only
+    where a grid point has no stable checked shape does an odd branch label it.
+    """
     if policy not in LABEL_POLICIES:
         raise ValueError(f"label policy must be one of {LABEL_POLICIES}, got {policy!r}")
     keys = ["combo_id", "step"] if "combo_id" in frame.columns else ["step"]
     converged = frame["converged"].astype(bool).to_numpy()
-    rank = frame["branch_id"].to_numpy(dtype=float) if policy == "first" else frame["energy_pN_nm"].to_numpy(dtype=float)
-    # failed rows rank after every checked one; ties go to the lower branch id
-    order = pd.DataFrame({"failed": ~converged, "rank": np.where(converged, rank, 0.0),
-                          "branch": frame["branch_id"].to_numpy()}, index=frame.index)
+    branch = frame["branch_id"].to_numpy()
+    if policy == "first":
+        unstable, rank = np.zeros(len(frame), dtype=bool), branch.astype(float)
+    else:
+        unstable, rank = branch % 2 == 1, frame["energy_pN_nm"].to_numpy(dtype=float)
+    # failed rows rank after every checked one, saddles after minima; ties go to the lower branch id
+    order = pd.DataFrame({"failed": ~converged, "unstable": unstable, "rank": np.where(converged, rank, 0.0),
+                          "branch": branch}, index=frame.index)
     order[keys] = frame[keys]
-    best = order.sort_values([*keys, "failed", "rank", "branch"], kind="stable").groupby(keys, sort=False).head(1).index
+    by = [*keys, "failed", "unstable", "rank", "branch"]
+    best = order.sort_values(by, kind="stable").groupby(keys, sort=False).head(1).index
     return frame.index.isin(best)
 
 
