@@ -95,7 +95,7 @@ def plot_data_phase_map(
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
     ax3d.set_zlabel(axis_label(z_name, short=True))
-    ax3d.set_title(f"D) all four parameters (colour: radius)")
+    ax3d.set_title("D) all four parameters (colour: radius)")
     ax3d.legend(loc="upper left", fontsize=8)
 
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes + [ax3d], shrink=0.6)
