@@ -17,11 +17,12 @@ combination (target: folds at most 2x default).
 
 The paper protocol takes about 40 s per combination (9 core-hours for all 830), so the committed
 tables split the work: `resources/folds_benchmark_830.csv` is default and folds on all 830,
-`resources/folds_benchmark_paper60.csv` the paper protocol on 60 (--combos 60 --seed 5), and
---paper-from compares a run with a paper table on their shared combinations:
+`resources/folds_benchmark_paper60.csv` and `..._paper40.csv` the paper protocol on 60
+(--combos 60 --seed 5) and 40 (--combos 40 --seed 7; 4 in both), and --paper-from compares a run
+with paper tables on their shared combinations:
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 0 --jobs 1 \
-        --protocols default,folds --paper-from resources/folds_benchmark_paper60.csv
+        --protocols default,folds --paper-from resources/folds_benchmark_paper60.csv resources/folds_benchmark_paper40.csv
 """
 
 from __future__ import annotations
@@ -75,8 +76,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--protocols", default="paper,default,folds")
     ap.add_argument("--work-budget", type=float, default=3.0, help="trace_branches(work_budget=...)")
-    ap.add_argument("--paper-from", type=Path, default=None,
-                    help="a table of an earlier --protocols paper run: coverage compared on the shared combinations")
+    ap.add_argument("--paper-from", type=Path, nargs="+", default=None,
+                    help="tables of earlier --protocols paper runs: coverage compared on the shared combinations")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -109,11 +110,14 @@ def main(argv=None) -> int:
               f"{int(df['folds_budget_reached'].sum())} of {len(df)}; grid points with several solutions: "
               f"{int(df['folds_several'].sum())}")
     if args.paper_from is not None and "folds" in protocols:
-        paper = pd.read_csv(args.paper_from)[["scene", "paper_index", "paper_covered", "paper_bvp_only"]]
+        paper = pd.concat([pd.read_csv(path) for path in args.paper_from]).drop_duplicates(["scene", "paper_index"])
+        paper = paper[["scene", "paper_index", "paper_covered", "paper_bvp_only"]]
         both = paper.merge(df[["scene", "paper_index", "folds_covered"]], on=["scene", "paper_index"])
+        if both.empty:
+            raise SystemExit(f"no combination of this run is in {', '.join(map(str, args.paper_from))}")
         grid_points = len(both) * args.steps
         up, uf = grid_points - both["paper_covered"].sum(), grid_points - both["folds_covered"].sum()
-        print(f"on the {len(both)} combinations of {args.paper_from}: uncovered paper {up}, folds {uf}, "
+        print(f"on the {len(both)} combinations of {', '.join(map(str, args.paper_from))}: uncovered paper {up}, folds {uf}, "
               f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5)")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
