@@ -73,7 +73,7 @@ def test_shard_schema_is_schema_without_merge_columns():
 def test_schema_matches_the_solver_records():
     from budmap.records import RECORD_COLUMNS
 
-    assert set(SHARD_SCHEMA.names) - set(RECORD_COLUMNS) == {"scene", "combo_id", "paper_index", "shard"}
+    assert set(SHARD_SCHEMA.names) - set(RECORD_COLUMNS) == set(dataset.RUN_KEYS) == {"scene", "combo_id", "paper_index", "shard"}
     assert set(RECORD_COLUMNS) <= set(SHARD_SCHEMA.names)
 
 

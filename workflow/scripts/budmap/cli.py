@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .dataset import LABEL_POLICIES, RUN_KEYS
 from .params import KAPPA0_PN_NM, MembraneParams
 from .presets import DEFAULT_PRESET, PRESETS
 
@@ -31,7 +32,7 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=100, help="c0 grid points from 0 to --c0-max inclusive (default 100)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help=f"solver preset (default {DEFAULT_PRESET}); 'paper' runs the paper's protocol")
     p.add_argument("--follow-folds", action="store_true", help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds)")
-    p.add_argument("--label-policy", default="first", choices=("first", "lowest_energy"), help="with --follow-folds: which solution labels a grid point with several (default first)")
+    p.add_argument("--label-policy", default="first", choices=LABEL_POLICIES, help="with --follow-folds: which solution labels a grid point with several (default first)")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
     p.add_argument("--folds-out", type=Path, default=None, help="with --follow-folds: also write the folds found to this Parquet file")
     p.set_defaults(handler=_sweep)
@@ -73,8 +74,8 @@ def _sweep(args) -> int:
 
 
 def _without_keys(schema):
-    """A workflow schema without the columns only a workflow run has (scene, combination, shard)."""
-    for name in ("scene", "combo_id", "paper_index", "shard"):
+    """A workflow schema without the columns only a workflow run has (budmap.dataset.RUN_KEYS)."""
+    for name in RUN_KEYS:
         schema = schema.remove(schema.get_field_index(name))
     return schema
 

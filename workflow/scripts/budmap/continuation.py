@@ -78,7 +78,7 @@ def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> P
 @dataclass
 class Advance:
     """What one _advance call did: its last solve, the updated history, the work of all its
-    solves, and the last step size that converged (the next call may start from it)."""
+    solves, and the step size the next call may start from (the last that converged, doubled)."""
 
     result: ShapeResult
     history: list[Point]

@@ -41,6 +41,9 @@ SPLITS = ("train", "validation", "test")
 LABEL_POLICIES = ("first", "lowest_energy")
 """Which solution labels a grid point with several (config solver.label_policy)."""
 
+RUN_KEYS = ("scene", "combo_id", "paper_index", "shard")
+"""Columns only a workflow run has (which scene, combination and solve job a row comes from)."""
+
 METADATA_KEY = b"budmap"
 """Parquet key-value metadata entry holding the provenance JSON."""
 
@@ -85,7 +88,7 @@ MERGE_COLUMNS = ("n_solutions", "split")
 SHARD_SCHEMA = pa.schema([f for f in SCHEMA if f.name not in MERGE_COLUMNS])
 """A solve job's output: SCHEMA before the merge adds n_solutions and the split."""
 
-_FOLD_KEYS = [SCHEMA.field(name) for name in ("scene", "combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)]
+_FOLD_KEYS = [SCHEMA.field(name) for name in (*RUN_KEYS, *PHYSICAL_COLUMNS)]
 
 FOLD_SCHEMA = pa.schema(
     [
@@ -286,7 +289,9 @@ def merge_fold_shards(shard_paths: Sequence[str | Path], samples: pd.DataFrame) 
         shards = set(table.column("shard").unique().to_pylist())
         got = set(table.column("combo_id").unique().to_pylist())
         allowed = set(samples.loc[samples["shard"].isin(shards), "combo_id"].tolist())
-        if len(shards) > 1 or not got <= allowed:
+        if len(shards) > 1:
+            raise ValueError(f"{path}: folds of several shards {sorted(shards)}")
+        if not got <= allowed:
             raise ValueError(f"{path}: folds of shard(s) {sorted(shards)} for combinations outside them: {sorted(got - allowed)[:10]}")
         tables.append(table)
     merged = pa.concat_tables(tables) if tables else FOLD_SCHEMA.empty_table()

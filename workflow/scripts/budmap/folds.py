@@ -293,7 +293,9 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         if budget.exhausted:
             out.budget_reached = True
             reason += f"; fold-passing work budget ({work_budget:g} x the plain sweep) spent"
-    out.work_folds = budget.spent - (out.work_sweep or budget.spent)
+    if budget.limit is None:  # natural continuation never failed: all of it was the plain sweep
+        out.work_sweep = budget.spent
+    out.work_folds = budget.spent - out.work_sweep
     out.seconds = time.perf_counter() - t_start
     for s, c0 in enumerate(grid):
         sols = found[s]
