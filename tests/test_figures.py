@@ -150,6 +150,26 @@ def test_data_phase_map_follows_the_label_policy(frame, tmp_path):
         plot_data_phase_map(two, SCENE, "pressure", policy="cheapest")
 
 
+def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame, tmp_path):
+    """A combination without any shape whose pressure exceeds 2 tension / radius is drawn as 'no
+    equilibrium', not 'failed'; below the bound the same failures stay 'failed'."""
+    combo = frame["combo_id"].iloc[0]
+    rows = frame["combo_id"] == combo
+    n = int(rows.sum())
+    for factor, expected in ((3.0, n), (0.5, 0)):
+        shapeless = frame.copy()
+        shapeless.loc[rows, "converged"] = False
+        shapeless.loc[rows, ["omega", "label"]] = [False, None]
+        shapeless.loc[rows, "pressure_pN_per_nm2"] = factor * 2.0 * shapeless.loc[rows, "tension_pN_per_nm"] / \
+            shapeless.loc[rows, "radius_nm"]
+        fig = plot_data_phase_map(shapeless, SCENE, "pressure")
+        render(fig, tmp_path, f"laplace_{factor}")
+        assert f"{expected} past the Laplace bound" in fig._suptitle.get_text()
+        labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
+        drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no equilibrium"))
+        assert drawn == expected, labels
+
+
 def test_data_phase_map_rejects_bad_bins(frame):
     with pytest.raises(ValueError, match="radius_bins"):
         plot_data_phase_map(frame, SCENE, "pressure", radius_bins=(0.0, 0.5, 0.3, 1.0))

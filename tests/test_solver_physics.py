@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -255,6 +256,44 @@ def test_no_solution_reads_as_failure():
                     np.linspace(0, 0.07, 5), "balanced")
     assert not any(r["converged"] for r in records)
     assert "no shape at c0 = 0" in records[1]["message"]
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.8])
+def test_pressure_inflates_the_patch_into_a_laplace_cap(fraction):
+    """Exact limit: when bending is negligible (bending length lambda = sqrt(kappa / tension)
+    much smaller than the patch radius r), a pressure p on the patch makes it a spherical cap of
+    Laplace radius R = 2 tension / p. Its area is the patch's, 2 pi R^2 (1 - cos theta) = 4 pi r^2,
+    so with f = p / (2 tension / r) the cap's edge angle is theta = arccos(1 - 2 f^2), and the
+    tangent angle reaches its maximum theta there. Bending rounds the edge over a length lambda,
+    so max |psi| misses theta by O(lambda / r): the error must halve with lambda / r (rate 1)."""
+    r = 400.0
+    theta_deg = math.degrees(math.acos(1.0 - 2.0 * fraction**2))
+    errors = []
+    for lam_over_r in (0.2, 0.1, 0.05):
+        tension = 320.0 / (lam_over_r * r) ** 2
+        params = MembraneParams(radius_nm=r, tension_pN_per_nm=tension,
+                                pressure_pN_per_nm2=fraction * 2.0 * tension / r)
+        assert params.pressure_pN_per_nm2 == pytest.approx(fraction * params.laplace_pressure_pN_per_nm2)
+        _, res = direct(params, "balanced")
+        assert res.converged, res.message
+        errors.append(abs(math.degrees(np.abs(res.u[PSI]).max()) - theta_deg))
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(rates - 1.0) < 0.1), (errors, rates)
+    assert errors[-1] < 2.0
+
+
+def test_no_equilibrium_past_the_laplace_bound():
+    """Exact bound: a patch of area 4 pi r^2 holds at most p = 2 tension / r on tension alone (a
+    closed sphere of radius r; bending, kappa / r^3 = 2.6e-6 pN/nm^2 here, is 2% of it). Just
+    below the bound the patch inflates; just above there is no shape, and the reason says why."""
+    base = MembraneParams(radius_nm=500, tension_pN_per_nm=0.0334)
+    bound = base.laplace_pressure_pN_per_nm2
+    grid = np.linspace(0, 0.07, 3)
+    below = sweep(replace(base, pressure_pN_per_nm2=0.95 * bound), grid[:1], "balanced")
+    assert below[0]["converged"] and below[0]["label"] == "omega"
+    above = sweep(replace(base, pressure_pN_per_nm2=1.05 * bound), grid, "balanced")
+    assert not any(r["converged"] for r in above)
+    assert "exceeds 2 tension / radius" in above[1]["message"] and f"{bound:.4g}" in above[1]["message"]
 
 
 def test_first_omega_rises_with_tension():

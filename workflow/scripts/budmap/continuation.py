@@ -75,6 +75,17 @@ def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> P
     return Point(0.0, last)
 
 
+def no_initial_shape(params: MembraneParams, result: ShapeResult) -> str:
+    """Why a sweep has no start: the failed solve at c0 = 0, and whether the pressure is past the
+    Laplace bound (MembraneParams.laplace_pressure_pN_per_nm2), where no equilibrium is expected."""
+    reason = f"no shape at c0 = 0: {result.status.value}: {result.message}"
+    bound = params.laplace_pressure_pN_per_nm2
+    if params.pressure_pN_per_nm2 > bound:
+        reason += (f"; pressure_pN_per_nm2 = {params.pressure_pN_per_nm2:.4g} exceeds 2 tension / radius = "
+                   f"{bound:.4g}, the most a patch closed into a sphere can hold (Laplace): no equilibrium expected")
+    return reason
+
+
 @dataclass
 class Advance:
     """What one _advance call did: its last solve, the updated history, the work of all its
@@ -168,7 +179,7 @@ def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPrese
     records: list[tuple[dict, ShapeResult | None]] = []
     first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
     history = [first] if first.result.converged else []
-    stopped: str | None = None if history else f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
+    stopped: str | None = None if history else no_initial_shape(params, first.result)
     for step, c0 in enumerate(grid):
         t_step = time.perf_counter()
         if stopped:

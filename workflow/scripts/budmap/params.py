@@ -28,6 +28,15 @@ PHYSICAL_PARAMETERS = (
 """Every physical input, by its unit-bearing name (config keys, columns, CLI flags)."""
 
 
+def laplace_pressure_pN_per_nm2(tension_pN_per_nm, radius_nm):
+    """2 tension / radius: the most pressure the patch can hold on tension alone (Laplace: its
+    area 4 pi r^2 closes at best into a sphere of radius r, and a cap of larger radius R holds
+    only 2 tension / R). Bending adds about kappa / r^3, which matters only on small, slack
+    patches; above this bound a patch has no equilibrium at c0 = 0 unless bending holds it.
+    Takes numbers or arrays."""
+    return 2.0 * tension_pN_per_nm / radius_nm
+
+
 @dataclass(frozen=True)
 class MembraneParams:
     """One membrane problem in physical units.
@@ -66,6 +75,10 @@ class MembraneParams:
         for name in ("pressure_pN_per_nm2", "c0_per_nm"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def laplace_pressure_pN_per_nm2(self) -> float:
+        return laplace_pressure_pN_per_nm2(self.tension_pN_per_nm, self.radius_nm)
 
     def with_c0(self, c0_per_nm: float) -> "MembraneParams":
         return replace(self, c0_per_nm=c0_per_nm)

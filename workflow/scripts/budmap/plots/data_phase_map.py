@@ -10,17 +10,26 @@ from matplotlib.colors import Normalize
 
 from budmap.config import Scene
 from budmap.dataset import LABEL_POLICIES, primary_mask
+from budmap.params import laplace_pressure_pN_per_nm2
 from budmap.plots.common import axis_label, fourth_parameter, normalise, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
+NO_EQUILIBRIUM_STYLE = dict(marker="s", s=6, facecolors="0.88", edgecolors="none")
 DIFFERS_STYLE = dict(marker="o", s=30, facecolors="none", edgecolors="tab:red", linewidths=0.7)
 
 
 def _split(frame):
+    """omega, hill, failed, and the failed rows of combinations that have no shape at all and a
+    pressure above the Laplace bound (budmap.params.laplace_pressure_pN_per_nm2): no equilibrium
+    is expected there, which is an answer, not a solver failure."""
     converged = frame["converged"].astype(bool).to_numpy()
     omega = np.zeros(len(frame), dtype=bool)
     omega[converged] = frame["omega"].to_numpy()[converged].astype(bool)
-    return converged & omega, converged & ~omega, ~converged
+    shapeless = ~frame.groupby("combo_id")["converged"].transform("any").astype(bool).to_numpy()
+    above = frame["pressure_pN_per_nm2"].to_numpy() > laplace_pressure_pN_per_nm2(
+        frame["tension_pN_per_nm"].to_numpy(), frame["radius_nm"].to_numpy())
+    no_equilibrium = shapeless & above
+    return converged & omega, converged & ~omega, ~converged & ~no_equilibrium, no_equilibrium
 
 
 def plot_data_phase_map(
@@ -35,7 +44,8 @@ def plot_data_phase_map(
     One point per grid point: the solution `policy` picks (budmap.dataset.primary_mask) where the
     trace found several. Red rings mark grid points whose label the other policy would change.
     Failed grid points (no converged shape) get their own hollow grey square, so the reader sees
-    where the solver found nothing. `radius_bins` are edges in normalised radius (scene range).
+    where the solver found nothing; a combination with no shape at all and a pressure above
+    2 tension / radius gets filled light-grey squares instead (no equilibrium expected). `radius_bins` are edges in normalised radius (scene range).
     """
     if len(radius_bins) != 4 or list(radius_bins) != sorted(radius_bins):
         raise ValueError(f"radius_bins must be 4 increasing edges (three panels), got {radius_bins!r}")
@@ -46,7 +56,7 @@ def plot_data_phase_map(
     other_label = other.set_index(["combo_id", "step"])["label"]
     differs = (dataset.set_index(["combo_id", "step"])["label"] != other_label.reindex(
         dataset.set_index(["combo_id", "step"]).index)).to_numpy() & dataset["converged"].to_numpy(bool)
-    omega, hill, failed = _split(dataset)
+    omega, hill, failed, no_equilibrium = _split(dataset)
     tension = dataset["tension_pN_per_nm"].to_numpy()
     c0 = dataset["c0_per_nm"].to_numpy()
     radius = dataset["radius_nm"].to_numpy()
@@ -71,6 +81,10 @@ def plot_data_phase_map(
             )
         mask = failed & inside
         ax.scatter(tension[mask], c0[mask], label=f"failed ({mask.sum()})", rasterized=True, **FAILED_STYLE)
+        mask = no_equilibrium & inside
+        if mask.any():
+            ax.scatter(tension[mask], c0[mask], label=f"no equilibrium: pressure > 2 tension / radius ({mask.sum()})",
+                       rasterized=True, **NO_EQUILIBRIUM_STYLE)
         mask = differs & inside
         if mask.any():
             ax.scatter(tension[mask], c0[mask], label=f"label changes with the other policy ({mask.sum()})",
@@ -92,6 +106,9 @@ def plot_data_phase_map(
             marker=marker, s=size, label=label, rasterized=True, alpha=0.6 if label == "hill" else 1.0,
         )
     ax3d.scatter(tension[failed], c0[failed], z[failed], marker="s", s=3, color="0.75", alpha=0.3, label="failed")
+    if no_equilibrium.any():
+        ax3d.scatter(tension[no_equilibrium], c0[no_equilibrium], z[no_equilibrium], marker="s", s=3, color="0.9",
+                     alpha=0.3, label="no equilibrium")
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
     ax3d.set_zlabel(axis_label(z_name, short=True))
@@ -105,6 +122,7 @@ def plot_data_phase_map(
     fig.suptitle(
         f"Solver phase map, scene '{scene_name}', label policy '{policy}': omega buds (x) and hills (dots) over "
         f"{n_combos} combinations x c0 steps; {failed.sum()} of {len(dataset)} grid points failed, "
+        f"{no_equilibrium.sum()} past the Laplace bound, "
         f"{several} have several solutions"
     )
     return fig
