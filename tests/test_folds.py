@@ -110,6 +110,21 @@ def test_fold_passing_covers_more_grid_points(hysteresis):
     assert covered_plain < covered
 
 
+def test_a_narrowing_neck_is_followed_as_far_as_the_plain_sweep():
+    """Pressure scene, r = 25 nm, tension 0.0182 pN/nm, 1.24e-4 pN/nm^2: past c0 = 0.036 1/nm the
+    omega's neck narrows and each c0 step needs a finer mesh, which the trace's cheap trial steps
+    refuse. Arclength steps creep on without c0 turning back (no fold); the trace hands back to c0
+    control after FOLD_SEARCH_STEPS of them, every grid point crossed solved, so it covers every grid
+    point the plain sweep covers (it used to give up and lose c0 = 0.0375 1/nm)."""
+    params = MembraneParams(radius_nm=25.0, tension_pN_per_nm=0.018206896551724137,
+                            pressure_pN_per_nm2=0.00012413793103448277)
+    plain = {r["step"] for r in sweep(params, GRID, "balanced") if r["converged"]}
+    traced = trace_branches(params, GRID, "balanced")
+    assert not traced.folds
+    covered = {r["step"] for r in traced.records if r["converged"]}
+    assert plain <= covered and max(plain) >= 53
+
+
 def test_label_policy_is_validated():
     with pytest.raises(ValueError, match="cheapest"):
         choose_primary_records([], "cheapest")

@@ -27,7 +27,7 @@ import pandas as pd
 from scipy.integrate import solve_bvp, trapezoid
 
 from . import helfrich
-from .continuation import Point, _advance, _initial, _problem
+from .continuation import Point, _advance, _initial, _problem, no_initial_shape
 from .dataset import primary_mask
 from .helfrich import PSI, X, Y, Problem
 from .params import R0_NM, MembraneParams
@@ -43,7 +43,8 @@ a mesh grown past this factor means a pinching neck (a singular limit, not a fol
 
 FOLD_SEARCH_STEPS = 8
 """Arclength steps after a failed c0 step within which c0 must turn back; if it does not, the
-failure was not a fold (a pinching neck, a lost branch) and the pass gives up."""
+failure was not a fold (a narrowing neck needing a finer mesh) and the trace hands back to natural
+continuation in the same direction from where the arc got to (every grid point crossed solved)."""
 
 TRACE_HALVINGS = 1
 """Natural continuation gives up after this many halvings, on small meshes only, and hands over to
@@ -252,7 +253,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
 
     first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
     budget.add(first.result.work)
-    reason = f"no shape at c0 = 0: {first.result.status.value}: {first.result.message}"
+    reason = no_initial_shape(params, first.result)
     if first.result.converged:
         node_cap = PINCH_GROWTH * first.result.n_nodes
         history, branch, direction, k = [first], 0, 1, 0  # k: next grid index to reach
@@ -280,13 +281,19 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
             if budget.limit is None:
                 out.work_sweep = budget.spent
                 budget.limit = budget.spent * (1.0 + work_budget)
-            if (len(out.folds) >= max_folds or history[-1].result.n_nodes > node_cap
-                    or res.status is Status.SELF_CROSSING):
-                break  # (a mesh grown this much means a pinching neck, which no fold passing helps)
+            if res.status is Status.SELF_CROSSING:
+                break  # the neck has closed: the branch goes on only through unphysical shapes
+            if len(out.folds) >= max_folds:
+                reason += f"; max_folds = {max_folds} passed"
+                break
+            if history[-1].result.n_nodes > node_cap:
+                reason += f"; mesh grown past {PINCH_GROWTH}x: a pinching neck"
+                break  # which no fold passing helps
             passed = _pass_fold(params, preset, history, grid, direction, branch, record, out, budget,
                                 max_arc_steps, node_cap)
-            if passed is None:
-                reason += "; arclength continuation found no fold"
+            if isinstance(passed, str):
+                if not budget.exhausted:  # (which the reason says below)
+                    reason += f"; arclength continuation ended: {passed}"
                 break
             history, branch, direction, k = passed
             step = None
@@ -317,11 +324,12 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     """Pseudo-arclength continuation from the end of `history` (which ran in c0's `direction`)
     round the fold where natural continuation failed, until the branch has made two steps in the
     new direction; then hand back to c0 control. Grid points crossed on the way are solved at
-    exactly their c0. Returns (history, branch id, direction, next grid index) or None when no
-    fold turns up within FOLD_SEARCH_STEPS accepted steps, the branch is lost or the budget spent.
+    exactly their c0. Returns (history, branch id, direction, next grid index), also when no fold
+    turns up within FOLD_SEARCH_STEPS accepted steps (direction unchanged), or why the branch
+    ends (a str: the contour crosses itself, the neck pinches, steps shrink, the budget is spent).
     """
     if len(history) < 2:
-        return None
+        return "no two shapes to start the arc from"
     prob = _problem(params, 0.0, preset)
     pts = [ArcPoint(-R0_NM * p.c0_per_nm, p.result) for p in history[-2:]]
     a1 = pts[-1].result.a
@@ -332,21 +340,19 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     accepted, folds_here, moved = 0, 0, 0  # moved: consecutive steps in `direction` since the last fold
     for _ in range(max_steps):
         if budget.exhausted:
-            return None
+            return "fold-passing work budget spent"
         res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, cpu_deadline(preset.time_limit_s))
         budget.add(res.work)
         if res.status is Status.SELF_CROSSING:
-            return None  # the branch goes on only through shapes a membrane cannot take
+            return "the contour crosses itself"  # the branch goes on only through shapes a membrane cannot take
         if not res.converged:
             ds *= 0.5
             if ds < ds_min:
-                return None
+                return "arclength steps shrank without converging"
             continue
         if res.n_nodes > node_cap:
-            return None
+            return f"mesh grown past {PINCH_GROWTH}x: a pinching neck"
         accepted += 1
-        if folds_here == 0 and accepted > FOLD_SEARCH_STEPS:
-            return None  # natural continuation failed for another reason than a fold
         new = ArcPoint(C0, res)
         last, prev = pts[-1], pts[-2]
         dc = new.c0_per_nm - last.c0_per_nm
@@ -378,12 +384,12 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
         pts = [last, new]
         ds = min(ds * 1.3, ds_max)
         if not grid[0] <= new.c0_per_nm <= grid[-1]:
-            return None
-        if folds_here and moved >= 2:
+            return "the branch leaves the c0 grid"
+        if (folds_here and moved >= 2) or (folds_here == 0 and accepted >= FOLD_SEARCH_STEPS):
             c = new.c0_per_nm
             k = int(np.searchsorted(grid, c, side="right")) if direction > 0 else int(np.searchsorted(grid, c, side="left")) - 1
             return [Point(p.c0_per_nm, p.result) for p in pts], branch, direction, k
-    return None
+    return f"{max_steps} arclength steps without handing back"
 
 
 def choose_primary_records(records: list[dict], policy: str = "first") -> list[dict]:
