@@ -42,16 +42,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scrip
 from budmap.continuation import sweep  # noqa: E402
 from budmap.folds import trace_branches  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
+from paper_combos import paper_combinations, write_table  # noqa: E402
 
-RESOURCES = Path(__file__).resolve().parents[1] / "resources"
-COLUMNS = ["radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_ratio"]
 
 
 def one(args) -> dict:
-    scene, idx, row, steps, protocols, work_budget = args
-    params = MembraneParams(**{k: float(row[k]) for k in COLUMNS})
+    scene, idx, values, steps, protocols, work_budget = args
+    params = MembraneParams(**values)
     grid = np.linspace(0.0, 0.07, steps)
-    out = dict(scene=scene, paper_index=int(idx), **{k: float(row[k]) for k in COLUMNS})
+    out = dict(scene=scene, paper_index=idx, **values)
     for name in protocols:
         t0 = time.perf_counter()
         if name == "folds":
@@ -82,12 +81,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     protocols = args.protocols.split(",")
-    tasks = []
-    for scene in ("pressure", "rigidity"):
-        df = pd.read_csv(RESOURCES / f"paper_combos_{scene}.csv")
-        if args.combos:
-            df = df.sample(n=min(len(df), args.combos // 2), random_state=args.seed)
-        tasks += [(scene, r["paper_index"], r, args.steps, protocols, args.work_budget) for _, r in df.iterrows()]
+    tasks = [(scene, idx, values, args.steps, protocols, args.work_budget)
+             for scene, idx, values in paper_combinations(args.combos, args.seed)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(one, tasks))
     df = pd.DataFrame(rows)
@@ -119,9 +114,7 @@ def main(argv=None) -> int:
         up, uf = grid_points - both["paper_covered"].sum(), grid_points - both["folds_covered"].sum()
         print(f"on the {len(both)} combinations of {', '.join(map(str, args.paper_from))}: uncovered paper {up}, folds {uf}, "
               f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5)")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        df.to_csv(args.out, index=False)
+    write_table(df, args.out)
     return 0
 
 

@@ -45,9 +45,8 @@ from budmap.folds import trace_branches  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
 from budmap.presets import get_preset  # noqa: E402
 from budmap.solve import cpu_deadline, solve_shape  # noqa: E402
+from paper_combos import paper_combinations, write_table  # noqa: E402
 
-RESOURCES = Path(__file__).resolve().parents[1] / "resources"
-COLUMNS = ["radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_ratio"]
 REASONS = [  # (reason, a fragment of the trace's failure message), first match wins
     ("laplace", "exceeds 2 tension / radius"),
     ("no_start", "no shape at c0 = 0"),
@@ -99,7 +98,7 @@ def one(task) -> list[dict]:
     traced = trace_branches(params, grid, "balanced")
     covered = {r["step"] for r in traced.records if r["converged"]}
     message = next((r["message"] for r in traced.records if not r["converged"]), "")
-    base = dict(scene=scene, paper_index=int(idx), **values, covered=len(covered),
+    base = dict(scene=scene, paper_index=idx, **values, covered=len(covered),
                 uncovered=grid.size - len(covered), reason=reason_of(message) if message else "")
     rows = [dict(base, path="", offset=0, c0_per_nm=np.nan, reached=np.nan, start=False)]
     if not covered or len(covered) == grid.size:
@@ -132,17 +131,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    tasks = []
-    wanted = None
-    if args.tables:
-        wanted = pd.concat([pd.read_csv(p)[["scene", "paper_index"]] for p in args.tables]).drop_duplicates()
-    for scene in ("pressure", "rigidity"):
-        df = pd.read_csv(RESOURCES / f"paper_combos_{scene}.csv")
-        if wanted is not None:
-            df = df[df["paper_index"].isin(wanted.loc[wanted["scene"] == scene, "paper_index"])]
-        elif args.combos:
-            df = df.sample(n=min(len(df), args.combos // 2), random_state=args.seed)
-        tasks += [(scene, r["paper_index"], {k: float(r[k]) for k in COLUMNS}) for _, r in df.iterrows()]
+    tasks = paper_combinations(args.combos, args.seed, args.tables)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = [row for rows in pool.map(one, tasks) for row in rows]
     df = pd.DataFrame(rows)
@@ -158,9 +147,7 @@ def main(argv=None) -> int:
         print(f"path in {name}: {len(group)} grid points past the trace's highest c0, {len(started)} with a start; "
               f"reached {len(reached)} (grid points past the top: {sorted(reached['offset'].tolist())}); "
               f"median fraction of the path {started['reached'].median():.2f}")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        df.to_csv(args.out, index=False)
+    write_table(df, args.out)
     return 0
 
 
