@@ -45,7 +45,6 @@ from budmap.params import MembraneParams  # noqa: E402
 from paper_combos import paper_combinations, write_table  # noqa: E402
 
 
-
 def one(args) -> dict:
     scene, idx, values, steps, protocols, work_budget = args
     params = MembraneParams(**values)

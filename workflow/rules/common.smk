@@ -20,6 +20,10 @@ except ConfigError as err:
     raise WorkflowError(str(err)) from None
 
 SCENE_NAMES = sorted(SCENES)
+# The paper's protocol stops at the first failure by definition: fold passing never applies to it.
+FOLLOW_FOLDS = (
+    config["solver"]["follow_folds"] and config["solver"]["preset"] != "paper"
+)
 COMBOS_PER_SHARD = config["sharding"]["combos_per_shard"]
 SHARD_SIZES = {
     name: shard_sizes(n_combos(scene), COMBOS_PER_SHARD).tolist()
@@ -43,20 +47,17 @@ def combos_input(wildcards):
     return [sampling["combos_file"]] if "combos_file" in sampling else []
 
 
-def shard_files(wildcards):
+def _every_shard(wildcards, pattern):
     n = len(SHARD_SIZES[wildcards.scene])
-    return expand(
-        "results/{scene}/shards/{shard}.parquet", scene=wildcards.scene, shard=range(n)
-    )
+    return expand(pattern, scene=wildcards.scene, shard=range(n))
+
+
+def shard_files(wildcards):
+    return _every_shard(wildcards, "results/{scene}/shards/{shard}.parquet")
 
 
 def fold_shard_files(wildcards):
-    n = len(SHARD_SIZES[wildcards.scene])
-    return expand(
-        "results/{scene}/shards/{shard}.folds.parquet",
-        scene=wildcards.scene,
-        shard=range(n),
-    )
+    return _every_shard(wildcards, "results/{scene}/shards/{shard}.folds.parquet")
 
 
 def _shard_grid_points(wildcards):

@@ -27,7 +27,7 @@ rule truth_slice:
         at=slice_at,
         tension_steps=FIGURES["truth_slice"]["tension_steps"],
         preset=config["solver"]["preset"],
-        follow_folds=config["solver"]["follow_folds"],
+        follow_folds=FOLLOW_FOLDS,
         label_policy=config["solver"]["label_policy"],
         work_budget=config["solver"]["fold_work_budget"],
     script:

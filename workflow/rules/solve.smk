@@ -17,7 +17,7 @@ rule solve:
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],
-        follow_folds=config["solver"]["follow_folds"],
+        follow_folds=FOLLOW_FOLDS,
         label_policy=config["solver"]["label_policy"],
         work_budget=config["solver"]["fold_work_budget"],
     script:

@@ -30,7 +30,7 @@ def solve_shard(
     records, folds, start = [], [], time.perf_counter()
     for done, combo in enumerate(combos.itertuples(index=False), start=1):
         params = MembraneParams(**{name: getattr(combo, name) for name in PHYSICAL_COLUMNS})
-        rows, found = sweep_branches(params, grid, preset=preset, follow_folds=follow_folds and preset != "paper",
+        rows, found = sweep_branches(params, grid, preset=preset, follow_folds=follow_folds,
                                      label_policy=label_policy, work_budget=work_budget)
         keys = dict(
             scene=scene.name,

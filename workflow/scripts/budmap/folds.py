@@ -219,7 +219,7 @@ class _Sub:
 
 
 def _label(res: ShapeResult) -> str:
-    return label_of(float(np.degrees(np.max(np.abs(res.u[helfrich.PSI])))))
+    return label_of(float(np.degrees(np.max(np.abs(res.u[PSI])))))
 
 
 def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",

@@ -172,4 +172,3 @@ def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> Shap
         f"solve_bvp converged but the a-posteriori residual {resid:.3g} exceeds {preset.check_tol:.3g}",
         True, res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter,
     )
-

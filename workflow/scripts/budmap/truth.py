@@ -71,7 +71,7 @@ def solve_slice(
     fixed = check_slice(scene, fixed)
     c0_grid = scene.c0_per_nm.grid()
     tensions = slice_tensions(scene, tension_steps)
-    solver = dict(follow_folds=follow_folds and preset != "paper", label_policy=label_policy, work_budget=work_budget)
+    solver = dict(follow_folds=follow_folds, label_policy=label_policy, work_budget=work_budget)
     jobs = [
         (MembraneParams(**{**scene.fixed, **fixed, "tension_pN_per_nm": float(t)}), c0_grid, preset, solver)
         for t in tensions
