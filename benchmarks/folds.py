@@ -23,6 +23,15 @@ with paper tables on their shared combinations:
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 0 --jobs 1 \
         --protocols default,folds --paper-from resources/folds_benchmark_paper60.csv resources/folds_benchmark_paper40.csv
+
+A longer paper-protocol run can be cut short: --out is rewritten after every combination, and
+--shuffle runs the combinations in a seeded random order (both scenes mixed), so what finished is a
+random sample; --skip-from leaves out the combinations of earlier tables (or of the cut-short run,
+to resume it). `resources/folds_benchmark_paper_more.csv` is such a run:
+
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/folds.py --combos 0 --seed 21 --jobs 2 \
+        --protocols paper --shuffle --skip-from resources/folds_benchmark_paper60.csv \
+        resources/folds_benchmark_paper40.csv --out resources/folds_benchmark_paper_more.csv
 """
 
 from __future__ import annotations
@@ -42,7 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scrip
 from budmap.continuation import sweep  # noqa: E402
 from budmap.folds import trace_branches  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
-from paper_combos import paper_combinations, write_table  # noqa: E402
+from paper_combos import paper_combination_keys, paper_combinations, write_table  # noqa: E402
 
 
 def one(args) -> dict:
@@ -76,15 +85,38 @@ def main(argv=None) -> int:
     ap.add_argument("--work-budget", type=float, default=3.0, help="trace_branches(work_budget=...)")
     ap.add_argument("--paper-from", type=Path, nargs="+", default=None,
                     help="tables of earlier --protocols paper runs: coverage compared on the shared combinations")
+    ap.add_argument("--skip-from", type=Path, nargs="+", default=None,
+                    help="tables of earlier runs: their combinations are not run again")
+    ap.add_argument("--shuffle", action="store_true",
+                    help="run the combinations in a seeded random order, both scenes mixed: a run cut short "
+                         "(--out is written after every combination) is then a random sample")
+    ap.add_argument("--table", type=Path, default=None,
+                    help="summarise this earlier run's table instead of running (with --paper-from: compare it)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.table is not None:
+        df = pd.read_csv(args.table)
+        summarise(df, [p for p in ("paper", "default", "folds") if f"{p}_covered" in df], args)
+        return 0
     protocols = args.protocols.split(",")
     tasks = [(scene, idx, values, args.steps, protocols, args.work_budget)
              for scene, idx, values in paper_combinations(args.combos, args.seed)]
+    if args.skip_from:
+        done = set(paper_combination_keys(args.skip_from))
+        tasks = [t for t in tasks if (t[0], t[1]) not in done]
+    if args.shuffle:
+        tasks = [tasks[i] for i in np.random.default_rng(args.seed).permutation(len(tasks))]
+    rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(one, tasks))
-    df = pd.DataFrame(rows)
+        for row in pool.map(one, tasks):  # in task order, so a cut-short run keeps a prefix
+            rows.append(row)
+            write_table(pd.DataFrame(rows), args.out)
+    summarise(pd.DataFrame(rows), protocols, args)
+    return 0
+
+
+def summarise(df: pd.DataFrame, protocols: list[str], args) -> None:
     total = len(df) * args.steps
     print(f"{len(df)} combinations x {args.steps} c0 grid points = {total} grid points")
     for name in protocols:
@@ -111,10 +143,18 @@ def main(argv=None) -> int:
             raise SystemExit(f"no combination of this run is in {', '.join(map(str, args.paper_from))}")
         grid_points = len(both) * args.steps
         up, uf = grid_points - both["paper_covered"].sum(), grid_points - both["folds_covered"].sum()
+        lo, hi = bootstrap_ratio(args.steps - both["folds_covered"].to_numpy(), args.steps - both["paper_covered"].to_numpy())
         print(f"on the {len(both)} combinations of {', '.join(map(str, args.paper_from))}: uncovered paper {up}, folds {uf}, "
-              f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5)")
-    write_table(df, args.out)
-    return 0
+              f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5; 95% bootstrap interval over combinations "
+              f"{lo:.3f}-{hi:.3f})")
+
+
+def bootstrap_ratio(ours: np.ndarray, paper: np.ndarray, n: int = 10000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of sum(ours) / sum(paper) over combinations drawn with replacement."""
+    idx = np.random.default_rng(seed).integers(0, len(ours), size=(n, len(ours)))
+    ratios = ours[idx].sum(axis=1) / np.maximum(paper[idx].sum(axis=1), 1)
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
+    return float(lo), float(hi)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ def paper_combinations(combos: int = 0, seed: int = 11, tables: list[Path] | Non
     `seed`), else all 830."""
     wanted = None
     if tables:
-        wanted = pd.concat([pd.read_csv(p)[["scene", "paper_index"]] for p in tables]).drop_duplicates()
+        wanted = pd.DataFrame(paper_combination_keys(tables), columns=["scene", "paper_index"])
     out = []
     for scene in SCENES:
         df = pd.read_csv(RESOURCES / f"paper_combos_{scene}.csv")
@@ -28,6 +28,12 @@ def paper_combinations(combos: int = 0, seed: int = 11, tables: list[Path] | Non
             df = df.sample(n=min(len(df), combos // 2), random_state=seed)
         out += [(scene, int(r["paper_index"]), {k: float(r[k]) for k in COLUMNS}) for _, r in df.iterrows()]
     return out
+
+
+def paper_combination_keys(tables: list[Path]) -> list[tuple[str, int]]:
+    """(scene, paper_index) of every combination in earlier benchmark tables, once each."""
+    keys = pd.concat([pd.read_csv(p)[["scene", "paper_index"]] for p in tables]).drop_duplicates()
+    return [(str(s), int(i)) for s, i in keys.itertuples(index=False)]
 
 
 def write_table(df: pd.DataFrame, out: Path | None) -> None:
