@@ -147,6 +147,11 @@ def summarise(df: pd.DataFrame, protocols: list[str], args) -> None:
         print(f"on the {len(both)} combinations of {', '.join(map(str, args.paper_from))}: uncovered paper {up}, folds {uf}, "
               f"folds / paper = {uf / max(up, 1):.3f} (target <= 0.5; 95% bootstrap interval over combinations "
               f"{lo:.3f}-{hi:.3f})")
+        for scene, part in both.groupby("scene"):
+            n = len(part) * args.steps
+            up_s, uf_s = n - part["paper_covered"].sum(), n - part["folds_covered"].sum()
+            print(f"  {scene}: {len(part)} combinations, paper covers {1 - up_s / n:.1%} and folds {1 - uf_s / n:.1%}; "
+                  f"uncovered paper {up_s}, folds {uf_s}, folds / paper = {uf_s / max(up_s, 1):.3f}")
 
 
 def bootstrap_ratio(ours: np.ndarray, paper: np.ndarray, n: int = 10000, seed: int = 0) -> tuple[float, float]:

@@ -16,7 +16,7 @@ from budmap.continuation import _problem, polish, sweep, trace
 from budmap.helfrich import PSI, LAM, X, Y, Problem, flat_state
 from budmap.mesh import graded_mesh
 from budmap.params import R0_NM, MembraneParams
-from budmap.presets import PRESETS, get_preset
+from budmap.presets import KB_PER_NODE, PRESETS, get_preset
 from budmap.shapes import dense_samples, profile_distance_nm
 from budmap.solve import Status, solve_shape
 
@@ -220,6 +220,27 @@ def test_pole_offset_does_not_matter():
         shapes[eps] = res
     prob = _problem(params, params.c0_per_nm, get_preset("accurate"))
     assert profile_distance_nm(prob, shapes[1e-4].sol, shapes[1e-4].a, shapes[1e-5].sol, shapes[1e-5].a) < 0.01
+
+
+def test_memory_bounds_the_mesh():
+    """A solve whose mesh would grow without end stops at the node limit its memory_mb sets
+    (KB_PER_NODE each) and says so, instead of growing until the kernel kills the process.
+
+    The case: eps = 1e-6, where round-off keeps solve_bvp adding pole nodes (see above). The
+    paper's own limit, 2 million nodes, would take about 20 GB; its preset is held to 4 GB.
+    """
+    limit = 3000
+    pre = get_preset("accurate", eps=1e-6, node_growth=float("inf"), memory_mb=limit * KB_PER_NODE / 1024)
+    assert pre.node_limit == limit < pre.max_nodes
+    params = MembraneParams(radius_nm=80, tension_pN_per_nm=0.02, c0_per_nm=0.008)
+    prob = _problem(params, params.c0_per_nm, pre)
+    a = graded_mesh(prob, pre.n_bulk, pre.edge_spacing, pre.edge_halfwidth, pre.pole_nodes)
+    res = solve_shape(prob, a, flat_state(prob, a), pre)
+    assert res.status is Status.MAX_NODES
+    assert a.size < res.n_nodes <= limit
+    assert "memory_mb" in res.message
+    paper = get_preset("paper")
+    assert paper.node_limit * KB_PER_NODE / 1024 <= paper.memory_mb < paper.max_nodes * KB_PER_NODE / 1024
 
 
 CORNERS = [

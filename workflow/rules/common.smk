@@ -11,6 +11,7 @@ from budmap.config import ConfigError, validate_config
 from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import n_combos, shard_sizes
 from budmap.plots.common import fourth_parameter
+from budmap.presets import KB_PER_NODE, get_preset
 from budmap.truth import check_slice
 
 try:
@@ -65,9 +66,21 @@ def _shard_grid_points(wildcards):
     return SHARD_SIZES[wildcards.scene][int(wildcards.shard)] * scene.c0_per_nm.steps
 
 
+# The largest mesh the solver preset lets solve_bvp grow (SolverPreset.node_limit): about
+# 100 MB for balanced, 4 GB for paper. Every job that solves shapes asks for it per worker.
+SOLVER_MEM_MB = math.ceil(
+    get_preset(config["solver"]["preset"]).node_limit * KB_PER_NODE / 1024
+)
+
+
 def solve_mem_mb(wildcards):
-    """One solve holds one shard's rows in memory (~10 kB per grid point) plus the libraries."""
-    return 500 + math.ceil(_shard_grid_points(wildcards) * 0.01)
+    """One shard's rows (~10 kB per grid point), the libraries and one solver's mesh."""
+    return 500 + SOLVER_MEM_MB + math.ceil(_shard_grid_points(wildcards) * 0.01)
+
+
+def truth_slice_mem_mb(wildcards, threads):
+    """The libraries and the slice's rows, and one solver's mesh per worker."""
+    return 1500 + threads * SOLVER_MEM_MB
 
 
 def solve_runtime(wildcards):

@@ -20,7 +20,7 @@ rule truth_slice:
         "../../envs/figures.yaml"
     threads: 4
     resources:
-        mem_mb=2000,
+        mem_mb=truth_slice_mem_mb,
         runtime=truth_slice_runtime,
     params:
         scene=scene_dict,

@@ -177,7 +177,7 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
     t0 = time.perf_counter()
     guess = np.vstack([p1.result.u + ds * tau_u(a1), np.linspace(0.0, ds - ds * tau_C * tau_C, a1.size)])
     # a diverging step fails fast: it may not grow the mesh much (the step is halved instead)
-    max_nodes = int(min(preset.max_nodes, 1.5 * a1.size + 100))
+    max_nodes = int(min(preset.node_limit, 1.5 * a1.size + 100))
     res, C0 = _arc_solve(fun, bc, a1, guess, p1.C0 + ds * tau_C, fun_jac, bc_jac, preset, max_nodes, prob, t0)
     res.work = int(round(ARC_WORK_WEIGHT * work))
     return res, C0

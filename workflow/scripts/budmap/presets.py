@@ -8,6 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+KB_PER_NODE = 10.0
+"""Peak memory of one solve_bvp iteration per mesh node (6 states), measured with scipy 1.x: 9 kB
+at 20,000 and 100,000 nodes, with the analytic or the finite-difference Jacobian."""
+
 
 @dataclass(frozen=True)
 class SolverPreset:
@@ -31,6 +35,14 @@ class SolverPreset:
     node_growth: float = 4.0  # a solve may grow its mesh at most this many times (failing steps stay cheap)
     trial_node_growth: float = 1.25  # ... and a continuation step that may still be halved, this many
     # times: a step that needs more is far cheaper to halve than to let fail on a doubled mesh
+    memory_mb: float = 4000.0  # a solve never needs more: it stops (max_nodes) before the mesh would
+
+    @property
+    def node_limit(self) -> int:
+        """max_nodes, or fewer where memory_mb binds: the paper's own limit (2 million nodes)
+        would need about 20 GB, and the kernel kills a process that asks for it outright
+        (no MemoryError), losing the whole solve job."""
+        return int(min(self.max_nodes, self.memory_mb * 1024.0 / KB_PER_NODE))
 
 
 PRESETS: dict[str, SolverPreset] = {

@@ -128,7 +128,7 @@ def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> Shap
             raise _Timeout
         return helfrich.rhs(prob, x, y)
 
-    max_nodes = int(min(preset.max_nodes, preset.node_growth * a.size + 200, max_nodes or np.inf))
+    max_nodes = int(min(preset.node_limit, preset.node_growth * a.size + 200, max_nodes or np.inf))
     kwargs = dict(tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
     if preset.analytic_jacobian:
         kwargs.update(fun_jac=fun_jac, bc_jac=partial(helfrich.bc_jac, prob))
@@ -151,7 +151,10 @@ def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> Shap
                                seconds=time.perf_counter() - t0, niter=niter)
         seconds = time.perf_counter() - t0
         if res.status != 0:
-            return ShapeResult(_BVP_STATUS.get(res.status, Status.SINGULAR), res.message, False,
+            message = res.message
+            if res.status == 1 and max_nodes == preset.node_limit < preset.max_nodes:
+                message += f" ({max_nodes} nodes: the limit memory_mb = {preset.memory_mb:g} sets)"
+            return ShapeResult(_BVP_STATUS.get(res.status, Status.SINGULAR), message, False,
                                res.x, res.y, res.sol, seconds=seconds, niter=niter)
         if not np.all(np.isfinite(res.y)):
             return ShapeResult(Status.NON_FINITE, "non-finite values in the solution", True,
