@@ -227,7 +227,7 @@ def test_memory_bounds_the_mesh():
     (KB_PER_NODE each) and says so, instead of growing until the kernel kills the process.
 
     The case: eps = 1e-6, where round-off keeps solve_bvp adding pole nodes (see above). The
-    paper's own limit, 2 million nodes, would take about 20 GB; its preset is held to 4 GB.
+    paper's own limit, 2 million nodes, let one solve grow to 24 GB; its preset is held to 1 GB.
     """
     limit = 3000
     pre = get_preset("accurate", eps=1e-6, node_growth=float("inf"), memory_mb=limit * KB_PER_NODE / 1024)

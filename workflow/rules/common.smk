@@ -67,7 +67,7 @@ def _shard_grid_points(wildcards):
 
 
 # The largest mesh the solver preset lets solve_bvp grow (SolverPreset.node_limit): about
-# 100 MB for balanced, 4 GB for paper. Every job that solves shapes asks for it per worker.
+# 100 MB for balanced, 1 GB for paper. Every job that solves shapes asks for it per worker.
 SOLVER_MEM_MB = math.ceil(
     get_preset(config["solver"]["preset"]).node_limit * KB_PER_NODE / 1024
 )

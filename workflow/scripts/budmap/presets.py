@@ -9,8 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 KB_PER_NODE = 10.0
-"""Peak memory of one solve_bvp iteration per mesh node (6 states), measured with scipy 1.x: 9 kB
-at 20,000 and 100,000 nodes, with the analytic or the finite-difference Jacobian."""
+"""Peak memory of solve_bvp per mesh node (6 states), measured with scipy 1.x: 9 kB at 20,000 and
+100,000 nodes (one iteration, analytic or finite-difference Jacobian), and 9.4 kB on the paper
+protocol's runaway descent step below with the mesh held to 25,000 and 50,000 nodes. It is not
+linear beyond: held to 409,600 nodes, that step passed 11.8 GB before it was stopped."""
 
 
 @dataclass(frozen=True)
@@ -35,13 +37,15 @@ class SolverPreset:
     node_growth: float = 4.0  # a solve may grow its mesh at most this many times (failing steps stay cheap)
     trial_node_growth: float = 1.25  # ... and a continuation step that may still be halved, this many
     # times: a step that needs more is far cheaper to halve than to let fail on a doubled mesh
-    memory_mb: float = 4000.0  # a solve never needs more: it stops (max_nodes) before the mesh would
+    memory_mb: float = 1000.0  # a solve never needs more: it stops (max_nodes) before the mesh would
 
     @property
     def node_limit(self) -> int:
-        """max_nodes, or fewer where memory_mb binds: the paper's own limit (2 million nodes)
-        would need about 20 GB, and the kernel kills a process that asks for it outright
-        (no MemoryError), losing the whole solve job."""
+        """max_nodes, or fewer where memory_mb binds. The paper's own limit (2,001 x 1,000 nodes)
+        let one descent step (pressure combination 21253: r = 155.6 nm, tension 0.089 pN/nm,
+        pressure 1.34e-4 pN/nm^2) grow to 24 GB, and the kernel killed the process outright
+        (no MemoryError), which loses a whole solve job. Held to 102,400 nodes, the same sweep
+        peaks at 1.0 GB and ends normally."""
         return int(min(self.max_nodes, self.memory_mb * 1024.0 / KB_PER_NODE))
 
 
