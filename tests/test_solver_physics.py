@@ -240,7 +240,7 @@ def test_memory_bounds_the_mesh():
     assert a.size < res.n_nodes <= limit
     assert "memory_mb" in res.message
     paper = get_preset("paper")
-    assert paper.node_limit * KB_PER_NODE / 1024 <= paper.memory_mb < paper.max_nodes * KB_PER_NODE / 1024
+    assert paper.mesh_mb <= paper.memory_mb < paper.max_nodes * KB_PER_NODE / 1024
 
 
 CORNERS = [

@@ -11,7 +11,7 @@ from budmap.config import ConfigError, validate_config
 from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import n_combos, shard_sizes
 from budmap.plots.common import fourth_parameter
-from budmap.presets import KB_PER_NODE, get_preset
+from budmap.presets import get_preset
 from budmap.truth import check_slice
 
 try:
@@ -68,9 +68,7 @@ def _shard_grid_points(wildcards):
 
 # The largest mesh the solver preset lets solve_bvp grow (SolverPreset.node_limit): about
 # 100 MB for balanced, 1 GB for paper. Every job that solves shapes asks for it per worker.
-SOLVER_MEM_MB = math.ceil(
-    get_preset(config["solver"]["preset"]).node_limit * KB_PER_NODE / 1024
-)
+SOLVER_MEM_MB = math.ceil(get_preset(config["solver"]["preset"]).mesh_mb)
 
 
 def solve_mem_mb(wildcards):

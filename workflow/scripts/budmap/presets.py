@@ -48,6 +48,11 @@ class SolverPreset:
         peaks at 1.0 GB and ends normally."""
         return int(min(self.max_nodes, self.memory_mb * 1024.0 / KB_PER_NODE))
 
+    @property
+    def mesh_mb(self) -> float:
+        """Memory of the largest mesh a solve may grow (node_limit nodes): what a job asks for per solver."""
+        return self.node_limit * KB_PER_NODE / 1024.0
+
 
 PRESETS: dict[str, SolverPreset] = {
     p.name: p
