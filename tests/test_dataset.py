@@ -18,6 +18,7 @@ from budmap.dataset import (
     PROFILE_POINTS,
     SCHEMA,
     SHARD_SCHEMA,
+    above_snap_through,
     assign_splits,
     merge_fold_shards,
     merge_shards,
@@ -144,6 +145,23 @@ def test_primary_mask_policies():
     assert dataset.primary_mask(frame, "lowest_energy").tolist() == [False, True, False, True, True, False, False, False, True]
     with pytest.raises(ValueError, match="cheapest"):
         dataset.primary_mask(frame, "cheapest")
+
+
+def test_above_snap_through_marks_only_failures_above_a_topping_fold():
+    """Combination 0: shapes up to c0 = 0.03 (a gap at 0.01), its upper fold at 0.0305 is the top,
+    so the failures at 0.04 and 0.05 lie above the snap-through and the gap does not. Combination
+    1: same failures, but its omega branch (after the fold at 0.02) rises to 0.03: no grid point is
+    above its snap-through. Combination 2: no fold, nothing marked. Combination 3: the fold at 0.03
+    sits on the last shape (0.03 up to round-off): topped, and 0.04 above it is marked."""
+    c0 = [0.0, 0.01, 0.02, 0.03, 0.04, 0.05]
+    ok = [True, False, True, True, False, False]
+    frame = pd.DataFrame({"combo_id": np.repeat([0, 1, 2, 3], len(c0)), "c0_per_nm": c0 * 4, "converged": ok * 4})
+    folds = pd.DataFrame({"combo_id": [0, 0, 1, 1, 3], "kind": ["upper", "lower", "upper", "lower", "upper"],
+                          "c0_per_nm": [0.0305, 0.015, 0.02, 0.012, 0.03 * (1 - 1e-15)]})
+    marked = above_snap_through(frame, folds)
+    assert frame.loc[marked, ["combo_id", "c0_per_nm"]].values.tolist() == [
+        [0, 0.04], [0, 0.05], [3, 0.04], [3, 0.05]]
+    assert not above_snap_through(frame, folds.iloc[:0]).any()
 
 
 def test_merge_finds_a_missing_combination(tmp_path):

@@ -170,6 +170,26 @@ def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame, tmp_pat
         assert drawn == expected, labels
 
 
+def test_data_phase_map_marks_grid_points_above_the_snap_through(frame, tmp_path):
+    """A combination whose highest shape sits at an upper fold: its failed grid points above the
+    fold are drawn as 'no shape above the snap-through fold', not 'failed'; without the fold table
+    (or with the fold below a higher shape) they stay 'failed'."""
+    failed = frame[~frame["converged"].astype(bool)]
+    combo = failed["combo_id"].iloc[0]
+    rows = frame["combo_id"] == combo
+    top = frame.loc[rows & frame["converged"].astype(bool), "c0_per_nm"].max()
+    n_failed = int((rows & ~frame["converged"].astype(bool)).sum())
+    for fold_c0, expected in ((top + 1e-4, n_failed), (top - 1e-4, 0)):
+        folds = pd.DataFrame({"combo_id": [combo], "kind": ["upper"], "c0_per_nm": [fold_c0]})
+        fig = plot_data_phase_map(frame, SCENE, "pressure", folds=folds)
+        render(fig, tmp_path, f"snap_{expected}")
+        assert f"{expected} above the snap-through" in fig._suptitle.get_text()
+        labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
+        drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no shape above"))
+        assert drawn == expected, labels
+    assert "0 above the snap-through" in plot_data_phase_map(frame, SCENE, "pressure")._suptitle.get_text()
+
+
 def test_data_phase_map_rejects_bad_bins(frame):
     with pytest.raises(ValueError, match="radius_bins"):
         plot_data_phase_map(frame, SCENE, "pressure", radius_bins=(0.0, 0.5, 0.3, 1.0))

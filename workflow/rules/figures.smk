@@ -90,7 +90,8 @@ rule plot_truth_slice:
 
 rule plot_data_phase_map:
     input:
-        "results/{scene}/dataset.parquet",
+        dataset="results/{scene}/dataset.parquet",
+        folds="results/{scene}/folds.parquet",
     output:
         png=report(
             "results/{scene}/figures/data_phase_map_{policy}.png",

@@ -3,6 +3,8 @@
 import logging
 import sys
 
+import pandas as pd
+
 from budmap.config import Scene
 from budmap.dataset import read_dataset
 from budmap.plots.common import save
@@ -12,9 +14,11 @@ from budmap.plots.data_phase_map import plot_data_phase_map
 def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
-    frame = read_dataset(smk.input[0])
+    frame = read_dataset(smk.input.dataset)
+    folds = pd.read_parquet(smk.input.folds)
     fig = plot_data_phase_map(
-        frame, Scene.from_dict(smk.params.scene), smk.wildcards.scene, smk.params.radius_bins, smk.wildcards.policy
+        frame, Scene.from_dict(smk.params.scene), smk.wildcards.scene, smk.params.radius_bins, smk.wildcards.policy,
+        folds,
     )
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("%d rows -> %s, %s", len(frame), smk.output.png, smk.output.pdf)

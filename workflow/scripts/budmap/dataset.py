@@ -144,6 +144,26 @@ def primary_mask(frame: pd.DataFrame, policy: str) -> np.ndarray:
     return frame.index.isin(best)
 
 
+def above_snap_through(frame: pd.DataFrame, folds: pd.DataFrame) -> np.ndarray:
+    """Rows without a shape above their combination's snap-through: the highest c0 with a checked
+    shape is an upper fold (the branch from the flat membrane turns back there and no branch
+    traced after it comes back higher), and the row's c0 lies above that fold.
+
+    Such grid points are not solver failures in the ordinary sense: continuation from the flat
+    membrane has no shape there at all (benchmarks/uncovered.py counts them). frame: dataset rows
+    (combo_id, c0_per_nm, converged); folds: FOLD_SCHEMA rows (combo_id, kind, c0_per_nm).
+    """
+    converged = frame["converged"].astype(bool).to_numpy()
+    top = frame["c0_per_nm"].where(converged).groupby(frame["combo_id"]).transform("max").to_numpy()
+    upper = folds[folds["kind"] == "upper"].groupby("combo_id")["c0_per_nm"].max()
+    snap = frame["combo_id"].map(upper).to_numpy(dtype=float)
+    # the fold is the extreme of checked shapes, so no grid point on that branch lies above it
+    # (1e-12 1/nm: c0 round-trips through the solver's dimensionless C0)
+    topped = ~np.isnan(top) & ~np.isnan(snap) & (snap >= top - 1e-12)
+    with np.errstate(invalid="ignore"):
+        return topped & ~converged & (frame["c0_per_nm"].to_numpy() > snap)
+
+
 def records_to_table(records: Sequence[dict[str, Any]], schema: pa.Schema = SHARD_SCHEMA) -> pa.Table:
     """Rows (dicts keyed by column) -> a table of exactly `schema`; a missing or extra key fails."""
     names = set(schema.names)

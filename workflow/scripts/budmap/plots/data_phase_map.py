@@ -9,19 +9,21 @@ import numpy as np
 from matplotlib.colors import Normalize
 
 from budmap.config import Scene
-from budmap.dataset import LABEL_POLICIES, primary_mask
+from budmap.dataset import FOLD_SCHEMA, LABEL_POLICIES, above_snap_through, primary_mask
 from budmap.params import laplace_pressure_pN_per_nm2
 from budmap.plots.common import axis_label, fourth_parameter, normalise, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
 NO_EQUILIBRIUM_STYLE = dict(marker="s", s=6, facecolors="0.88", edgecolors="none")
+PAST_SNAP_STYLE = dict(marker="s", s=6, facecolors="#f3d9c4", edgecolors="none")
 DIFFERS_STYLE = dict(marker="o", s=30, facecolors="none", edgecolors="tab:red", linewidths=0.7)
 
 
-def _split(frame):
-    """omega, hill, failed, and the failed rows of combinations that have no shape at all and a
+def _split(frame, folds):
+    """omega, hill, failed, the failed rows of combinations that have no shape at all and a
     pressure above the Laplace bound (budmap.params.laplace_pressure_pN_per_nm2): no equilibrium
-    is expected there, which is an answer, not a solver failure."""
+    is expected there, which is an answer, not a solver failure; and the failed rows above their
+    combination's snap-through (budmap.dataset.above_snap_through), where no traced branch goes."""
     converged = frame["converged"].astype(bool).to_numpy()
     omega = np.zeros(len(frame), dtype=bool)
     omega[converged] = frame["omega"].to_numpy()[converged].astype(bool)
@@ -29,7 +31,9 @@ def _split(frame):
     above = frame["pressure_pN_per_nm2"].to_numpy() > laplace_pressure_pN_per_nm2(
         frame["tension_pN_per_nm"].to_numpy(), frame["radius_nm"].to_numpy())
     no_equilibrium = shapeless & above
-    return converged & omega, converged & ~omega, ~converged & ~no_equilibrium, no_equilibrium
+    past_snap = above_snap_through(frame, folds)
+    failed = ~converged & ~no_equilibrium & ~past_snap
+    return converged & omega, converged & ~omega, failed, no_equilibrium, past_snap
 
 
 def plot_data_phase_map(
@@ -38,6 +42,7 @@ def plot_data_phase_map(
     scene_name: str,
     radius_bins: Sequence[float] = (0.0, 0.3, 0.5, 1.0),
     policy: str = "first",
+    folds=None,
 ):
     """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, plus 3D.
 
@@ -45,7 +50,9 @@ def plot_data_phase_map(
     trace found several. Red rings mark grid points whose label the other policy would change.
     Failed grid points (no converged shape) get their own hollow grey square, so the reader sees
     where the solver found nothing; a combination with no shape at all and a pressure above
-    2 tension / radius gets filled light-grey squares instead (no equilibrium expected). `radius_bins` are edges in normalised radius (scene range).
+    2 tension / radius gets filled light-grey squares instead (no equilibrium expected), and a grid
+    point without a shape above its combination's snap-through fold (`folds`: the scene's fold table,
+    FOLD_SCHEMA) a filled light-orange one. `radius_bins` are edges in normalised radius (scene range).
     """
     if len(radius_bins) != 4 or list(radius_bins) != sorted(radius_bins):
         raise ValueError(f"radius_bins must be 4 increasing edges (three panels), got {radius_bins!r}")
@@ -56,7 +63,8 @@ def plot_data_phase_map(
     other_label = other.set_index(["combo_id", "step"])["label"]
     differs = (dataset.set_index(["combo_id", "step"])["label"] != other_label.reindex(
         dataset.set_index(["combo_id", "step"]).index)).to_numpy() & dataset["converged"].to_numpy(bool)
-    omega, hill, failed, no_equilibrium = _split(dataset)
+    folds = FOLD_SCHEMA.empty_table().to_pandas() if folds is None else folds
+    omega, hill, failed, no_equilibrium, past_snap = _split(dataset, folds)
     tension = dataset["tension_pN_per_nm"].to_numpy()
     c0 = dataset["c0_per_nm"].to_numpy()
     radius = dataset["radius_nm"].to_numpy()
@@ -85,6 +93,10 @@ def plot_data_phase_map(
         if mask.any():
             ax.scatter(tension[mask], c0[mask], label=f"no equilibrium: pressure > 2 tension / radius ({mask.sum()})",
                        rasterized=True, **NO_EQUILIBRIUM_STYLE)
+        mask = past_snap & inside
+        if mask.any():
+            ax.scatter(tension[mask], c0[mask], label=f"no shape above the snap-through fold ({mask.sum()})",
+                       rasterized=True, **PAST_SNAP_STYLE)
         mask = differs & inside
         if mask.any():
             ax.scatter(tension[mask], c0[mask], label=f"label changes with the other policy ({mask.sum()})",
@@ -109,6 +121,9 @@ def plot_data_phase_map(
     if no_equilibrium.any():
         ax3d.scatter(tension[no_equilibrium], c0[no_equilibrium], z[no_equilibrium], marker="s", s=3, color="0.9",
                      alpha=0.3, label="no equilibrium")
+    if past_snap.any():
+        ax3d.scatter(tension[past_snap], c0[past_snap], z[past_snap], marker="s", s=3, color="#f3d9c4",
+                     alpha=0.3, label="above the snap-through")
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
     ax3d.set_zlabel(axis_label(z_name, short=True))
@@ -121,8 +136,8 @@ def plot_data_phase_map(
     several = int((everything.groupby(["combo_id", "step"])["converged"].sum() > 1).sum())
     fig.suptitle(
         f"Solver phase map, scene '{scene_name}', label policy '{policy}': omega buds (x) and hills (dots) over "
-        f"{n_combos} combinations x c0 steps; {failed.sum()} of {len(dataset)} grid points failed, "
-        f"{no_equilibrium.sum()} past the Laplace bound, "
+        f"{n_combos} combinations x c0 steps;\n{failed.sum()} of {len(dataset)} grid points failed, "
+        f"{no_equilibrium.sum()} past the Laplace bound, {past_snap.sum()} above the snap-through, "
         f"{several} have several solutions"
     )
     return fig
