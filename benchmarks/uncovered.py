@@ -108,10 +108,10 @@ def one(task) -> list[dict]:
     message = next((r["message"] for r in traced.records if not r["converged"]), "")
     end = reason_of(message) if message else ""
     top = max(covered) if covered else -1
-    rows = pd.DataFrame({"combo_id": 0, "c0_per_nm": [r["c0_per_nm"] for r in traced.records],
-                         "converged": [r["converged"] for r in traced.records]})
+    frame = pd.DataFrame({"combo_id": 0, "c0_per_nm": [r["c0_per_nm"] for r in traced.records],
+                          "converged": [r["converged"] for r in traced.records]})
     folds = pd.DataFrame(fold_records(traced.folds), columns=["kind", "c0_per_nm"]).assign(combo_id=0)
-    fold_top = bool(above_snap_through(rows, folds).any())
+    fold_top = bool(above_snap_through(frame, folds).any())
     base = dict(scene=scene, paper_index=idx, **values, covered=len(covered),
                 uncovered=grid.size - len(covered), top=top, gaps=top + 1 - len(covered),
                 folds=len(traced.folds), reason="fold_top" if fold_top else end, end=end)
@@ -171,8 +171,8 @@ def summarise(df: pd.DataFrame, paper_from: list[Path] | None) -> None:
         paper = pd.concat([pd.read_csv(t) for t in paper_from]).drop_duplicates(["scene", "paper_index"])
         both = combos.merge(paper[["scene", "paper_index", "paper_covered"]], on=["scene", "paper_index"])
         up = int((100 - both["paper_covered"]).sum())
-        fixed = int(both.loc[both["reason"].isin(["laplace", "fold_top"]), "uncovered"].sum()
-                    - both.loc[both["reason"].isin(["laplace", "fold_top"]), "gaps"].sum())
+        floor = both["reason"].isin(["laplace", "fold_top"])
+        fixed = int((both["uncovered"] - both["gaps"])[floor].sum())
         print(f"on the {len(both)} combinations with a paper-protocol run: paper leaves {up} uncovered, fold passing "
               f"{int(both['uncovered'].sum())} (ratio {both['uncovered'].sum() / max(up, 1):.3f}); above a fold top or "
               f"the Laplace bound: {fixed}, {fixed / max(up, 1):.3f} of the paper's uncovered points")

@@ -160,8 +160,7 @@ def above_snap_through(frame: pd.DataFrame, folds: pd.DataFrame) -> np.ndarray:
     # the fold is the extreme of checked shapes, so no grid point on that branch lies above it
     # (1e-12 1/nm: c0 round-trips through the solver's dimensionless C0)
     topped = ~np.isnan(top) & ~np.isnan(snap) & (snap >= top - 1e-12)
-    with np.errstate(invalid="ignore"):
-        return topped & ~converged & (frame["c0_per_nm"].to_numpy() > snap)
+    return topped & ~converged & (frame["c0_per_nm"].to_numpy() > snap)
 
 
 def records_to_table(records: Sequence[dict[str, Any]], schema: pa.Schema = SHARD_SCHEMA) -> pa.Table:

@@ -122,7 +122,7 @@ def plot_data_phase_map(
         ax3d.scatter(tension[no_equilibrium], c0[no_equilibrium], z[no_equilibrium], marker="s", s=3, color="0.9",
                      alpha=0.3, label="no equilibrium")
     if past_snap.any():
-        ax3d.scatter(tension[past_snap], c0[past_snap], z[past_snap], marker="s", s=3, color="#f3d9c4",
+        ax3d.scatter(tension[past_snap], c0[past_snap], z[past_snap], marker="s", s=3, color=PAST_SNAP_STYLE["facecolors"],
                      alpha=0.3, label="above the snap-through")
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
