@@ -67,7 +67,7 @@ def one(args) -> dict:
             out["folds_budget_reached"] = traced.budget_reached
             out["folds_several"] = sum(n > 1 for n in pd.Series([r["step"] for r in records if r["converged"]]).value_counts())
         else:
-            records, n_folds = sweep(params, grid, "paper" if name == "paper" else "balanced"), 0
+            records, n_folds = sweep(params, grid, "paper" if name == "paper" else "balanced", follow_folds=False), 0
         out[f"{name}_seconds"] = time.perf_counter() - t0
         out[f"{name}_covered"] = len({r["step"] for r in records if r["converged"]})
         out[f"{name}_bvp_only"] = len({r["step"] for r in records if r["bvp_converged"]}) - out[f"{name}_covered"]

@@ -27,7 +27,8 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scripts"))
 
-from budmap.continuation import _problem, polish, trace  # noqa: E402
+from budmap.continuation import polish, trace  # noqa: E402
+from budmap.steps import problem_at  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
 from budmap.presets import PRESETS, get_preset  # noqa: E402
 from budmap.shapes import label_of, profile_distance_nm, summarise  # noqa: E402
@@ -93,10 +94,10 @@ def main(argv=None) -> int:
         for s in list(ref)[:: max(1, len(ref) // 2)][:2]:
             again = polish(params, grid[s], ref[s], verify)
             if again.converged:
-                prob = _problem(params, grid[s], verify)
+                prob = problem_at(params, grid[s], verify)
                 ref_check.append(profile_distance_nm(prob, again.sol, again.a, ref[s].sol, ref[s].a))
 
-        ref_label = {s: summarise(_problem(params, grid[s], verify), r.sol, r.a).label for s, r in ref.items()}
+        ref_label = {s: summarise(problem_at(params, grid[s], verify), r.sol, r.a).label for s, r in ref.items()}
         print(f"# {tag}: reference at {len(ref)}/{grid.size} steps; "
               f"reference vs refined: max {max(ref_check, default=float('nan')):.2e} nm", flush=True)
         for name in names:
@@ -109,7 +110,7 @@ def main(argv=None) -> int:
                 xref = ref.get(s)
                 if xref is None:
                     continue
-                prob = _problem(params, grid[s], get_preset(name))
+                prob = problem_at(params, grid[s], get_preset(name))
                 errors.append(profile_distance_nm(prob, res.sol, res.a, xref.sol, xref.a))
                 agree.append(label_of(rec["max_psi_deg"]) == ref_label[s])
             rows.append(dict(

@@ -47,7 +47,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflow" / "scripts"))
 
-from budmap.continuation import _problem  # noqa: E402
+from budmap.steps import problem_at  # noqa: E402
 from budmap.dataset import above_snap_through  # noqa: E402
 from budmap.folds import fold_records, trace_branches  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
@@ -88,7 +88,7 @@ def follow_path(path, c0: float, start, preset) -> float:
     done, h, last = 0.0, 0.125, start
     while done < 1.0:
         f = min(1.0, done + h)
-        res = solve_shape(_problem(path(f), c0, preset), last.a, last.u, preset, cpu_deadline(preset.time_limit_s))
+        res = solve_shape(problem_at(path(f), c0, preset), last.a, last.u, preset, cpu_deadline(preset.time_limit_s))
         if res.converged:
             done, last, h = f, res, h * 1.5
         else:

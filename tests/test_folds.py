@@ -18,7 +18,7 @@ GRID = np.linspace(0.0, 0.07, 100)
 def hysteresis():
     """Tension 0.02 pN/nm, radius 45 nm: the open U folds back near c0 = 0.018 1/nm."""
     params = MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.02)
-    return params, sweep(params, GRID, "balanced"), trace_branches(params, GRID, "balanced")
+    return params, sweep(params, GRID, "balanced", follow_folds=False), trace_branches(params, GRID, "balanced")
 
 
 def test_plain_sweep_stops_at_the_upper_fold(hysteresis):
@@ -118,7 +118,7 @@ def test_a_narrowing_neck_is_followed_as_far_as_the_plain_sweep():
     point the plain sweep covers (it used to give up and lose c0 = 0.0375 1/nm)."""
     params = MembraneParams(radius_nm=25.0, tension_pN_per_nm=0.018206896551724137,
                             pressure_pN_per_nm2=0.00012413793103448277)
-    plain = {r["step"] for r in sweep(params, GRID, "balanced") if r["converged"]}
+    plain = {r["step"] for r in sweep(params, GRID, "balanced", follow_folds=False) if r["converged"]}
     traced = trace_branches(params, GRID, "balanced")
     assert not traced.folds
     covered = {r["step"] for r in traced.records if r["converged"]}

@@ -12,7 +12,8 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.special import i0, i1, k0, k1
 
 from budmap import helfrich
-from budmap.continuation import _problem, polish, sweep, trace
+from budmap.continuation import polish, sweep, trace
+from budmap.steps import problem_at
 from budmap.helfrich import PSI, LAM, X, Y, Problem, flat_state
 from budmap.mesh import graded_mesh
 from budmap.params import R0_NM, MembraneParams
@@ -83,7 +84,7 @@ def test_force_balance_first_integral(params):
     rec_res = [(r, x) for r, x in trace(params, np.linspace(0, params.c0_per_nm, 15), pre)]
     rec, res = rec_res[-1]
     assert res is not None and res.converged, rec["message"]
-    prob = _problem(params, params.c0_per_nm, pre)
+    prob = problem_at(params, params.c0_per_nm, pre)
     a, u = dense_samples(prob, res.sol, res.a)
     G = helfrich.force_balance(prob, a, u)
     pr = helfrich.profiles(prob, a)
@@ -99,7 +100,7 @@ def test_force_balance_on_an_omega_bud():
     traced = trace(params, np.linspace(0, 0.036, 50), pre)
     rec, res = [t for t in traced if t[0]["converged"]][-1]
     assert rec["max_psi_deg"] > 120, rec
-    prob = _problem(params, rec["c0_per_nm"], pre)
+    prob = problem_at(params, rec["c0_per_nm"], pre)
     a, u = dense_samples(prob, res.sol, res.a)
     G = helfrich.force_balance(prob, a, u)
     scale = np.max(np.abs(u[X] * np.sin(u[PSI]) * u[LAM])) + np.max(np.abs(u[LAM]))
@@ -218,7 +219,7 @@ def test_pole_offset_does_not_matter():
         rec, res = trace(params, grid, pre)[-1]
         assert res.converged, rec["message"]
         shapes[eps] = res
-    prob = _problem(params, params.c0_per_nm, get_preset("accurate"))
+    prob = problem_at(params, params.c0_per_nm, get_preset("accurate"))
     assert profile_distance_nm(prob, shapes[1e-4].sol, shapes[1e-4].a, shapes[1e-5].sol, shapes[1e-5].a) < 0.01
 
 
@@ -233,7 +234,7 @@ def test_memory_bounds_the_mesh():
     pre = get_preset("accurate", eps=1e-6, node_growth=float("inf"), memory_mb=limit * KB_PER_NODE / 1024)
     assert pre.node_limit == limit < pre.max_nodes
     params = MembraneParams(radius_nm=80, tension_pN_per_nm=0.02, c0_per_nm=0.008)
-    prob = _problem(params, params.c0_per_nm, pre)
+    prob = problem_at(params, params.c0_per_nm, pre)
     a = graded_mesh(prob, pre.n_bulk, pre.edge_spacing, pre.edge_halfwidth, pre.pole_nodes)
     res = solve_shape(prob, a, flat_state(prob, a), pre)
     assert res.status is Status.MAX_NODES
@@ -255,7 +256,7 @@ def test_extremes_return_a_shape_or_a_reason(corner):
     memory, with converged finite shapes or failures that say why; never NaN called converged."""
     pre = get_preset("balanced")
     t0 = time.perf_counter()
-    records = sweep(MembraneParams(**corner), np.linspace(0, 0.07, 8), pre)
+    records = sweep(MembraneParams(**corner), np.linspace(0, 0.07, 8), pre, follow_folds=False)
     elapsed = time.perf_counter() - t0
     assert elapsed < 8 * pre.time_limit_s + 10
     assert len([r for r in records if r["primary"]]) == 8
@@ -274,7 +275,7 @@ def test_extremes_return_a_shape_or_a_reason(corner):
 def test_no_solution_reads_as_failure():
     """A 500 nm patch at 3e-4 pN/nm^2 and low tension has no shape even at c0 = 0: a clear failure."""
     records = sweep(MembraneParams(radius_nm=500, tension_pN_per_nm=0.003, pressure_pN_per_nm2=3e-4),
-                    np.linspace(0, 0.07, 5), "balanced")
+                    np.linspace(0, 0.07, 5), "balanced", follow_folds=False)
     assert not any(r["converged"] for r in records)
     assert "no shape at c0 = 0" in records[1]["message"]
 
@@ -310,9 +311,9 @@ def test_no_equilibrium_past_the_laplace_bound():
     base = MembraneParams(radius_nm=500, tension_pN_per_nm=0.0334)
     bound = base.laplace_pressure_pN_per_nm2
     grid = np.linspace(0, 0.07, 3)
-    below = sweep(replace(base, pressure_pN_per_nm2=0.95 * bound), grid[:1], "balanced")
+    below = sweep(replace(base, pressure_pN_per_nm2=0.95 * bound), grid[:1], "balanced", follow_folds=False)
     assert below[0]["converged"] and below[0]["label"] == "omega"
-    above = sweep(replace(base, pressure_pN_per_nm2=1.05 * bound), grid, "balanced")
+    above = sweep(replace(base, pressure_pN_per_nm2=1.05 * bound), grid, "balanced", follow_folds=False)
     assert not any(r["converged"] for r in above)
     assert "exceeds 2 tension / radius" in above[1]["message"] and f"{bound:.4g}" in above[1]["message"]
 
@@ -325,7 +326,7 @@ def test_first_omega_rises_with_tension():
     grid = np.linspace(0, 0.07, 100)
     first = []
     for tension in (0.003, 0.1, 0.15):
-        records = sweep(MembraneParams(radius_nm=45, tension_pN_per_nm=tension), grid, "balanced")
+        records = sweep(MembraneParams(radius_nm=45, tension_pN_per_nm=tension), grid, "balanced", follow_folds=False)
         omegas = [r["c0_per_nm"] for r in records if r["converged"] and r["omega"]]
         assert omegas, tension
         first.append(omegas[0])
@@ -360,6 +361,6 @@ def test_large_patch_edge_is_resolved_where_the_paper_settings_are_not():
     assert paper["bvp_converged"] and not paper["converged"]
     assert paper["status"] == "failed_check" and paper["residual"] > 0.3
     assert abs(paper["height_nm"]) < 1.0
-    ours = sweep(params, grid, "balanced")[10]
+    ours = sweep(params, grid, "balanced", follow_folds=False)[10]
     assert ours["converged"]
     assert ours["height_nm"] == pytest.approx(13.5, abs=0.5)

@@ -11,152 +11,52 @@ the last converged shape.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import interp1d
 
+from .folds import trace_branches
 from .helfrich import Problem, flat_state
 from .mesh import graded_mesh, paper_mesh
 from .params import MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
 from .solve import ShapeResult, Status, cpu_deadline, solve_shape
-
-
-@dataclass
-class Point:
-    """A solved point on a branch."""
-
-    c0_per_nm: float
-    result: ShapeResult
-
-
-def _problem(params: MembraneParams, c0: float, preset: SolverPreset) -> Problem:
-    return Problem(params.with_c0(float(c0)).dimensionless(), eps=preset.eps)
-
-
-def _predict(history: list[Point], c0: float, use_secant: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Guess for c0 on the last shape's mesh: the last shape, or the secant through the last two."""
-    last = history[-1].result
-    a, u = last.a, last.u
-    if use_secant and len(history) >= 2:
-        prev = history[-2]
-        dc = history[-1].c0_per_nm - prev.c0_per_nm
-        if dc != 0.0:
-            u = u + (c0 - history[-1].c0_per_nm) / dc * (u - prev.result.sol(a))
-    return a, u
-
-
-def _initial(params: MembraneParams, preset: SolverPreset, deadline: float) -> Point:
-    """The shape at c0 = 0: flat without pressure (exact), inflated by pressure otherwise.
-
-    A strong pressure on a slack membrane inflates the patch far from the flat guess; when the
-    direct solve fails, the pressure is ramped up from zero (continuation in pressure).
-    """
-    prob = _problem(params, 0.0, preset)
-    a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, preset.pole_nodes)
-    res = solve_shape(prob, a, flat_state(prob, a), preset, deadline)
-    if res.converged or params.pressure_pN_per_nm2 == 0.0:
-        return Point(0.0, res)
-    p_full = params.pressure_pN_per_nm2
-    last, done, h = None, 0.0, 0.25
-    while done < 1.0:
-        f = min(1.0, done + h)
-        prob_f = _problem(replace(params, pressure_pN_per_nm2=f * p_full), 0.0, preset)
-        a_f, u_f = (a, flat_state(prob_f, a)) if last is None else (last.a, last.u)
-        r = solve_shape(prob_f, a_f, u_f, preset, deadline)
-        if r.converged:
-            last, done, h = r, f, h * 1.5
-        else:
-            h *= 0.5
-            if h < 1.0 / 256 or r.status is Status.TIME_LIMIT:
-                return Point(0.0, res)
-    return Point(0.0, last)
-
-
-def no_initial_shape(params: MembraneParams, result: ShapeResult) -> str:
-    """Why a sweep has no start: the failed solve at c0 = 0, and whether the pressure is past the
-    Laplace bound (MembraneParams.laplace_pressure_pN_per_nm2), where no equilibrium is expected."""
-    reason = f"no shape at c0 = 0: {result.status.value}: {result.message}"
-    bound = params.laplace_pressure_pN_per_nm2
-    if params.pressure_pN_per_nm2 > bound:
-        reason += (f"; pressure_pN_per_nm2 = {params.pressure_pN_per_nm2:.4g} exceeds 2 tension / radius = "
-                   f"{bound:.4g}, the most a patch closed into a sphere can hold (Laplace): no equilibrium expected")
-    return reason
-
-
-@dataclass
-class Advance:
-    """What one _advance call did: its last solve, the updated history, the work of all its
-    solves, and the step size the next call may start from (the last that converged, doubled)."""
-
-    result: ShapeResult
-    history: list[Point]
-    work: int
-    step: float
-
-
-def _advance(params, preset, history: list[Point], c0: float, deadline: float, max_halvings: int | None = None,
-             last_try_grows: bool = True, step: float | None = None) -> Advance:
-    """Continue from the last accepted shape to c0 (up or down), halving the step on failure.
-
-    Every try but the last gets a small mesh budget (a diverging Newton iteration fails fast
-    instead of doubling the mesh); the last may grow the mesh by the preset's node_growth unless
-    last_try_grows is False (budmap.folds, which hands a failure to arclength continuation).
-    step: the first step's size (default: all the way to c0); the returned step is the one to
-    start the next call from: the last that converged, doubled.
-    """
-    max_halvings = preset.max_halvings if max_halvings is None else max_halvings
-    cur = history[-1].c0_per_nm
-    h = c0 - cur if step is None else np.copysign(min(step, abs(c0 - cur)), c0 - cur)
-    work, halvings = 0, 0
-    while (c0 - cur) * h > 0:
-        target = c0 if abs(h) >= abs(c0 - cur) else cur + h
-        prob = _problem(params, target, preset)
-        a, u = _predict(history, target, preset.secant_predictor)
-        trial = halvings < max_halvings or not last_try_grows
-        cap = int(preset.trial_node_growth * a.size) + 20 if trial else None
-        res = solve_shape(prob, a, u, preset, deadline, max_nodes=cap)
-        work += res.work
-        if res.converged:
-            history = history[-1:] + [Point(target, res)]
-            cur = target
-            h *= 2.0  # a halved step grows back once past the hard spot (and stops at c0)
-            continue
-        # (a crossing contour is the end of the physical branch: smaller steps do not help)
-        if res.status in (Status.TIME_LIMIT, Status.SELF_CROSSING) or halvings >= max_halvings:
-            return Advance(res, history, work, abs(h))
-        halvings += 1
-        h *= 0.5
-    return Advance(history[-1].result, history, work, abs(h))
+from .steps import advance, initial_shape, no_initial_shape, problem_at
 
 
 def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-          follow_folds: bool = False, label_policy: str = "first", work_budget: float = 3.0) -> list[dict]:
+          follow_folds: bool | None = None, label_policy: str = "first", work_budget: float = 3.0) -> list[dict]:
     """Records for the requested c0 grid (ascending, >= 0). Never raises for a failed solve.
 
-    Without follow_folds: one record per grid point, the sweep stopping at the first fold.
-    With it (budmap.folds): every solution found on the branch traced through its folds, each
-    with its branch_id, and `primary` marking the one that labels the grid point
-    (label_policy "first" reached from the flat membrane, or "lowest_energy").
+    follow_folds (default: on, except for the 'paper' protocol, which stops at the first failure
+    by definition; the workflow's default too): every solution found on the branch traced
+    through its folds (budmap.folds), each with its branch_id, and `primary` marking the one that
+    labels the grid point (label_policy "first" reached from the flat membrane, or
+    "lowest_energy"). Without it: one record per grid point, the sweep stopping at the first fold.
     """
     return sweep_branches(params, c0_grid_per_nm, preset, follow_folds, label_policy, work_budget)[0]
 
 
 def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-                   follow_folds: bool = False, label_policy: str = "first",
+                   follow_folds: bool | None = None, label_policy: str = "first",
                    work_budget: float = 3.0) -> tuple[list[dict], list]:
     """sweep's records, and the folds found (budmap.folds.Fold; none without follow_folds)."""
+    if follow_folds is None:
+        follow_folds = default_follow_folds(preset)
     if follow_folds:
-        from .folds import trace_branches
-
         grid = _check_grid(c0_grid_per_nm)
         if get_preset(preset).protocol == "paper":
             raise ValueError("follow_folds does not apply to the 'paper' protocol, which stops at the first failure")
         traced = trace_branches(params, grid, preset, label_policy=label_policy, work_budget=work_budget)
         return traced.records, traced.folds
     return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)], []
+
+
+def default_follow_folds(preset: str | SolverPreset) -> bool:
+    """Fold passing is on by default, except for the paper's protocol (which stops at the first
+    failure by definition): the one default of the library, the CLI and the workflow."""
+    return get_preset(preset).protocol != "paper"
 
 
 def _check_grid(c0_grid_per_nm) -> np.ndarray:
@@ -177,7 +77,7 @@ def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
 
 def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
     records: list[tuple[dict, ShapeResult | None]] = []
-    first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
+    first = initial_shape(params, preset, cpu_deadline(preset.time_limit_s))
     history = [first] if first.result.converged else []
     stopped: str | None = None if history else no_initial_shape(params, first.result)
     for step, c0 in enumerate(grid):
@@ -189,11 +89,11 @@ def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPrese
             res = first.result
             seconds = res.seconds
         else:
-            adv = _advance(params, preset, history, c0, cpu_deadline(preset.time_limit_s))
+            adv = advance(params, preset, history, c0, cpu_deadline(preset.time_limit_s))
             res, history = adv.result, adv.history
             seconds = time.perf_counter() - t_step
         if res.converged:
-            records.append((shape_record(params, step, c0, _problem(params, c0, preset), res, seconds), res))
+            records.append((shape_record(params, step, c0, problem_at(params, c0, preset), res, seconds), res))
         else:
             records.append((failure_record(params, step, c0, res.status, res.message, t_step, res), res))
             stopped = (
@@ -214,14 +114,14 @@ def _paper_guess(prob: Problem, t: np.ndarray, res: ShapeResult) -> np.ndarray:
 
 def _sweep_paper(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:
     records: list[tuple[dict, ShapeResult | None]] = []
-    prob0 = _problem(params, 0.0, preset)
+    prob0 = problem_at(params, 0.0, preset)
     t = paper_mesh(prob0, preset.n_bulk)
     guess = flat_state(prob0, t)
     last: tuple[int, ShapeResult] | None = None
     failed_at: int | None = None
     for step, c0 in enumerate(grid):
         t_step = time.perf_counter()
-        prob = _problem(params, c0, preset)
+        prob = problem_at(params, c0, preset)
         res = solve_shape(prob, t, guess, preset, cpu_deadline(preset.time_limit_s))
         seconds = time.perf_counter() - t_step
         if not res.bvp_converged:
@@ -243,10 +143,10 @@ def _sweep_paper(params: MembraneParams, grid: np.ndarray, preset: SolverPreset)
     # Sweep back down from the last converged shape (the paper's snap-through workaround);
     # these shapes are extra rows on branch 1, not the grid point's primary label.
     step0, res = last
-    guess = _paper_guess(_problem(params, grid[step0], preset), t, res)
+    guess = _paper_guess(problem_at(params, grid[step0], preset), t, res)
     for s in range(step0 - 1, -1, -1):
         t_step = time.perf_counter()
-        prob = _problem(params, grid[s], preset)
+        prob = problem_at(params, grid[s], preset)
         res = solve_shape(prob, t, guess, preset, cpu_deadline(preset.time_limit_s))
         if not res.bvp_converged:
             break
@@ -263,7 +163,7 @@ def polish(params: MembraneParams, c0: float, start: ShapeResult, preset: str | 
     while polishing a shape already on the branch converges in a few Newton iterations.
     """
     preset = get_preset(preset)
-    prob = _problem(params, c0, preset)
+    prob = problem_at(params, c0, preset)
     # the start's own pole nodes, not the preset's: re-meshing the pole layer from scratch at a
     # tight tolerance is what makes solve_bvp run out of nodes there
     a = graded_mesh(prob, preset.n_bulk, preset.edge_spacing, preset.edge_halfwidth, 0)

@@ -27,7 +27,6 @@ import pandas as pd
 from scipy.integrate import solve_bvp, trapezoid
 
 from . import helfrich
-from .continuation import Point, _advance, _initial, _problem, no_initial_shape
 from .dataset import primary_mask
 from .helfrich import PSI, X, Y, Problem
 from .params import R0_NM, MembraneParams
@@ -35,6 +34,7 @@ from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
 from .shapes import crosses_itself, label_of
 from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
+from .steps import Point, advance, initial_shape, no_initial_shape, problem_at
 
 
 PINCH_GROWTH = 3
@@ -248,10 +248,10 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     t_start = time.perf_counter()
 
     def record(step: int, c0: float, res: ShapeResult, branch: int, seconds: float) -> None:
-        rec = shape_record(params, step, c0, _problem(params, c0, preset), res, seconds, branch_id=branch, primary=False)
+        rec = shape_record(params, step, c0, problem_at(params, c0, preset), res, seconds, branch_id=branch, primary=False)
         found[step].append((rec, res))
 
-    first = _initial(params, preset, cpu_deadline(preset.time_limit_s))
+    first = initial_shape(params, preset, cpu_deadline(preset.time_limit_s))
     budget.add(first.result.work)
     reason = no_initial_shape(params, first.result)
     if first.result.converged:
@@ -264,7 +264,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         while 0 <= k < grid.size and not budget.exhausted:
             # natural continuation in c0 (in the branch's direction) while it works
             t_step = time.perf_counter()
-            adv = _advance(params, preset, history, grid[k], cpu_deadline(preset.time_limit_s),
+            adv = advance(params, preset, history, grid[k], cpu_deadline(preset.time_limit_s),
                            max_halvings=TRACE_HALVINGS, last_try_grows=False, step=step)
             res, history = adv.result, adv.history
             budget.add(adv.work)
@@ -330,7 +330,7 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     """
     if len(history) < 2:
         return "no two shapes to start the arc from"
-    prob = _problem(params, 0.0, preset)
+    prob = problem_at(params, 0.0, preset)
     pts = [ArcPoint(-R0_NM * p.c0_per_nm, p.result) for p in history[-2:]]
     a1 = pts[-1].result.a
     du = pts[-1].result.u - pts[-2].result.sol(a1)
@@ -377,7 +377,7 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
             w = (g - last.c0_per_nm) / dc
             u_g = (1 - w) * last.result.sol(res.a) + w * res.u
             t_g = time.perf_counter()
-            sol_g = solve_shape(_problem(params, g, preset), res.a, u_g, preset, cpu_deadline(preset.time_limit_s))
+            sol_g = solve_shape(problem_at(params, g, preset), res.a, u_g, preset, cpu_deadline(preset.time_limit_s))
             budget.add(sol_g.work)
             if sol_g.converged:
                 record(int(s), g, sol_g, branch, time.perf_counter() - t_g)
