@@ -11,7 +11,8 @@ import yaml
 
 from workflow_helpers import ROOT, copy_repo, snakemake
 
-from budmap.config import ConfigError, load_config, validate_config
+from budmap.config import ConfigError, fill_defaults, load_config, validate_config
+from budmap.truth import check_slice, default_slice
 from budmap.sampling import n_shards, sample, shard_sizes
 
 SMOKE = load_config(ROOT / "config" / "smoke.yaml")
@@ -62,6 +63,8 @@ BAD_CONFIGS = [
         ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm", "900.0", "row 1"],
     ),
     ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
+    # YAML's .nan passes a schema `number`; the solve job would die on it
+    ("nan-c0-max", "scenes.pressure.c0_per_nm.max", float("nan"), ["scenes.pressure.c0_per_nm.max = nan", "finite"]),
 ]
 
 # More checks, through the same validation the Snakefile calls (budmap.config.validate_config)
@@ -85,6 +88,10 @@ MORE_BAD_CONFIGS = [
     ),
     ("too-many-draws", "scenes.pressure.sampling", {"n_combos": 40000}, ["scenes.pressure.sampling.n_combos", "40000"]),
     ("vary-and-fix", "scenes.pressure.fixed.radius_nm", 100.0, ["scenes.pressure.fixed.radius_nm", "100.0", "also varied"]),
+    ("inf-range", "scenes.rigidity.vary.tension_pN_per_nm.max", float("inf"), ["scenes.rigidity.vary.tension_pN_per_nm.max = inf", "finite"]),
+    ("nan-in-a-list", "figures.radius_bins", [0.0, float("nan"), 0.5, 1.0], ["figures.radius_bins.1 = nan"]),
+    ("nan-training", "training.presets.smoke.xgb.learning_rate", float("nan"), ["training.presets.smoke.xgb.learning_rate = nan"]),
+    ("nan-figures-at", "figures.at.pressure.radius_nm", float("-inf"), ["figures.at.pressure.radius_nm = -inf"]),
 ]
 
 
@@ -183,3 +190,28 @@ def test_a_new_scene_is_a_config_edit():
     other_seed = copy.deepcopy(scene)
     other_seed["sampling"]["seed"] = 8
     assert not sample(validate_config({"scenes": {"gauss": other_seed}}, ROOT)["gauss"], 20).equals(first)
+
+
+def test_a_scene_file_alone_takes_every_other_key_from_the_default_config():
+    """With --replace-workflow-config Snakemake reads only the user's file; the workflow fills the
+    keys it leaves out from config/config.yaml (budmap.config.fill_defaults), but not the paper's
+    scenes nor their figures.at entries: the file's scene runs alone."""
+    defaults = load_config(ROOT / "config" / "config.yaml")
+    scene = copy.deepcopy(defaults["scenes"]["rigidity"])
+    scene["sampling"] = {"n_combos": 5, "seed": 1}
+    config = fill_defaults({"scenes": {"mine": scene}, "solver": {"preset": "fast"}}, defaults)
+    assert set(config["scenes"]) == {"mine"} and config["figures"]["at"] == {}
+    assert config["solver"] == {**defaults["solver"], "preset": "fast"}  # the user's value wins
+    assert config["training"]["presets"] == defaults["training"]["presets"]
+    config["training"]["presets"]["default"]["xgb"]["max_depth"] = 99  # a copy, not shared
+    assert defaults["training"]["presets"]["default"]["xgb"]["max_depth"] == 6
+    assert set(validate_config(config, ROOT)) == {"mine"}
+
+
+def test_default_slice_is_on_the_grid_inside_the_ranges():
+    """Without figures.at a scene's slice sits at the radius grid value nearest normalised 0.15
+    (96.25 nm on the paper's 25-500 nm, 41-step grid) and the fourth parameter mid-range."""
+    scenes = validate_config(load_config(ROOT / "config" / "config.yaml"), ROOT)
+    at = default_slice(scenes["pressure"])
+    assert at == {"radius_nm": 96.25, "pressure_pN_per_nm2": pytest.approx(14 * 3e-4 / 29)}
+    assert check_slice(scenes["pressure"], at) == at

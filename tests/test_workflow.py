@@ -15,6 +15,7 @@ import pandas as pd
 import psutil
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from workflow_helpers import ROOT, comparable, copy_repo, run_env, snakemake, snakemake_command
 
@@ -183,3 +184,37 @@ def test_j1_equals_j2(smoke_j2: Path, tmp_path: Path):
     pd.testing.assert_frame_equal(
         comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
     )
+
+
+def _readme_scene_example() -> tuple[dict, list[str]]:
+    """The README's new-scene example as written: the YAML block after the first mention of
+    my_scene.yaml, and the snakemake command that runs it."""
+    text = (ROOT / "README.md").read_text()
+    after = text[text.index("my_scene.yaml"):]
+    block = re.search(r"```yaml\n(.*?)```", after, re.S).group(1)
+    command = re.search(r"snakemake (-j2 --configfile my_scene\.yaml[^\n`]*)", text).group(1)
+    return yaml.safe_load(block), command.split()
+
+
+def test_readme_new_scene_runs_alone(tmp_path: Path):
+    """The README's Gaussian-modulus scene, run with the README's command: a dry run plans that
+    scene's jobs only (the file replaces the paper's scenes, every other key comes from
+    config/config.yaml), and the same file on a tiny sample (5 combinations, 8 c0 steps, a
+    3-tension truth slice) runs the whole DAG to the figures."""
+    config, args = _readme_scene_example()
+    assert list(config["scenes"]) == ["gaussian"]
+    repo = copy_repo(tmp_path / "repo")
+    (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    planned = snakemake(repo, *args, "-n", timeout=300)
+    assert planned.returncode == 0, planned.stdout + planned.stderr
+    assert "scene=gaussian" in planned.stdout and "scene=pressure" not in planned.stdout + planned.stderr
+    scene = config["scenes"]["gaussian"]
+    scene["sampling"]["n_combos"], scene["c0_per_nm"]["steps"] = 5, 8
+    config["figures"] = {"truth_slice": {"tension_steps": 3}, "map_points": 20}
+    (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    done = snakemake(repo, *args, timeout=900)
+    assert done.returncode == 0, done.stderr[-5000:]
+    assert sorted(p.name for p in (repo / "results").iterdir() if p.is_dir()) == ["figures", "gaussian"]
+    frame = read_dataset(repo / "results" / "gaussian" / "dataset.parquet")
+    assert frame["combo_id"].nunique() == 5 and frame["step"].nunique() == 8
+    assert (repo / "results" / "gaussian" / "figures" / "truth_slice.png").stat().st_size > 0

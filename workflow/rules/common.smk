@@ -7,13 +7,16 @@ from pathlib import Path
 # config checks and the shard count (a `pip install -e .` makes this a no-op).
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 
-from budmap.config import ConfigError, validate_config
+from budmap.config import ConfigError, fill_defaults, load_config, validate_config
 from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import n_combos, shard_sizes
 from budmap.plots.common import fourth_parameter
 from budmap.presets import get_preset
-from budmap.truth import check_slice
+from budmap.truth import check_slice, default_slice
 
+# A --configfile that replaces config/config.yaml (--replace-workflow-config) still gets every
+# key it leaves out from it, except the scenes: a file with just a scene runs just that scene.
+fill_defaults(config, load_config(Path(workflow.basedir) / "config" / "config.yaml"))
 try:
     # Fills the schema's defaults into `config` in place, so later stages read them directly.
     SCENES = validate_config(config, base_dir=Path.cwd())
@@ -141,14 +144,14 @@ CLASSIFIER_FILES = {"xgb": "xgb.ubj", "nn_classifier": "nn_classifier.pt"}
 
 
 def _figure_settings_problems():
-    """Each scene needs figures.at with its radius and fourth parameter inside its ranges."""
+    """Each scene's figures.at (default: budmap.truth.default_slice) inside its ranges."""
     problems = []
     for name, scene in SCENES.items():
-        if name not in FIGURES["at"]:
-            fourth = fourth_parameter(scene)
-            problems.append(
-                f"figures.at.{name}: missing; give radius_nm and {fourth} (physical units)"
-            )
+        try:
+            fourth_parameter(scene)
+            FIGURES["at"].setdefault(name, default_slice(scene))
+        except ValueError as err:
+            problems.append(f"scenes.{name}: {err}")
             continue
         try:
             check_slice(scene, FIGURES["at"][name])

@@ -179,8 +179,10 @@ properties:
         description: >-
           Per scene, in physical units: the radius_nm and the fourth varied parameter (the one
           besides tension and radius) of the truth slice; the model phase maps hold the fourth
-          parameter at the same value. Every scene needs an entry; values must lie in the
-          scene's ranges (checked when the workflow starts).
+          parameter at the same value. Values must lie in the scene's ranges (checked when the
+          workflow starts). A scene without an entry gets the radius grid value nearest
+          normalised radius 0.15 and the fourth parameter's grid value nearest mid-range
+          (budmap.truth.default_slice).
         type: object
         default: {}
         additionalProperties:

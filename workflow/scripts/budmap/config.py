@@ -132,6 +132,46 @@ def _key(path) -> str:
     return ".".join(str(p) for p in path) or "<config>"
 
 
+SCENE_KEYED = (("scenes",), ("figures", "at"))
+"""Keys whose entries belong to scenes: never filled from the workflow's own config."""
+
+
+def fill_defaults(config: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """Fill, in place, every key `config` leaves out from `defaults` (the workflow's own
+    config/config.yaml), except the scenes and their figures.at entries; returns config.
+
+    Snakemake merges a --configfile into config/config.yaml, which brings the paper's scenes
+    along; with --replace-workflow-config it does not read that file at all. Filling the other
+    keys here lets a user's file that holds just a scene run just that scene, with every other
+    setting (the training presets among them) as in the default config.
+    """
+
+    def merge(into: dict[str, Any], source: dict[str, Any], path: tuple[str, ...]) -> None:
+        for name, value in source.items():
+            here = (*path, name)
+            if here in SCENE_KEYED:
+                into.setdefault(name, {})
+            elif isinstance(value, dict) and isinstance(into.setdefault(name, {}), dict):
+                merge(into[name], value, here)
+            elif name not in into:
+                into[name] = yaml.safe_load(yaml.safe_dump(value))  # a copy, never shared
+
+    merge(config, defaults, ())
+    return config
+
+
+def _nonfinite_problems(value: Any, path: tuple = ()) -> list[str]:
+    """NaN or infinity anywhere (YAML reads .nan and .inf as floats, and JSON schema's `number`
+    admits them): no setting of this workflow means either."""
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _nonfinite_problems(v, (*path, k))]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value) for p in _nonfinite_problems(v, (*path, i))]
+    if isinstance(value, float) and not math.isfinite(value):
+        return [f"{_key(path)} = {value!r}: must be a finite number"]
+    return []
+
+
 def _schema_problems(config: dict[str, Any]) -> list[str]:
     problems = []
     validator = _Validator(load_schema())
@@ -278,7 +318,7 @@ def validate_config(config: dict[str, Any], base_dir: str | Path = ".") -> dict[
     base_dir: where relative combos_file paths start (the workflow's working directory).
     Raises ConfigError listing every problem.
     """
-    problems = _schema_problems(config)
+    problems = _nonfinite_problems(config) + _schema_problems(config)
     if problems:
         # Semantic checks assume the schema holds (types, required keys).
         raise ConfigError(problems)

@@ -44,6 +44,24 @@ def check_slice(scene: Scene, fixed: Mapping[str, float]) -> dict[str, float]:
     return out
 
 
+DEFAULT_SLICE_RADIUS = 0.15
+"""Where a scene's default slice sits in normalised radius (the paper's first phase-map panel)."""
+
+
+def default_slice(scene: Scene) -> dict[str, float]:
+    """The slice check_slice accepts when the config gives none: the radius grid value nearest
+    normalised radius DEFAULT_SLICE_RADIUS, every other varied parameter but tension at the grid
+    value nearest its range's middle."""
+    out = {}
+    for name, r in scene.vary.items():
+        if name == "tension_pN_per_nm":
+            continue
+        at = DEFAULT_SLICE_RADIUS if name == "radius_nm" else 0.5
+        grid = r.grid()
+        out[name] = float(grid[np.argmin(np.abs(grid - (r.min + at * (r.max - r.min))))])
+    return out
+
+
 def slice_tensions(scene: Scene, tension_steps: int) -> np.ndarray:
     if tension_steps < 2:
         raise ValueError(f"tension_steps must be >= 2, got {tension_steps!r}")
