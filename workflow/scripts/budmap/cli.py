@@ -1,4 +1,9 @@
-"""The budmap command line: `budmap sweep` (one combination over a c0 grid) and `budmap predict`."""
+"""The budmap command line: `budmap sweep` (one combination over a c0 grid) and `budmap predict`.
+
+Importing this module (and building the parser, so `budmap --help`) loads no numpy, pandas,
+pyarrow, torch, scikit-learn or xgboost: each subcommand's handler imports what it needs.
+benchmarks/cli_startup.py measures it.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +11,12 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from .dataset import LABEL_POLICIES, RUN_KEYS
 from .params import KAPPA0_PN_NM, MembraneParams
 from .presets import DEFAULT_PRESET, PRESETS
+
+# budmap.dataset.LABEL_POLICIES, spelled out here because budmap.dataset loads pandas and pyarrow
+# (tests/test_cli.py checks that the two agree).
+LABEL_POLICIES = ("first", "lowest_energy")
 
 
 def _add_sweep_parser(sub) -> None:
@@ -21,7 +27,7 @@ def _add_sweep_parser(sub) -> None:
         "membrane, for one combination of physical parameters, and write one row per c0 grid point "
         "(converged or failed, with its status) to a Parquet file.",
     )
-    p.add_argument("--radius-nm", type=float, required=True, help="patch (microparticle) radius r in nm; patch area 4 pi r^2, domain 4 pi (3r)^2")
+    p.add_argument("--radius-nm", type=float, required=True, help="microparticle (patch) radius r in nm: patch area 4 pi r^2, so a flat patch of radius 2r; the clamped domain's radius is 6r (area 4 pi (3r)^2)")
     p.add_argument("--tension-pN-per-nm", type=float, required=True, help="membrane tension at the clamped edge, pN/nm")
     p.add_argument("--pressure-pN-per-nm2", type=float, default=0.0, help="outward pressure on the patch, pN/nm^2 (default 0)")
     p.add_argument("--rigidity-ratio", type=float, default=1.0, help="patch bending rigidity / membrane rigidity, dimensionless (default 1)")
@@ -31,24 +37,37 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--c0-max", type=float, default=0.07, help="largest preferred curvature of the patch, 1/nm (default 0.07)")
     p.add_argument("--steps", type=int, default=100, help="c0 grid points from 0 to --c0-max inclusive (default 100)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help=f"solver preset (default {DEFAULT_PRESET}); 'paper' runs the paper's protocol")
-    p.add_argument("--follow-folds", action="store_true", help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds)")
-    p.add_argument("--label-policy", default="first", choices=LABEL_POLICIES, help="with --follow-folds: which solution labels a grid point with several (default first)")
+    p.add_argument("--follow-folds", action=argparse.BooleanOptionalAction, default=None,
+                   help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds); "
+                   "default: on, except with --preset paper (the workflow's default, solver.follow_folds)")
+    p.add_argument("--label-policy", default=None, choices=LABEL_POLICIES,
+                   help="with fold passing: which solution labels a grid point with several (default first)")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
-    p.add_argument("--folds-out", type=Path, default=None, help="with --follow-folds: also write the folds found to this Parquet file")
+    p.add_argument("--folds-out", type=Path, default=None, help="with fold passing: also write the folds found to this Parquet file")
     p.set_defaults(handler=_sweep)
 
 
 def _sweep(args) -> int:
-    from .continuation import sweep_branches
+    import math
+
+    import numpy as np
+
+    from .continuation import default_follow_folds, sweep_branches
     from .dataset import FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
     from .folds import fold_records
 
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    if not np.isfinite(args.c0_max) or args.c0_max < 0:
+    if not math.isfinite(args.c0_max) or args.c0_max < 0:
         raise ValueError(f"--c0-max must be finite and >= 0, got {args.c0_max}")
-    if args.folds_out is not None and not args.follow_folds:
-        raise ValueError(f"--folds-out {args.folds_out} needs --follow-folds")
+    follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
+    if not follow_folds:
+        why = "--no-follow-folds" if args.follow_folds is False else f"--preset {args.preset} (no fold passing)"
+        if args.label_policy is not None:
+            raise ValueError(f"--label-policy {args.label_policy} needs fold passing; it is off with {why}")
+        if args.folds_out is not None:
+            raise ValueError(f"--folds-out {args.folds_out} needs fold passing; it is off with {why}")
+    label_policy = args.label_policy or "first"
     params = MembraneParams(
         radius_nm=args.radius_nm,
         tension_pN_per_nm=args.tension_pN_per_nm,
@@ -59,22 +78,42 @@ def _sweep(args) -> int:
         gaussian_modulus_step=args.gaussian_modulus_step,
     )
     grid = np.linspace(0.0, args.c0_max, args.steps) if args.steps > 1 else np.array([args.c0_max])
-    records, folds = sweep_branches(params, grid, args.preset, args.follow_folds, args.label_policy)
+    records, folds = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
     write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]
-    n_ok = sum(r["converged"] for r in primary)
-    n_omega = sum(bool(r["omega"]) for r in primary)
-    print(f"{n_ok}/{len(primary)} grid points converged ({n_omega} omega); wrote {len(records)} rows to {args.out}")
-    if args.follow_folds:
-        print(f"{len(folds)} fold(s): " + ", ".join(f"{f.kind} at c0 = {f.c0_per_nm:.5g} 1/nm" for f in folds))
+    print(sweep_summary(primary) + f"; wrote {len(records)} rows to {args.out}")
+    if follow_folds:
+        print(folds_summary(folds))
     if args.folds_out is not None:
         rows = [{**params.as_dict(), **fold} for fold in fold_records(folds)]
         write_parquet_atomic(records_to_table(rows, _without_keys(FOLD_SCHEMA)), args.folds_out)
     return 0
 
 
+def sweep_summary(primary: list[dict]) -> str:
+    """'n/N grid points converged (k omega)', and why the first grid point without a shape has none
+    (its failure message: the Laplace bound, a closing neck, ...): the console says what the
+    Parquet `message` column says."""
+    n_ok = sum(bool(r["converged"]) for r in primary)
+    n_omega = sum(bool(r["omega"]) for r in primary)
+    line = f"{n_ok}/{len(primary)} grid points converged ({n_omega} omega)"
+    failed = sorted((r for r in primary if not r["converged"]), key=lambda r: r["c0_per_nm"])
+    if failed:
+        first = failed[0]
+        line += f"; no shape from c0 = {first['c0_per_nm']:.5g} 1/nm: {first['status']}: {first['message']}"
+    return line
+
+
+def folds_summary(folds) -> str:
+    if not folds:
+        return "0 folds"
+    return f"{len(folds)} fold(s): " + ", ".join(f"{f.kind} at c0 = {f.c0_per_nm:.5g} 1/nm" for f in folds)
+
+
 def _without_keys(schema):
     """A workflow schema without the columns only a workflow run has (budmap.dataset.RUN_KEYS)."""
+    from .dataset import RUN_KEYS
+
     for name in RUN_KEYS:
         schema = schema.remove(schema.get_field_index(name))
     return schema
@@ -84,12 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="budmap", description="Where does a membrane form buds? Helfrich shapes, surrogates and phase maps.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_sweep_parser(sub)
-    try:
-        from .models.predict import add_predict_parser
-    except ImportError:  # models need torch/xgboost; the solver does not
-        pass
-    else:
-        add_predict_parser(sub)
+    # Registration imports argparse only; the handler loads the models (torch, xgboost) when run.
+    from .models.predict import add_predict_parser
+
+    add_predict_parser(sub)
     return parser
 
 

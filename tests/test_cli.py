@@ -1,0 +1,85 @@
+"""The command line: start-up loads no heavy package; `budmap sweep` has the library's one fold-passing
+default, rejects options that need fold passing without it, and says why nothing converged."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from budmap import cli  # noqa: E402
+from budmap.continuation import default_follow_folds  # noqa: E402
+from budmap.dataset import LABEL_POLICIES  # noqa: E402
+
+HEAVY = ("numpy", "pandas", "pyarrow", "scipy", "torch", "sklearn", "xgboost")
+
+
+def test_start_up_loads_no_heavy_package():
+    """`budmap --help` builds the whole parser: a fresh interpreter must not load any of HEAVY."""
+    code = f"import sys, budmap.cli as c; c.build_parser(); print([m for m in {HEAVY!r} if m in sys.modules])"
+    env = os.environ | {"PYTHONPATH": str(ROOT / "workflow" / "scripts")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert done.stdout.strip() == "[]"
+    helped = subprocess.run([sys.executable, "-m", "budmap.cli", "predict", "--help"], capture_output=True, text=True, env=env)
+    assert helped.returncode == 0 and "--verify" in helped.stdout and "6r" in helped.stdout
+
+
+def test_label_policies_spelled_out_agree_with_the_library():
+    assert cli.LABEL_POLICIES == LABEL_POLICIES
+
+
+def test_follow_folds_defaults_to_the_librarys_rule():
+    parse = cli.build_parser().parse_args
+    base = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--out", "x.parquet"]
+    assert parse(base).follow_folds is None and parse(base).label_policy is None
+    assert parse([*base, "--follow-folds"]).follow_folds is True
+    assert parse([*base, "--no-follow-folds"]).follow_folds is False
+    assert default_follow_folds("balanced") and not default_follow_folds("paper")
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        (["--no-follow-folds", "--label-policy", "lowest_energy"], "--label-policy lowest_energy needs fold passing; it is off with --no-follow-folds"),
+        (["--preset", "paper", "--label-policy", "first"], "needs fold passing; it is off with --preset paper"),
+        (["--no-follow-folds", "--folds-out", "f.parquet"], "--folds-out f.parquet needs fold passing"),
+    ],
+)
+def test_options_that_need_fold_passing_are_errors_without_it(tmp_path, capsys, extra, match):
+    out = tmp_path / "rows.parquet"
+    argv = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--steps", "2", "--out", str(out), *extra]
+    assert cli.main(argv) == 2
+    assert match in capsys.readouterr().err
+    assert not out.exists()  # refused before any work
+
+
+def test_sweep_console_says_why_nothing_converged(tmp_path, capsys):
+    """1e-3 pN/nm^2 exceeds the Laplace bound 2 x 0.05 / 200 = 5e-4: no shape at c0 = 0, and the
+    console line says so (before, only the Parquet message column did)."""
+    out = tmp_path / "rows.parquet"
+    argv = ["sweep", "--radius-nm", "200", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "1e-3",
+            "--steps", "3", "--out", str(out)]
+    assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    first = printed.splitlines()[0]
+    assert first.startswith("0/3 grid points converged (0 omega); no shape from c0 = 0 1/nm")
+    assert "exceeds 2 tension / radius = 0.0005" in first
+    assert printed.splitlines()[1] == "0 folds"  # fold passing on by default; no dangling colon
+
+
+def test_summaries_by_hand():
+    class Fold:
+        kind, c0_per_nm = "upper", 0.0304
+
+    assert cli.folds_summary([]) == "0 folds"
+    assert cli.folds_summary([Fold()]) == "1 fold(s): upper at c0 = 0.0304 1/nm"
+    rows = [{"c0_per_nm": c, "converged": c < 0.02, "omega": (c > 0.01) if c < 0.02 else None, "status": "converged" if c < 0.02 else "max_nodes",
+             "message": "" if c < 0.02 else "mesh limit"} for c in (0.0, 0.01, 0.015, 0.02, 0.03)]
+    assert cli.sweep_summary(rows) == "3/5 grid points converged (1 omega); no shape from c0 = 0.02 1/nm: max_nodes: mesh limit"
