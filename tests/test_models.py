@@ -21,9 +21,6 @@ from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models import metrics, train  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
 from budmap.models.io import load_classifier, load_regressor, sidecar_path  # noqa: E402
-from budmap.cli import build_parser  # noqa: E402
-from budmap.cli import main as predict_main  # noqa: E402 (`budmap predict` goes through the CLI)
-from budmap.models.predict import run_predict  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
 
@@ -181,24 +178,6 @@ def test_normalised_error_is_zero_for_a_perfect_curve_and_grows_with_offset():
     shifted = true.copy()
     shifted[0, 50:] += 8.0  # 0.1 of the height
     assert metrics.normalised_errors(true, shifted, 0.01)[0] == pytest.approx(0.1, rel=0.3)
-
-
-def test_predict_cli_prints_probabilities_and_writes_profiles(trained, tmp_path, capsys):
-    out = tmp_path / "profile.csv"
-    argv = ["predict", "--models-dir", str(trained["dir"]), "--c0-per-nm", "0.03", "--radius-nm", "100",
-            "--tension-pN-per-nm", "0.02", "--pressure-pN-per-nm2", "1e-4", "--out", str(out)]
-    assert predict_main(argv) == 0
-    printed = capsys.readouterr().out
-    assert "xgb: omega probability" in printed and "nn_classifier: omega probability" in printed
-    import pandas as pd
-
-    table = pd.read_csv(out)
-    assert set(table["model"]) == {"regressor_paper", "regressor_scaled"}
-    assert len(table) == 100
-    with pytest.raises(ValueError, match="--pressure-pN-per-nm2"):
-        run_predict(build_parser().parse_args(argv[:-4] + ["--out", str(out)]))
-    assert predict_main([*argv[:4], "-1", *argv[5:]]) == 2
-    assert "--c0-per-nm" in capsys.readouterr().err
 
 
 @pytest.mark.filterwarnings("ignore:.*only positive or negative samples:UserWarning")

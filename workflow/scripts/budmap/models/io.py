@@ -184,3 +184,26 @@ def load_regressor(path: str | Path) -> TorchRegressor:
     scaler = FeatureScaler.from_json(meta["scaler"])
     transform = TargetTransform.from_json(meta["target_transform"])
     return TorchRegressor(meta["name"], scaler, _net(meta, 2 * N_PROFILE_POINTS, path), transform, _meta_rest(meta))
+
+
+BINARY_CLASSES = ("hill", "omega")
+"""The outcomes of a binary (omega or not) classifier, in column order."""
+SHAPE_OUTCOMES = frozenset({"hill", "omega"})
+"""Outcomes that have an open membrane shape: a profile is drawn (predicted) only there."""
+
+
+def outcome_probabilities(model, frame: pd.DataFrame) -> pd.DataFrame:
+    """Each row's probability of each outcome, one column per outcome name (frame's index).
+
+    The one adapter between classifiers and their consumers (predict, the onset map): a model
+    with `.classes` and `.predict_outcome_proba` gives its own columns; a binary one (only
+    `.predict_proba`, P(omega)) gives ("hill", "omega") = (1 - p, p).
+    """
+    classes = getattr(model, "classes", None)
+    if classes is not None and hasattr(model, "predict_outcome_proba"):
+        proba = np.asarray(model.predict_outcome_proba(frame), dtype=float)
+        if proba.shape != (len(frame), len(classes)):
+            raise ValueError(f"{model.name}: predict_outcome_proba gave shape {proba.shape}, expected {(len(frame), len(classes))}")
+        return pd.DataFrame(proba, columns=list(classes), index=frame.index)
+    p = np.asarray(model.predict_proba(frame), dtype=float)
+    return pd.DataFrame({"hill": 1.0 - p, "omega": p}, index=frame.index)

@@ -1,93 +1,284 @@
-"""`budmap predict`: omega probabilities and predicted profiles for one parameter point.
+"""`budmap predict`: where omega buds first appear over a c0 grid, from the models and the solver.
 
-    budmap predict --models-dir results/pressure/models --c0-per-nm 0.03 --radius-nm 100 \
-        --tension-pN-per-nm 0.01 --pressure-pN-per-nm2 1e-4 --out profile.csv
+    budmap predict --models-dir results/rigidity/models --radius-nm 200 --tension-pN-per-nm 0.05 \
+        --c0-per-nm 0:0.07:100 --verify
 
-Prints each classifier's omega probability and writes each regressor's profile (columns model,
-point, r_nm, z_nm) to --out. Flags are physical units; the models scale them.
+Prints a summary: each classifier's omega onset c0 with its uncertainty (budmap.scan), the
+no-open-shape onset where the classifier knows outcomes without a shape, the shape a regressor
+predicts at the onset (pole height and neck radius in nm) and, with --verify, the solver's own
+last hill and first omega (budmap.continuation.sweep on the same grid with the default fold
+passing, then on a finer bracket). --out writes the profiles (columns model, c0_per_nm, point,
+r_nm, z_nm; the solver's own with --verify), --probabilities-out one row per c0 and classifier.
+
+It refuses rather than guesses: no profile where a classifier's most probable outcome has no
+shape or (with --verify) the solver finds none, none that is not a plausible membrane
+(budmap.scan.implausible), none from a model that fails its own test metrics unless
+--include-failing-models; a parameter the scene fixes at another value, or a value far outside
+the trained range (unless --extrapolate), is an error. Flags are physical units.
+
+Importing this module loads argparse only (the CLI's --help stays fast): run_predict imports the
+models (torch, xgboost) when it runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import warnings
 from pathlib import Path
 
-import pandas as pd
-
-from budmap.models.features import OutsideTrainingRange
-from budmap.models.io import load_classifier, load_regressor
-from budmap.params import MembraneParams
-
 FLAGS = {
-    "radius_nm": ("--radius-nm", "patch radius (nm)"),
+    "radius_nm": ("--radius-nm", "microparticle (patch) radius r in nm: patch area 4 pi r^2, a flat patch of radius 2r, "
+                  "the clamped domain's radius 6r"),
     "tension_pN_per_nm": ("--tension-pN-per-nm", "membrane tension at the clamped edge (pN/nm)"),
     "pressure_pN_per_nm2": ("--pressure-pN-per-nm2", "outward pressure on the patch (pN/nm^2)"),
     "rigidity_ratio": ("--rigidity-ratio", "patch over membrane bending rigidity (-)"),
-    "c0_per_nm": ("--c0-per-nm", "preferred curvature of the patch (1/nm)"),
 }
+C0_FLAG = "--c0-per-nm"
+FLAG_OF = {c: f for c, (f, _) in FLAGS.items()} | {"c0_per_nm": C0_FLAG}
 CLASSIFIER_FILES = ("xgb.ubj", "xgb.json", "nn_classifier.pt")
+SHORT_GRID = 5
+"""Grids this short also print each classifier's P(omega) at every c0."""
 
 
 def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register `budmap predict` on the CLI's subparsers."""
-    parser = subparsers.add_parser("predict", help="omega probability and profile from trained models")
+    """Register `budmap predict` on the CLI's subparsers (imports nothing heavy)."""
+    parser = subparsers.add_parser(
+        "predict", help="omega onset over a c0 grid and predicted profiles, from trained models (and the solver)",
+        description=__doc__.split("\n\n")[2], formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     for column, (flag, text) in FLAGS.items():
         parser.add_argument(flag, dest=column, type=float, default=None, help=text)
+    parser.add_argument(C0_FLAG, dest="c0", required=True,
+                        help="preferred curvature(s) of the patch, 1/nm: one value, a comma list, or start:stop:count "
+                        "(count points, ends included, e.g. 0:0.07:100)")
     parser.add_argument("--models-dir", type=Path, required=True, help="results/{scene}/models")
-    parser.add_argument("--out", type=Path, default=None, help="CSV for the predicted profile(s)")
+    parser.add_argument("--dataset", type=Path, default=None,
+                        help="the scene's dataset, for its fixed parameters (default: models-dir/../dataset.parquet)")
+    parser.add_argument("--out", type=Path, default=None, help="CSV for the predicted (and, with --verify, solved) profiles")
+    parser.add_argument("--probabilities-out", type=Path, default=None, help="CSV: each classifier's outcome probabilities per c0")
+    parser.add_argument("--verify", action="store_true", help="also sweep the solver over the grid (fold passing) and report its onset")
+    parser.add_argument("--preset", default="balanced", help="solver preset for --verify (default balanced)")
+    parser.add_argument("--refine", type=int, default=10,
+                        help="with --verify: steps of a second sweep between the solver's last hill and first omega (0: none; default 10)")
+    parser.add_argument("--extrapolate", action="store_true", help="predict even far outside the models' training ranges")
+    parser.add_argument("--include-failing-models", action="store_true",
+                        help="also write profiles from models that fail their own test metrics (with a warning)")
     parser.set_defaults(handler=run_predict)
     return parser
 
 
-def _point(args: argparse.Namespace) -> pd.DataFrame:
-    given = {c: getattr(args, c) for c in FLAGS if getattr(args, c) is not None}
-    if "radius_nm" not in given or "tension_pN_per_nm" not in given:
-        raise ValueError("--radius-nm and --tension-pN-per-nm are required")
-    try:
-        MembraneParams(**given)  # the library's checks (finite, positive), which name the column
-    except ValueError as err:
-        flag = next((f for c, (f, _) in FLAGS.items() if str(err).startswith(c)), None)
-        raise ValueError(f"{flag}: {err}" if flag else str(err)) from None
-    return pd.DataFrame([given])
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
 
 
-def _require(frame: pd.DataFrame, features: list[str], path: Path) -> None:
-    missing = [FLAGS[f][0] if f in FLAGS else f for f in features if f not in frame.columns]
-    if missing:
-        raise ValueError(f"the model {path} needs {missing}")
+def _scene_of(args, models_dir: Path) -> tuple[str, dict]:
+    """(scene name, its fixed parameters) from the dataset's provenance; ('', {}) without one."""
+    path = args.dataset or models_dir.parent / "dataset.parquet"
+    if not path.exists():
+        if args.dataset is not None:
+            raise ValueError(f"--dataset {path} does not exist")
+        _warn(f"no dataset at {path}: the scene's fixed parameters cannot be checked (give --dataset)")
+        return "", {}
+    from budmap.dataset import read_provenance
+
+    scene = read_provenance(path)["scene"]
+    return scene.get("name", path.parent.name), dict(scene.get("fixed", {}))
+
+
+def _metrics(models_dir: Path, name: str) -> dict | None:
+    path = models_dir.parent / "metrics" / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
 
 
 def run_predict(args: argparse.Namespace) -> int:
-    frame = _point(args)
+    import numpy as np
+    import pandas as pd
+
+    from budmap import scan
+    from budmap.models.features import OutsideTrainingRange
+    from budmap.params import MembraneParams
+
+    grid = scan.parse_c0_grid(args.c0, C0_FLAG)
+    given = {c: getattr(args, c) for c in FLAGS if getattr(args, c) is not None}
+    if "radius_nm" not in given or "tension_pN_per_nm" not in given:
+        raise ValueError("--radius-nm and --tension-pN-per-nm are required")
+    if args.refine < 0:
+        raise ValueError(f"--refine must be >= 0, got {args.refine}")
+    try:
+        MembraneParams(**given)  # the library's checks (finite, positive), which name the column
+    except ValueError as err:
+        flag = next((f for c, f in FLAG_OF.items() if str(err).startswith(c)), None)
+        raise ValueError(f"{flag}: {err}" if flag else str(err)) from None
     models_dir: Path = args.models_dir
     if not models_dir.is_dir():
         raise ValueError(f"--models-dir {models_dir} is not a directory")
     classifiers = [models_dir / n for n in CLASSIFIER_FILES if (models_dir / n).exists()]
-    regressors = sorted(p for p in models_dir.glob("regressor_*.pt"))
+    regressors = sorted(models_dir.glob("regressor_*.pt"))
     if not classifiers and not regressors:
         raise ValueError(f"--models-dir {models_dir} holds no models ({', '.join(CLASSIFIER_FILES)}, regressor_*.pt)")
+    scene, fixed = _scene_of(args, models_dir)
+    errors = scan.check_fixed(given, fixed, FLAG_OF, scene)
+    if errors:
+        raise ValueError("; ".join(errors))
+    point = {**fixed, **given}
+
+    from budmap.models.io import load_classifier, load_regressor, outcome_probabilities
+
     models = [(p, load_classifier(p)) for p in classifiers] + [(p, load_regressor(p)) for p in regressors]
+    frame = pd.DataFrame({name: np.full(len(grid), value, dtype=float) for name, value in point.items()})
+    frame["c0_per_nm"] = grid
     for path, model in models:
-        _require(frame, model.features, path)
-    profiles = []
+        missing = [FLAG_OF.get(f, f) for f in model.features if f not in frame.columns]
+        if missing:
+            raise ValueError(f"the model {path} needs {missing}")
+        far = scan.check_ranges({f: frame[f].to_numpy() for f in model.features}, model.training_ranges, FLAG_OF, model.name)
+        if far and not args.extrapolate:
+            raise ValueError("; ".join(far) + " (--extrapolate to predict anyway)")
+
+    step = f" (step {np.diff(grid)[0]:.3g})" if len(grid) > 1 else ""
+    where = ", ".join(f"{FLAG_OF.get(k, k).lstrip('-')} {v:g}" + (" (fixed)" if k in fixed and k not in given else "")
+                      for k, v in point.items() if k in FLAGS)
+    print(f"scene '{scene or '?'}': {where}; c0 {grid[0]:g} .. {grid[-1]:g} 1/nm, {len(grid)} point(s){step}")
+    print(f"  (r = {point['radius_nm']:g} nm is the microparticle radius: flat patch radius {2 * point['radius_nm']:g} nm, "
+          f"domain radius {6 * point['radius_nm']:g} nm)")
+
+    table_rows, profiles, refused = [], [], []
+    no_shape = np.zeros(len(grid), dtype=bool)
+    omega_onsets = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", OutsideTrainingRange)
-        for path, model in models:
-            if hasattr(model, "predict_proba"):
-                print(f"{model.name}: omega probability {model.predict_proba(frame)[0]:.4f}")
-            else:
-                r, z = model.predict_profiles(frame)
-                profiles.append(pd.DataFrame({"model": model.name, "point": range(r.shape[1]), "r_nm": r[0], "z_nm": z[0]}))
+        cls_models = [(p, m) for p, m in models if hasattr(m, "predict_proba")]
+        reg_models = [(p, m) for p, m in models if not hasattr(m, "predict_proba")]
+        if cls_models:
+            print("omega onset (where omega becomes the most probable outcome; unsure where 0.1 < P(omega) < 0.9):")
+        for path, model in cls_models:
+            proba = outcome_probabilities(model, frame)
+            problem = scan.metrics_problem(_metrics(models_dir, model.name), classifier=True)
+            onset = scan.classifier_onset(grid, proba)
+            omega_onsets[model.name] = (onset, _metrics(models_dir, model.name))
+            print(f"  {model.name:<16} {onset.describe()}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
+            if len(grid) <= SHORT_GRID:
+                print(f"  {'':<16} " + ", ".join(f"P({c}) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"]) for c in ["omega"]))
+            gone = scan.no_shape_onset(grid, proba)
+            if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
+                print(f"  {'':<16} no open shape: {gone.describe()}")
+            no_shape |= ~np.isin(scan.most_probable(proba), list(scan.SHAPE_OUTCOMES))
+            table_rows.append(proba.assign(model=model.name, c0_per_nm=grid))
+        if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
+            print("  (binary classifiers: they cannot say where no open shape exists; --verify asks the solver)")
+
+        solver = None
+        if args.verify:
+            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
+            profiles += solver_profiles
+        shape_ok = ~no_shape
+        if solver is not None:
+            shape_ok &= solver["has_shape"]
+
+        best = max(omega_onsets.items(), key=lambda kv: scan.classifier_score(kv[1][1]), default=None)
+        onset_c0 = None if best is None else best[1][0].c0_per_nm
+        for path, model in reg_models:
+            problem = scan.metrics_problem(_metrics(models_dir, model.name), classifier=False)
+            r, z = model.predict_profiles(frame)
+            failing = problem is not None and problem[0] == "fails"
+            if failing:
+                _warn(f"{model.name} fails its test metrics: {problem[1]}"
+                      + ("; its profiles are written anyway (--include-failing-models)" if args.include_failing_models
+                         else "; its profiles are not written (--include-failing-models to write them)"))
+            elif problem:
+                _warn(f"{model.name} is unchecked: {problem[1]}")
+            at = None if onset_c0 is None else int(np.searchsorted(grid, onset_c0))
+            for i, c0 in enumerate(grid):
+                why = None
+                if not shape_ok[i]:
+                    why = "no open shape here (" + ("solver" if solver is not None and not solver["has_shape"][i] else "classifier") + ")"
+                else:
+                    why = scan.implausible(r[i], z[i], point["radius_nm"])
+                if i == at:
+                    height, neck = scan.bud_size(r[i], z[i])
+                    neck_text = "no neck (a hill)" if neck is None else f"neck radius {neck:.1f} nm"
+                    tag = f"  [REFUSED: {why}]" if why else (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else "")
+                    print(f"  shape at the onset from {model.name} (c0 = {c0:.5g}): height {height:.1f} nm, {neck_text}{tag}")
+                if why:
+                    refused.append((model.name, c0, why))
+                elif not failing or args.include_failing_models:
+                    profiles.append(pd.DataFrame({"model": model.name, "c0_per_nm": c0, "point": range(r.shape[1]),
+                                                  "r_nm": r[i], "z_nm": z[i]}))
     for w in {str(w.message) for w in caught if issubclass(w.category, OutsideTrainingRange)}:
-        print(f"warning: {w}", file=sys.stderr)
-    if profiles:
+        _warn(w)
+    if solver is not None:
+        print(f"solver (--verify, preset {args.preset}, fold passing on this grid): {solver['onset'].describe()}")
+        if solver.get("refined") is not None:
+            print(f"  refined ({args.refine} steps between): {solver['refined'].describe()}")
+        for name, (onset, _) in omega_onsets.items():
+            print(f"  {name}: {_agreement(onset, solver['refined'] or solver['onset'], grid)}")
+    _report_refused(refused)
+    if args.out is not None and profiles:
         table = pd.concat(profiles, ignore_index=True)
-        if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            table.to_csv(args.out, index=False)
-            print(f"profile(s) of {', '.join(table['model'].unique())} written to {args.out}")
-        else:
-            print(table.to_string(index=False))
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(args.out, index=False)
+        print(f"{table.groupby(['model', 'c0_per_nm']).ngroups} profile(s) of {', '.join(table['model'].unique())} written to {args.out}")
+    elif args.out is not None:
+        print(f"no profile written to {args.out}: none passed the checks above")
+    elif profiles:
+        print("(--out FILE writes the profiles)")
+    if args.probabilities_out is not None and table_rows:
+        args.probabilities_out.parent.mkdir(parents=True, exist_ok=True)
+        pd.concat(table_rows, ignore_index=True).to_csv(args.probabilities_out, index=False)
+        print(f"outcome probabilities written to {args.probabilities_out}")
     return 0
+
+
+def _report_refused(refused) -> None:
+    if not refused:
+        return
+    by_reason: dict[tuple[str, str], list[float]] = {}
+    for model, c0, why in refused:
+        key = (model, why.split(" (")[0] if why.startswith("no open shape") else why.split(":")[0].split(" (")[0])
+        by_reason.setdefault(key, []).append(c0)
+    for (model, why), c0s in by_reason.items():
+        span = f"c0 = {c0s[0]:.5g}" if len(c0s) == 1 else f"{len(c0s)} c0 from {min(c0s):.5g} to {max(c0s):.5g}"
+        _warn(f"{model}: no profile at {span} 1/nm: {why}")
+
+
+def _agreement(onset, solver, grid) -> str:
+    import numpy as np
+
+    if onset.c0_per_nm is None or solver.first_omega_per_nm is None:
+        return "no comparison (an onset is missing)"
+    truth = solver.first_omega_per_nm if solver.last_hill_per_nm is None else 0.5 * (solver.last_hill_per_nm + solver.first_omega_per_nm)
+    # in units of the grid's step where the solver's onset lies
+    j = int(np.clip(np.searchsorted(grid, truth), 1, len(grid) - 1)) if len(grid) > 1 else 0
+    off = onset.c0_per_nm - truth
+    if not j:
+        return f"onset {off:+.3g} 1/nm from the solver's"
+    return f"onset {off:+.3g} 1/nm from the solver's ({abs(off) / (grid[j] - grid[j - 1]):.2f} grid steps)"
+
+
+def _verify(params, grid, preset: str, refine: int):
+    """The solver's sweep over the grid (fold passing, the default), its onset, and a second sweep
+    on a finer bracket round the onset. Returns ({onset, refined, has_shape}, profile frames)."""
+    import numpy as np
+    import pandas as pd
+
+    from budmap import scan
+    from budmap.continuation import sweep
+
+    records = sweep(params, grid, preset)
+    rows = scan.primary_rows(records)
+    onset = scan.solver_onset(rows)
+    has_shape = np.zeros(len(grid), dtype=bool)
+    step = rows.set_index("step")["converged"].astype(bool)
+    has_shape[step.index.to_numpy()] = step.to_numpy()
+    refined = None
+    if refine and onset.last_hill_per_nm is not None and onset.first_omega_per_nm is not None:
+        fine = scan.refine_grid(np.asarray(grid), onset.last_hill_per_nm, onset.first_omega_per_nm, refine)
+        refined = scan.solver_onset(sweep(params, fine, preset))
+    frames = [
+        pd.DataFrame({"model": "solver", "c0_per_nm": row["c0_per_nm"], "point": range(len(row["r_nm"])),
+                      "r_nm": row["r_nm"], "z_nm": row["z_nm"]})
+        for _, row in rows.iterrows() if row["converged"]
+    ]
+    return {"onset": onset, "refined": refined, "has_shape": has_shape}, frames

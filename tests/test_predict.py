@@ -1,0 +1,288 @@
+"""`budmap predict` over a c0 grid: onsets from the classifiers (exact on made-up probabilities), the
+solver's onset, and every refusal: no profile where the outcome or the solver has no shape, none
+that is not a plausible membrane, none from a model failing its own test metrics; fixed parameters
+and values far outside the trained range are errors naming the value."""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from synthetic_dataset import synthetic_dataset  # noqa: E402
+
+from budmap import scan  # noqa: E402
+from budmap.cli import main  # noqa: E402
+from budmap.dataset import METADATA_KEY, SCHEMA  # noqa: E402
+from budmap.models import train  # noqa: E402
+from budmap.models.io import outcome_probabilities  # noqa: E402
+
+FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
+FIXED = {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0}
+
+
+def membrane_profile(radius_nm: float, height_nm: float, n: int = 50) -> tuple[np.ndarray, np.ndarray]:
+    """A hill of the given height from the pole to the clamp at 6 r, 50 points equally spaced in
+    arc length (the dataset's layout; budmap.shapes.arc_length_profile's rule)."""
+    x = np.linspace(0.0, 6.0 * radius_nm, 2000)
+    y = height_nm * np.exp(-(x / (1.5 * radius_nm)) ** 2) * (1 - x / x[-1])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    t = np.linspace(0.0, s[-1], n)
+    return np.interp(t, s, x), np.interp(t, s, y)
+
+
+@pytest.fixture(scope="module")
+def scene_dir(tmp_path_factory):
+    """results/pressure/{dataset.parquet, models/, metrics/}: tiny models trained on the synthetic
+    dataset with plausible profiles (clamped at 6 r), the scene's provenance in the dataset."""
+    frame = synthetic_dataset(n_combos=60, n_c0=20, seed=2)
+    ok = frame["converged"].to_numpy()
+    frame.loc[ok, "r_nm"] = pd.Series([membrane_profile(r, h)[0].tolist() for r, h in zip(frame.loc[ok, "radius_nm"], frame.loc[ok, "height_nm"])], index=frame.index[ok])
+    frame.loc[ok, "z_nm"] = pd.Series([membrane_profile(r, h)[1].tolist() for r, h in zip(frame.loc[ok, "radius_nm"], frame.loc[ok, "height_nm"])], index=frame.index[ok])
+    cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
+    default = cfg["presets"]["default"]
+    default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 100, 10
+    default["nn_classifier"]["max_epochs"], default["nn_classifier"]["patience"] = 30, 10
+    for settings in default["regressors"].values():
+        settings["max_epochs"], settings["patience"] = 30, 10
+    root = tmp_path_factory.mktemp("results") / "pressure"
+    (root / "models").mkdir(parents=True)
+    (root / "metrics").mkdir()
+    for kind, file in (("xgb", "xgb.ubj"), ("nn_classifier", "nn_classifier.pt")):
+        model, scores = train.train_classifier(frame, FEATURES, kind, cfg, threads=1)
+        model.save(root / "models" / file)
+        train.write_metrics(scores, root / "metrics" / f"{kind}.json", "pressure")
+    model, scores = train.train_regressor(frame, FEATURES, "scaled", cfg, threads=1)
+    model.save(root / "models" / "regressor_scaled.pt")
+    train.write_metrics(scores, root / "metrics" / "regressor_scaled.json", "pressure")
+    table = pa.Table.from_pandas(frame, schema=SCHEMA, preserve_index=False)
+    meta = {"scene": {"name": "pressure", "fixed": FIXED, "vary": {}}}
+    pq.write_table(table.replace_schema_metadata({METADATA_KEY: json.dumps(meta)}), root / "dataset.parquet")
+    return root
+
+
+def run(scene_dir, capsys, *extra, c0="0:0.07:40", point=("--radius-nm", "200", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0")):
+    argv = ["predict", "--models-dir", str(scene_dir / "models"), "--c0-per-nm", c0, *point, *extra]
+    rc = main(argv)
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+# --- the grid and the onsets, exact on made-up inputs ----------------------------------------------
+
+def test_c0_grid_forms():
+    np.testing.assert_allclose(scan.parse_c0_grid("0:0.07:100"), np.linspace(0, 0.07, 100))
+    np.testing.assert_allclose(scan.parse_c0_grid("0.01, 0.02,0.03"), [0.01, 0.02, 0.03])
+    np.testing.assert_allclose(scan.parse_c0_grid("0.03"), [0.03])
+    for bad, why in (("0:0.07", "start:stop:count"), ("0:0.07:2.5", "count must be an integer"), ("0.02,0.01", "increase"),
+                     ("-0.01", ">= 0"), ("nan", "finite"), ("0.1:0.05:3", "stop >= start"), ("abc", "abc")):
+        with pytest.raises(ValueError, match=f"--c0-per-nm.*{why}"):
+            scan.parse_c0_grid(bad)
+
+
+def test_onset_interpolates_and_brackets():
+    """P(omega) = 0, 0.05, 0.3, 0.7, 0.95, 1 on c0 = 0..0.05: omega most probable from c0 = 0.03;
+    the margin 2p - 1 goes -0.4 -> 0.4 between 0.02 and 0.03, so it crosses 0 at 0.025 exactly;
+    surely hill (p <= 0.1) up to 0.01, surely omega (p >= 0.9) from 0.04."""
+    c0 = np.linspace(0.0, 0.05, 6)
+    p = np.array([0.0, 0.05, 0.3, 0.7, 0.95, 1.0])
+    onset = scan.classifier_onset(c0, pd.DataFrame({"hill": 1 - p, "omega": p}))
+    assert onset.c0_per_nm == pytest.approx(0.025)
+    assert (onset.low_per_nm, onset.high_per_nm) == (pytest.approx(0.01), pytest.approx(0.04))
+    assert scan.classifier_onset(c0, pd.DataFrame({"hill": np.ones(6), "omega": np.zeros(6)})).c0_per_nm is None
+    back = np.array([0.0, 0.0, 0.9, 0.2, 0.9, 1.0])
+    assert "not monotone" in scan.classifier_onset(c0, pd.DataFrame({"hill": 1 - back, "omega": back})).note
+
+
+class MultiClass:
+    """The outcome branch's contract: .classes and .predict_outcome_proba."""
+
+    name, classes = "multi", ("hill", "omega", "closed_neck", "no_equilibrium")
+
+    def predict_outcome_proba(self, frame):
+        c0 = frame["c0_per_nm"].to_numpy()
+        omega = (c0 >= 0.02) & (c0 < 0.04)
+        gone = c0 >= 0.04
+        out = np.full((len(c0), 4), 0.02)
+        out[~omega & ~gone, 0] = 0.94
+        out[omega, 1] = 0.94
+        out[gone, 2] = 0.5
+        out[gone, 3] = 0.44
+        return out
+
+
+class Binary:
+    name = "binary"
+
+    def predict_proba(self, frame):
+        return frame["c0_per_nm"].to_numpy() * 10
+
+
+def test_outcome_probabilities_adapter_and_no_shape_onset():
+    c0 = np.linspace(0.0, 0.06, 7)
+    frame = pd.DataFrame({"c0_per_nm": c0})
+    binary = outcome_probabilities(Binary(), frame)
+    assert list(binary.columns) == ["hill", "omega"]
+    np.testing.assert_allclose(binary["omega"], c0 * 10)
+    np.testing.assert_allclose(binary.sum(axis=1), 1.0)
+    assert "binary" in scan.no_shape_onset(c0, binary).note
+    multi = outcome_probabilities(MultiClass(), frame)
+    assert list(multi.columns) == list(MultiClass.classes)
+    assert scan.classifier_onset(c0, multi).c0_per_nm == pytest.approx(0.015)  # margin -0.92 -> 0.92: midway
+    gone = scan.no_shape_onset(c0, multi)
+    # margin max(no-shape) - max(shape): 0.02 - 0.94 at 0.03, 0.5 - 0.02 at 0.04: zero at 0.03 + 0.01 x 0.92 / 1.40
+    assert gone.c0_per_nm == pytest.approx(0.03 + 0.01 * 0.92 / 1.40) and gone.high_per_nm == pytest.approx(0.04)
+    assert list(scan.most_probable(multi)) == ["hill", "hill", "omega", "omega", "closed_neck", "closed_neck", "closed_neck"]
+
+
+def test_solver_onset_from_primary_rows():
+    rows = pd.DataFrame({
+        "c0_per_nm": [0.0, 0.01, 0.02, 0.02, 0.03, 0.04], "primary": [True, True, True, False, True, True],
+        "converged": [True, True, True, True, True, False], "label": ["hill", "hill", "omega", "hill", "omega", None],
+        "height_nm": [0, 10, 50, 20, 80, np.nan], "neck_radius_nm": [np.nan, np.nan, 300.0, np.nan, 250.0, np.nan],
+        "max_psi_deg": [0, 40, 95, 60, 120, np.nan], "status": ["converged"] * 5 + ["max_nodes"], "message": [""] * 5 + ["mesh"],
+    })
+    got = scan.solver_onset(rows)
+    assert (got.last_hill_per_nm, got.first_omega_per_nm, got.height_nm, got.neck_radius_nm) == (0.01, 0.02, 50.0, 300.0)
+    assert (got.last_shape_per_nm, got.no_shape_per_nm, got.no_shape_reason) == (0.03, 0.04, "max_nodes: mesh")
+    np.testing.assert_allclose(scan.refine_grid(np.linspace(0, 0.04, 5), 0.01, 0.02, 4), [0, 0.01, 0.0125, 0.015, 0.0175, 0.02])
+
+
+# --- plausible membranes -------------------------------------------------------------------------
+
+def test_a_membrane_profile_is_plausible_and_each_distortion_is_named():
+    r, z = membrane_profile(200.0, 150.0)
+    assert scan.implausible(r, z, 200.0) is None
+    assert scan.bud_size(r, z) == (pytest.approx(150.0), None)  # a hill: no neck
+    cases = {
+        "dips far below the clamp": (r, np.where(r > 400, z - 664 * np.sin(np.pi * (r - 400) / 800).clip(0), z)),
+        "does not reach the clamped edge": (np.zeros_like(r), z),  # r stuck at 0
+        "does not start on the axis": (r + 50.0, z),
+        "does not end at the clamp": (r, z + 60.0),
+        "non-finite": (np.where(np.arange(50) == 7, np.nan, r), z),
+        "doubles back or jumps": (np.concatenate([r[:25], r[25:] + 300.0]).clip(max=1200.0), z),
+    }
+    for why, (rr, zz) in cases.items():
+        assert why in (scan.implausible(rr, zz, 200.0) or ""), why
+
+
+def test_bud_size_reads_the_neck_off_an_omega_profile():
+    """An omega: out from the pole to r = 300 (the bud), back in to r = 120 (the neck), out to 1200."""
+    r = np.concatenate([np.linspace(0, 300, 20), np.linspace(290, 120, 10), np.linspace(130, 1200, 20)])
+    z = np.concatenate([np.linspace(500, 400, 20), np.linspace(390, 200, 10), np.linspace(190, 0, 20)])
+    assert scan.bud_size(r, z) == (pytest.approx(500.0), pytest.approx(120.0))
+
+
+# --- refusals before any work --------------------------------------------------------------------
+
+@pytest.mark.parametrize("value, ok", [(25.0, False), (0.0705, True), (0.2, True)])
+def test_far_outside_is_spans_or_a_factor(value, ok):
+    """c0 range [0, 0.07]: 25 (1/um given as 1/nm) is refused, just past the range is not."""
+    assert scan.far_outside(value, 0.0, 0.07) is not ok
+
+
+def test_units_slips_are_refused_unless_extrapolate(scene_dir, capsys):
+    rc, _, err = run(scene_dir, capsys, c0="25")
+    assert rc == 2 and "--c0-per-nm 25 lies far outside" in err and "--extrapolate" in err
+    rc, _, err = run(scene_dir, capsys, point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
+    assert rc == 2 and "--radius-nm 0.2 lies far outside" in err  # 0.2 um given as nm: 125x below 25 nm
+    rc, out, _ = run(scene_dir, capsys, "--extrapolate", point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
+    assert rc == 0 and "omega onset" in out
+
+
+def test_a_parameter_the_scene_fixes_is_an_error_naming_its_value(scene_dir, capsys):
+    rc, _, err = run(scene_dir, capsys, "--rigidity-ratio", "0.5")
+    assert rc == 2 and "--rigidity-ratio 0.5: scene 'pressure' fixes rigidity_ratio at 1" in err
+    rc, _, _ = run(scene_dir, capsys, "--rigidity-ratio", "1")
+    assert rc == 0
+
+
+# --- the summary and the profiles ----------------------------------------------------------------
+
+def test_summary_is_short_and_profiles_go_to_out(scene_dir, capsys, tmp_path):
+    rc, out, err = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0")
+    assert rc == 0 and len(out.splitlines()) < 15  # a summary, not a row per c0
+    assert "xgb" in out and "nn_classifier" in out and "unsure over" in out and "domain radius 1200 nm" in out
+    csv = tmp_path / "p.csv"
+    probs = tmp_path / "probs.csv"
+    rc, out, _ = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0", "--out", str(csv), "--probabilities-out", str(probs))
+    table = pd.read_csv(csv)
+    assert set(table.columns) == {"model", "c0_per_nm", "point", "r_nm", "z_nm"}
+    assert (table.groupby(["model", "c0_per_nm"]).size() == 50).all()
+    for (_, c0), one in table.groupby(["model", "c0_per_nm"]):  # everything written passed the rule
+        assert scan.implausible(one["r_nm"].to_numpy(), one["z_nm"].to_numpy(), 200.0) is None
+    p = pd.read_csv(probs)
+    assert len(p) == 2 * 40 and {"hill", "omega", "model", "c0_per_nm"} <= set(p.columns)
+
+
+def test_a_model_failing_its_metrics_is_not_served_silently(scene_dir, capsys, tmp_path):
+    path = scene_dir / "metrics" / "regressor_scaled.json"
+    good = path.read_text()
+    bad = json.loads(good)
+    bad["test"]["all"]["normalised_error"] = 0.57
+    bad["reference"]["knn_5"]["test"]["all"]["normalised_error"] = 0.06
+    path.write_text(json.dumps(bad))
+    try:
+        csv = tmp_path / "p.csv"
+        rc, out, err = run(scene_dir, capsys, "--out", str(csv))
+        assert rc == 0 and "regressor_scaled fails its test metrics: test normalised error 0.570" in err
+        assert not csv.exists() or "regressor_scaled" not in set(pd.read_csv(csv)["model"])
+        rc, out, err = run(scene_dir, capsys, "--out", str(csv), "--include-failing-models")
+        assert "written anyway" in err and "regressor_scaled" in set(pd.read_csv(csv)["model"])
+    finally:
+        path.write_text(good)
+
+
+def test_metrics_rules_by_hand():
+    cls = {"test": {"average_precision": 0.15}, "reference": {"no_skill": {"test": {"average_precision": 0.1}}}}
+    assert scan.metrics_problem(cls, classifier=True)[0] == "fails"
+    cls["test"]["average_precision"] = 0.9
+    assert scan.metrics_problem(cls, classifier=True) is None
+    assert scan.metrics_problem(None, classifier=False)[0] == "unchecked"
+
+
+def test_verify_refuses_where_the_solver_finds_no_shape(scene_dir, capsys, tmp_path):
+    """Pressure 3e-4 pN/nm^2 on r = 200 nm at 0.02 pN/nm is 1.5 times the Laplace bound (2e-4):
+    the solver has no shape at any c0, so no profile is written, whatever the regressor says."""
+    csv = tmp_path / "p.csv"
+    rc, out, err = run(scene_dir, capsys, "--pressure-pN-per-nm2", "3e-4", "--verify", "--out", str(csv), c0="0:0.02:3",
+                       point=("--radius-nm", "200", "--tension-pN-per-nm", "0.02"))
+    assert rc == 0
+    assert "solver (--verify" in out and "exceeds 2 tension / radius" in out
+    assert "no open shape here" in err
+    assert not csv.exists()
+
+
+def test_verify_reports_the_solvers_onset_and_writes_its_shapes(scene_dir, capsys, tmp_path):
+    """r = 200 nm, 0.05 pN/nm, no pressure: the solver's first omega lies between 0.0242 and
+    0.0245 1/nm (a fine sweep); on the grid 0.02, 0.022, ..., 0.03 (after c0 = 0) it is at 0.026,
+    and 4 refining steps bracket it within 0.001."""
+    csv = tmp_path / "p.csv"
+    rc, out, _ = run(scene_dir, capsys, "--verify", "--refine", "4", "--out", str(csv), c0="0,0.02,0.022,0.024,0.026,0.028")
+    assert rc == 0
+    solver_line = next(line for line in out.splitlines() if line.startswith("solver"))
+    assert "last hill 0.024, first omega 0.026 1/nm" in solver_line
+    refined = next(line for line in out.splitlines() if "refined" in line)
+    assert "last hill 0.024, first omega 0.0245 1/nm" in refined
+    table = pd.read_csv(csv)
+    assert "solver" in set(table["model"])
+
+
+def test_a_missing_feature_and_a_bad_c0_are_named(scene_dir, capsys):
+    """(Moved from test_models.py with the old single-c0 predict test.)"""
+    rc, _, err = run(scene_dir, capsys, point=("--radius-nm", "200", "--tension-pN-per-nm", "0.05"))
+    assert rc == 2 and "needs ['--pressure-pN-per-nm2']" in err
+    rc, _, err = run(scene_dir, capsys, c0="-1")
+    assert rc == 2 and "--c0-per-nm '-1'" in err

@@ -1,0 +1,324 @@
+"""One parameter point over a c0 grid: where omega buds first appear, from the classifiers (with an
+uncertainty) and from the solver, and the checks that make `budmap predict` refuse rather than guess.
+
+    grid = parse_c0_grid("0:0.07:100")                     # 100 points, ends included
+    onset = classifier_onset(grid, outcome_probabilities(model, frame))
+    solver = solver_onset(sweep(params, grid))              # budmap.continuation.sweep's records
+
+Onsets are read on the grid: a classifier's omega onset is where omega becomes its most probable
+outcome (P(omega) >= 0.5 for a binary one), interpolated between the two grid points that bracket
+the change; its uncertainty is the bracket [last grid c0 with P(omega) <= 0.1, first grid c0 with
+P(omega) >= 0.9] around it: the c0 range where the model is unsure, never narrower than one grid
+step. The no-open-shape onset is read the same way from the outcomes without a shape (a multi-class
+model only: a binary model cannot know it). The solver's onset is the last hill and the first omega
+along the primary rows of a sweep.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+SHAPE_OUTCOMES = frozenset({"hill", "omega"})
+"""Outcomes with an open membrane shape (budmap.models.io.SHAPE_OUTCOMES says the same)."""
+UNSURE = (0.1, 0.9)
+"""Probabilities between these are 'unsure': they bound an onset's uncertainty."""
+FAR_SPANS = 2.0
+"""A value more than this many range spans outside a model's training range is refused."""
+FAR_FACTOR = 10.0
+"""... and so is a positive parameter more than this factor below (above) a positive range."""
+
+
+def parse_c0_grid(text: str, flag: str = "--c0-per-nm") -> np.ndarray:
+    """'0.03', a comma list '0.01,0.02,0.03', or 'start:stop:count' (count points, ends included,
+    as numpy.linspace): an increasing grid of finite values >= 0, or a ValueError naming the flag."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError("a range is start:stop:count")
+            start, stop, count = float(parts[0]), float(parts[1]), parts[2]
+            if not count.strip().isdigit() or int(count) < 1:
+                raise ValueError(f"count must be an integer >= 1, got {count!r}")
+            if not (math.isfinite(start) and math.isfinite(stop)) or stop < start:
+                raise ValueError("start and stop must be finite with stop >= start")
+            n = int(count)
+            grid = np.linspace(start, stop, n) if n > 1 else np.array([start])
+        else:
+            grid = np.array([float(v) for v in text.split(",")])
+    except ValueError as err:
+        raise ValueError(f"{flag} {text!r}: {err}") from None
+    if not np.isfinite(grid).all() or (grid < 0).any():
+        raise ValueError(f"{flag} {text!r}: values must be finite and >= 0")
+    if np.any(np.diff(grid) <= 0):
+        raise ValueError(f"{flag} {text!r}: values must increase")
+    return grid
+
+
+@dataclass(frozen=True)
+class Onset:
+    """Where an outcome first appears along the grid (None: not on this grid)."""
+
+    c0_per_nm: float | None
+    low_per_nm: float | None = None  # last grid c0 surely before it (None: unsure down to the grid's start)
+    high_per_nm: float | None = None  # first grid c0 surely past it (None: unsure up to the grid's end)
+    note: str = ""
+
+    def describe(self) -> str:
+        if self.c0_per_nm is None:
+            return self.note or "none on this grid"
+        lo = "<" if self.low_per_nm is None else f"{self.low_per_nm:.5g}"
+        hi = ">" if self.high_per_nm is None else f"{self.high_per_nm:.5g}"
+        text = f"{self.c0_per_nm:.5g} 1/nm (unsure over {lo} .. {hi})"
+        return text + (f"; {self.note}" if self.note else "")
+
+
+def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, what: str) -> Onset:
+    """The first grid point where margin >= 0 (the outcome is the most probable), interpolated
+    where the margin crosses 0 from the grid point before; the bracket from `probability`."""
+    c0 = np.asarray(c0, dtype=float)
+    margin = np.asarray(margin, dtype=float)
+    p = np.asarray(probability, dtype=float)
+    on = np.flatnonzero(margin >= 0)
+    if on.size == 0:
+        return Onset(None, note=f"no {what} up to c0 = {c0[-1]:.5g} 1/nm (max P = {p.max():.3f})")
+    i = int(on[0])
+    if i == 0:
+        value = float(c0[0])
+        note = f"{what} already at the grid's first c0"
+    else:
+        m0, m1 = margin[i - 1], margin[i]
+        value = float(c0[i - 1] + (c0[i] - c0[i - 1]) * (-m0) / (m1 - m0))
+        note = ""
+    sure_before = np.flatnonzero(p[:i] <= UNSURE[0])
+    sure_after = np.flatnonzero(p[i:] >= UNSURE[1])
+    low = float(c0[sure_before[-1]]) if sure_before.size else None
+    high = float(c0[i + sure_after[0]]) if sure_after.size else None
+    if np.any(margin[i:] < 0):
+        note = (note + "; " if note else "") + f"not monotone: {what} gives way again at higher c0"
+    return Onset(value, low, high, note)
+
+
+def classifier_onset(c0, proba: pd.DataFrame) -> Onset:
+    """Omega onset from one classifier's outcome probabilities (budmap.models.io.outcome_probabilities)."""
+    omega = proba["omega"].to_numpy(dtype=float)
+    others = proba.drop(columns=["omega"]).to_numpy(dtype=float)
+    return first_onset(c0, omega - others.max(axis=1), omega, "omega")
+
+
+def no_shape_onset(c0, proba: pd.DataFrame) -> Onset:
+    """Where outcomes without an open shape (closed neck, no equilibrium: past a snap-through or
+    the Laplace bound) become the most probable; a binary classifier does not know them."""
+    without = [c for c in proba.columns if c not in SHAPE_OUTCOMES]
+    if not without:
+        return Onset(None, note="not known to this (binary) classifier")
+    shape = proba[[c for c in proba.columns if c in SHAPE_OUTCOMES]].to_numpy(dtype=float)
+    none = proba[without].to_numpy(dtype=float)
+    return first_onset(c0, none.max(axis=1) - shape.max(axis=1), none.sum(axis=1), "no open shape")
+
+
+def most_probable(proba: pd.DataFrame) -> np.ndarray:
+    return proba.columns.to_numpy()[np.argmax(proba.to_numpy(dtype=float), axis=1)]
+
+
+@dataclass(frozen=True)
+class SolverOnset:
+    """The solver's own answer along one sweep's primary rows (c0 in 1/nm, lengths in nm)."""
+
+    last_hill_per_nm: float | None
+    first_omega_per_nm: float | None
+    height_nm: float | None  # of the first omega
+    neck_radius_nm: float | None
+    max_psi_deg: float | None
+    last_shape_per_nm: float | None  # highest c0 with a checked shape
+    no_shape_per_nm: float | None  # first c0 without one (past it the solver finds none)
+    no_shape_reason: str = ""
+
+    def describe(self) -> str:
+        if self.first_omega_per_nm is None:
+            text = "no omega"
+            if self.last_shape_per_nm is not None:
+                text += f" (last shape, a hill, at c0 = {self.last_shape_per_nm:.5g} 1/nm)"
+        else:
+            hill = "none" if self.last_hill_per_nm is None else f"{self.last_hill_per_nm:.6g}"
+            text = (f"last hill {hill}, first omega {self.first_omega_per_nm:.6g} 1/nm: bud height "
+                    f"{self.height_nm:.1f} nm, neck radius {self.neck_radius_nm:.1f} nm, max |psi| {self.max_psi_deg:.0f} deg")
+        if self.no_shape_per_nm is not None:
+            text += f"; no shape from c0 = {self.no_shape_per_nm:.5g} 1/nm ({self.no_shape_reason})"
+        return text
+
+
+def primary_rows(records) -> pd.DataFrame:
+    """The rows that label each grid point, in c0 order (a sweep's records or a dataset's rows)."""
+    frame = records if isinstance(records, pd.DataFrame) else pd.DataFrame(list(records))
+    if "primary" in frame.columns:
+        frame = frame[frame["primary"].astype(bool)]
+    return frame.sort_values("c0_per_nm", kind="stable").reset_index(drop=True)
+
+
+def solver_onset(records) -> SolverOnset:
+    """Last hill before the first omega, the first omega's height and neck, and where shapes end."""
+    rows = primary_rows(records)
+    ok = rows["converged"].astype(bool).to_numpy()
+    label = rows["label"].astype(object).to_numpy()
+    c0 = rows["c0_per_nm"].to_numpy(dtype=float)
+    omega = np.flatnonzero(ok & (label == "omega"))
+    first = int(omega[0]) if omega.size else None
+    before = np.flatnonzero(ok[: first if first is not None else len(ok)] & (label[: first if first is not None else len(ok)] == "hill"))
+    last_hill = float(c0[before[-1]]) if before.size else None
+    shapes = np.flatnonzero(ok)
+    last_shape = float(c0[shapes[-1]]) if shapes.size else None
+    failed = np.flatnonzero(~ok)
+    no_shape = reason = None
+    if failed.size:
+        j = int(failed[0])
+        no_shape, reason = float(c0[j]), f"{rows['status'].iloc[j]}: {rows['message'].iloc[j]}"
+    if first is None:
+        return SolverOnset(last_hill, None, None, None, None, last_shape, no_shape, reason or "")
+    row = rows.iloc[first]
+    return SolverOnset(last_hill, float(c0[first]), float(row["height_nm"]), float(row["neck_radius_nm"]),
+                       float(row["max_psi_deg"]), last_shape, no_shape, reason or "")
+
+
+def refine_grid(grid: np.ndarray, low: float, high: float, points: int) -> np.ndarray:
+    """The grid up to `low`, then `points` equal steps from low to high: a sweep on it brackets an
+    onset found between two grid points more finely (continuation starts from c0 = 0 regardless)."""
+    head = grid[grid < low]
+    return np.concatenate([head, np.linspace(low, high, points + 1)])
+
+
+# --- what predict refuses ------------------------------------------------------------------------
+
+def far_outside(value: float, low: float, high: float) -> bool:
+    """More than FAR_SPANS spans outside [low, high], or for a positive range, more than FAR_FACTOR
+    below or above it (a unit slip: um for nm, 1/um for 1/nm, is a factor 1000; zero is no slip)."""
+    span = high - low
+    if span > 0 and (value < low - FAR_SPANS * span or value > high + FAR_SPANS * span):
+        return True
+    return low > 0 and value > 0 and (value < low / FAR_FACTOR or value > high * FAR_FACTOR)
+
+
+def check_ranges(values: Mapping[str, np.ndarray], ranges: Mapping[str, tuple[float, float]], flags: Mapping[str, str],
+                 model: str) -> list[str]:
+    """The refusals for values far outside a model's training ranges (empty: none)."""
+    out = []
+    for name, (lo, hi) in ranges.items():
+        if name not in values:
+            continue
+        v = np.atleast_1d(np.asarray(values[name], dtype=float))
+        bad = [x for x in v if far_outside(float(x), lo, hi)]
+        if bad:
+            out.append(f"{flags.get(name, name)} {bad[0]:g} lies far outside the range {model} was trained on "
+                       f"[{lo:g}, {hi:g}] (more than {FAR_SPANS:g} spans, or a factor {FAR_FACTOR:g}, away: a unit slip?)")
+    return out
+
+
+def check_fixed(given: Mapping[str, float], fixed: Mapping[str, float], flags: Mapping[str, str], scene: str) -> list[str]:
+    """A parameter the scene holds fixed, given at another value, is an error naming the scene's value."""
+    return [
+        f"{flags.get(name, name)} {value:g}: scene '{scene}' fixes {name} at {fixed[name]:g} (its models never saw "
+        f"another value; leave the flag out or give {fixed[name]:g})"
+        for name, value in given.items()
+        if name in fixed and not math.isclose(float(value), float(fixed[name]), rel_tol=1e-9, abs_tol=1e-15)
+    ]
+
+
+def implausible(r_nm: np.ndarray, z_nm: np.ndarray, radius_nm: float) -> str | None:
+    """Why a profile (pole to clamped edge, equally spaced in arc length) is not a plausible
+    membrane, or None. With r the patch radius (the flat membrane reaches 6 r), the rules are:
+
+    - every coordinate finite;
+    - it starts on the axis (r at the pole within 0.1 r of 0) and ends at the clamp (z within
+      0.02 x 6 r of 0, r between 4.5 r and 6.3 r: the bud takes at most the patch's area, 4 pi r^2,
+      out of the flat domain, which pulls the edge in to about 5.7 r);
+    - it does not dip far below the clamp: z >= -0.05 x 6 r;
+    - consecutive points are about equally far apart (between 1/3 and 3 times the median step),
+      as points equally spaced in arc length are: else the curve doubles back or jumps.
+
+    Every converged profile of the default run passes (benchmarks/predict.py --check-dataset).
+    """
+    r = np.asarray(r_nm, dtype=float)
+    z = np.asarray(z_nm, dtype=float)
+    edge = 6.0 * float(radius_nm)
+    if not (np.isfinite(r).all() and np.isfinite(z).all()):
+        return "non-finite coordinates"
+    if abs(r[0]) > 0.1 * radius_nm:
+        return f"does not start on the axis (r = {r[0]:.1f} nm at the pole)"
+    if not 4.5 * radius_nm <= r[-1] <= 6.3 * radius_nm:
+        return f"does not reach the clamped edge (r = {r[-1]:.1f} nm at the end; the edge lies near {edge:.0f} nm)"
+    if abs(z[-1]) > 0.02 * edge:
+        return f"does not end at the clamp (z = {z[-1]:.1f} nm at the edge)"
+    if z.min() < -0.05 * edge:
+        return f"dips far below the clamp (z down to {z.min():.1f} nm)"
+    step = np.hypot(np.diff(r), np.diff(z))
+    median = float(np.median(step))
+    if median <= 0 or step.min() < median / 3 or step.max() > 3 * median:
+        return f"points not equally spaced along the curve (steps {step.min():.1f} to {step.max():.1f} nm): it doubles back or jumps"
+    return None
+
+
+def bud_size(r_nm: np.ndarray, z_nm: np.ndarray) -> tuple[float, float | None]:
+    """(pole height, neck radius) of a profile in nm. The neck as budmap.shapes.neck_radius finds it
+    on the solution (where cos psi turns positive again), read off the profile: the first local
+    minimum of r after r starts to fall (the overhang); None for a hill (r never falls)."""
+    r = np.asarray(r_nm, dtype=float)
+    z = np.asarray(z_nm, dtype=float)
+    height = float(z[0] - z[-1])
+    falling = np.flatnonzero(np.diff(r) < 0)
+    if falling.size == 0:
+        return height, None
+    start = int(falling[0])
+    rising_again = np.flatnonzero(np.diff(r[start:]) > 0)
+    if rising_again.size == 0:
+        return height, None
+    return height, float(r[start + int(rising_again[0])])
+
+
+# --- which models to serve ------------------------------------------------------------------------
+
+SKILL_MARGIN = 0.1
+"""A classifier must beat the no-skill average precision on its test split by this much."""
+
+
+def metrics_problem(metrics: Mapping | None, classifier: bool) -> tuple[str, str] | None:
+    """("fails" or "unchecked", why) for a model against its own test metrics
+    (results/{scene}/metrics/{model}.json), or None when it passes.
+
+    A classifier fails when its test average precision is not SKILL_MARGIN above the no-skill
+    row's (it ranks omegas no better than their share). A regressor fails when its test mean
+    normalised error (the paper's) is worse than the kNN reference's on the same split (it has
+    learnt less of the shapes than averaging the 5 nearest training shapes). No metrics, or a
+    test split too small to score, leaves the model unchecked.
+    """
+    if metrics is None:
+        return "unchecked", "no metrics file"
+    test = metrics.get("test")
+    if classifier:
+        ap = (test or {}).get("average_precision")
+        no_skill = ((metrics.get("reference") or {}).get("no_skill") or {}).get("test") or {}
+        if ap is None or no_skill.get("average_precision") is None:
+            return "unchecked", "its test split cannot score it (one class or no rows)"
+        if ap < no_skill["average_precision"] + SKILL_MARGIN:
+            return "fails", (f"test average precision {ap:.3f} is not {SKILL_MARGIN:g} above no skill "
+                    f"({no_skill['average_precision']:.3f})")
+        return None
+    own = ((test or {}).get("all") or {}).get("normalised_error")
+    knn = next(iter((metrics.get("reference") or {}).values()), {}).get("test", {}).get("all", {}).get("normalised_error")
+    if own is None or knn is None:
+        return "unchecked", "its test split cannot score it"
+    if own > knn:
+        mae = test["all"].get("mae_nm")
+        return "fails", (f"test normalised error {own:.3f} (MAE {mae:.1f} nm) is worse than the kNN reference's "
+                f"{knn:.3f}: it has not learnt the shapes")
+    return None
+
+
+def classifier_score(metrics: Mapping | None) -> float:
+    """Test average precision (the ranking of 'best classifier'); -1 when unknown."""
+    ap = ((metrics or {}).get("test") or {}).get("average_precision")
+    return -1.0 if ap is None else float(ap)
