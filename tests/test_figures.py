@@ -23,7 +23,7 @@ from budmap.config import Scene  # noqa: E402
 from budmap.models.features import FeatureScaler  # noqa: E402
 from budmap.plots.common import save  # noqa: E402
 from budmap.plots.data_phase_map import plot_data_phase_map  # noqa: E402
-from budmap.plots.example_shapes import neck_index, pick_examples, plot_example_shapes  # noqa: E402
+from budmap.plots.example_shapes import NECK_RATIO, neck_index, neck_ratio, pick_examples, plot_example_shapes  # noqa: E402
 from budmap.plots.model_phase_map import plane_frame, plot_model_phase_map  # noqa: E402
 from budmap.plots.regression_errors import plot_regression_errors  # noqa: E402
 from budmap.plots.speed_accuracy import plot_speed_accuracy, read_benchmark  # noqa: E402
@@ -226,9 +226,25 @@ def test_example_shapes_render_and_mark_the_neck(frame, tmp_path):
     assert hill["label"] == "hill" and omega["label"] == "omega"
     assert hill["combo_id"] == omega["combo_id"] and hill["step"] < omega["step"]
     omegas = frame[frame["omega"].fillna(False).astype(bool)]
-    median = np.median(omegas["max_psi_deg"])
-    assert abs(omega["max_psi_deg"] - median) == np.min(np.abs(omegas["max_psi_deg"] - median))
+    ratios = [neck_ratio(r, n) for r, n in zip(omegas["r_nm"], omegas["neck_radius_nm"])]
+    assert neck_ratio(omega["r_nm"], omega["neck_radius_nm"]) <= max(NECK_RATIO, min(ratios))
     render(plot_example_shapes(frame, "pressure", list(SCENE.vary)), tmp_path, "shapes")
+
+
+def test_example_omega_has_a_neck_narrower_than_its_bud():
+    """Two omegas: a flat mesa (max |psi| 91 deg, 'neck' 0.97 of its widest radius: the median
+    angle of the two, picked before) and a bud whose neck is 0.4 of its widest radius."""
+    def omega(combo, neck, psi):
+        r = np.concatenate([np.linspace(0, 300, 20), np.linspace(295, neck, 10), np.linspace(neck + 10, 1800, 20)])
+        z = np.linspace(400, 0, 50)
+        return {"combo_id": combo, "step": 5, "c0_per_nm": 0.03, "converged": True, "omega": True, "label": "omega",
+                "max_psi_deg": psi, "neck_radius_nm": neck, "r_nm": r, "z_nm": z}
+    hill = {"combo_id": 0, "step": 4, "c0_per_nm": 0.02, "converged": True, "omega": False, "label": "hill",
+            "max_psi_deg": 60.0, "neck_radius_nm": np.nan, "r_nm": np.linspace(0, 1800, 50), "z_nm": np.linspace(100, 0, 50)}
+    frame = pd.DataFrame([hill, omega(0, 291.0, 91.0), omega(1, 120.0, 150.0), omega(2, 292.0, 91.5)])
+    assert neck_ratio(frame["r_nm"][1], 291.0) == pytest.approx(0.97)
+    _, picked = pick_examples(frame)
+    assert picked["neck_radius_nm"] == 120.0
 
 
 def test_neck_index_finds_the_narrowest_point_past_the_widest():
@@ -315,6 +331,7 @@ SMOKE_FIGURES = [
         "data_phase_map_lowest_energy",
         "example_shapes",
         "truth_slice",
+        "onset_map",
         "model_phase_map_xgb",
         "model_phase_map_nn_classifier",
         "regression_errors_paper",
@@ -381,3 +398,30 @@ def test_bad_figure_settings_stop_the_workflow_before_any_job(tmp_path):
     assert "radius_nm = 900.0 lies outside" in output
     assert "figures.at.rigidity: missing; give radius_nm and rigidity_ratio" in output
     assert not (repo / "results").exists()
+
+
+def test_onset_map_reads_the_classifiers_threshold_and_renders(frame, tmp_path):
+    """The threshold classifier's P(omega) is a steep logistic in c0 - threshold(t, r, p): its
+    onset is the synthetic threshold itself, read on the scene's c0 grid (step 0.07 / 24 = 0.0029)
+    by linear interpolation between the grid points that bracket it; the logistic changes within
+    one step, so the read-out is within half a step of it. With the boundary moved by 0.005 the
+    onsets at the combinations move by 0.005, to the same half step."""
+    from budmap.plots.onset_map import classifier_onsets_at, onset_grid, plot_onset_map
+    from budmap.scan import solver_onsets
+
+    grid = onset_grid(ThresholdClassifier("exact"), SCENE, AT["pressure_pN_per_nm2"], points=12)
+    rr, tt = np.meshgrid(grid["radius"], grid["tension"], indexing="ij")
+    truth_c0 = omega_threshold_per_nm(tt, rr, AT["pressure_pN_per_nm2"])
+    inside = truth_c0 < 0.07 - 0.003
+    step = 0.07 / 24
+    assert np.nanmax(np.abs(grid["omega"][inside] - truth_c0[inside])) < 0.5 * step
+    assert np.isnan(grid["omega"][truth_c0 > 0.07]).all()
+    assert grid["no_shape"] is None  # binary: it cannot say
+    params = ["tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
+    combos = solver_onsets(frame, params)
+    has = combos["onset_per_nm"].notna()
+    shifted = classifier_onsets_at(ThresholdClassifier("shifted", 0.005), SCENE, combos.loc[has, params])
+    exact = classifier_onsets_at(ThresholdClassifier("exact"), SCENE, combos.loc[has, params])
+    np.testing.assert_allclose((shifted - exact)[np.isfinite(shifted)], 0.005, atol=0.5 * step)
+    render(plot_onset_map(ThresholdClassifier("exact"), frame, SCENE, "pressure", AT["pressure_pN_per_nm2"], points=12),
+           tmp_path, "onset_map")

@@ -187,6 +187,15 @@ def all_classifiers(wildcards):
     ] + [f"results/{wildcards.scene}/models/{c}.meta.json" for c in CLASSIFIER_FILES]
 
 
+def onset_map_inputs(wildcards):
+    """Every classifier and its metrics: the onset map draws the one with the best test scores."""
+    scene = wildcards.scene
+    return {
+        "models": [f"results/{scene}/models/{f}" for f in CLASSIFIER_FILES.values()],
+        "metrics": [f"results/{scene}/metrics/{c}.json" for c in CLASSIFIER_FILES],
+    }
+
+
 def truth_slice_runtime(wildcards, threads):
     """Minutes: 3x the expected solve time of the slice's grid points over the workers, at least 5."""
     steps = FIGURES["truth_slice"]["tension_steps"]
@@ -198,7 +207,7 @@ def truth_slice_runtime(wildcards, threads):
 def figure_targets():
     """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
     names = [f"data_phase_map_{p}" for p in LABEL_POLICIES]
-    names += ["example_shapes", "truth_slice"]
+    names += ["example_shapes", "truth_slice", "onset_map"]
     names += [f"model_phase_map_{c}" for c in CLASSIFIER_FILES]
     names += [f"regression_errors_{v}" for v in REGRESSORS]
     targets = expand(

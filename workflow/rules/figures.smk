@@ -181,6 +181,35 @@ rule plot_model_phase_map:
         "../scripts/plot_model_phase_map.py"
 
 
+rule plot_onset_map:
+    input:
+        unpack(onset_map_inputs),
+        dataset="results/{scene}/dataset.parquet",
+    output:
+        png=report(
+            "results/{scene}/figures/onset_map.png",
+            caption="../report/onset_map.rst",
+            category="Onset maps",
+            subcategory="{scene}",
+            labels={"scene": "{scene}", "figure": "onset map"},
+        ),
+        pdf="results/{scene}/figures/onset_map.pdf",
+    log:
+        "results/{scene}/logs/plot_onset_map.log",
+    conda:
+        "../../envs/figures.yaml"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=10,
+    params:
+        scene=scene_dict,
+        fourth_value=fourth_value,
+        points=FIGURES["map_points"],
+    script:
+        "../scripts/plot_onset_map.py"
+
+
 rule plot_regression_errors:
     input:
         model="results/{scene}/models/regressor_{variant}.pt",

@@ -88,13 +88,8 @@ def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, wha
     if on.size == 0:
         return Onset(None, note=f"no {what} up to c0 = {c0[-1]:.5g} 1/nm (max P = {p.max():.3f})")
     i = int(on[0])
-    if i == 0:
-        value = float(c0[0])
-        note = f"{what} already at the grid's first c0"
-    else:
-        m0, m1 = margin[i - 1], margin[i]
-        value = float(c0[i - 1] + (c0[i] - c0[i - 1]) * (-m0) / (m1 - m0))
-        note = ""
+    value = float(crossings(c0, margin[None, :])[0])
+    note = f"{what} already at the grid's first c0" if i == 0 else ""
     sure_before = np.flatnonzero(p[:i] <= UNSURE[0])
     sure_after = np.flatnonzero(p[i:] >= UNSURE[1])
     low = float(c0[sure_before[-1]]) if sure_before.size else None
@@ -104,22 +99,51 @@ def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, wha
     return Onset(value, low, high, note)
 
 
+def crossings(c0: np.ndarray, margin: np.ndarray) -> np.ndarray:
+    """For each row of margin (n, len(c0)): the c0 where it first turns >= 0, linearly
+    interpolated from the grid point before (c0[0] if it starts there; NaN if never)."""
+    c0 = np.asarray(c0, dtype=float)
+    margin = np.atleast_2d(np.asarray(margin, dtype=float))
+    on = margin >= 0
+    i = np.argmax(on, axis=1)
+    out = np.full(len(margin), np.nan)
+    rows = np.flatnonzero(on.any(axis=1))
+    at_start = rows[i[rows] == 0]
+    out[at_start] = c0[0]
+    inner = rows[i[rows] > 0]
+    j = i[inner]
+    m0, m1 = margin[inner, j - 1], margin[inner, j]
+    out[inner] = c0[j - 1] + (c0[j] - c0[j - 1]) * (-m0) / (m1 - m0)
+    return out
+
+
+def omega_margin(proba: pd.DataFrame) -> np.ndarray:
+    """P(omega) minus the largest other outcome's probability: >= 0 where omega is the most probable."""
+    return proba["omega"].to_numpy(dtype=float) - proba.drop(columns=["omega"]).to_numpy(dtype=float).max(axis=1)
+
+
+def no_shape_margin(proba: pd.DataFrame) -> np.ndarray | None:
+    """The largest no-shape outcome's probability minus the largest shape outcome's (None: binary)."""
+    without = [c for c in proba.columns if c not in SHAPE_OUTCOMES]
+    if not without:
+        return None
+    shape = proba[[c for c in proba.columns if c in SHAPE_OUTCOMES]].to_numpy(dtype=float)
+    return proba[without].to_numpy(dtype=float).max(axis=1) - shape.max(axis=1)
+
+
 def classifier_onset(c0, proba: pd.DataFrame) -> Onset:
     """Omega onset from one classifier's outcome probabilities (budmap.models.io.outcome_probabilities)."""
-    omega = proba["omega"].to_numpy(dtype=float)
-    others = proba.drop(columns=["omega"]).to_numpy(dtype=float)
-    return first_onset(c0, omega - others.max(axis=1), omega, "omega")
+    return first_onset(c0, omega_margin(proba), proba["omega"].to_numpy(dtype=float), "omega")
 
 
 def no_shape_onset(c0, proba: pd.DataFrame) -> Onset:
     """Where outcomes without an open shape (closed neck, no equilibrium: past a snap-through or
     the Laplace bound) become the most probable; a binary classifier does not know them."""
-    without = [c for c in proba.columns if c not in SHAPE_OUTCOMES]
-    if not without:
+    margin = no_shape_margin(proba)
+    if margin is None:
         return Onset(None, note="not known to this (binary) classifier")
-    shape = proba[[c for c in proba.columns if c in SHAPE_OUTCOMES]].to_numpy(dtype=float)
-    none = proba[without].to_numpy(dtype=float)
-    return first_onset(c0, none.max(axis=1) - shape.max(axis=1), none.sum(axis=1), "no open shape")
+    none = proba[[c for c in proba.columns if c not in SHAPE_OUTCOMES]].to_numpy(dtype=float)
+    return first_onset(c0, margin, none.sum(axis=1), "no open shape")
 
 
 def most_probable(proba: pd.DataFrame) -> np.ndarray:
@@ -322,3 +346,20 @@ def classifier_score(metrics: Mapping | None) -> float:
     """Test average precision (the ranking of 'best classifier'); -1 when unknown."""
     ap = ((metrics or {}).get("test") or {}).get("average_precision")
     return -1.0 if ap is None else float(ap)
+
+
+def solver_onsets(dataset: pd.DataFrame, parameters) -> pd.DataFrame:
+    """One row per combination of a dataset: its parameters and the solver's onset
+    (last_hill_per_nm, first_omega_per_nm, onset_per_nm = their midpoint, or the first omega
+    without a hill before it; last_shape_per_nm; no_shape_per_nm)."""
+    out = []
+    for combo, rows in dataset.groupby("combo_id", sort=True):
+        got = solver_onset(rows)
+        first, hill = got.first_omega_per_nm, got.last_hill_per_nm
+        onset = np.nan if first is None else (first if hill is None else 0.5 * (first + hill))
+        out.append({"combo_id": combo, **{p: float(rows[p].iloc[0]) for p in parameters},
+                    "last_hill_per_nm": np.nan if hill is None else hill,
+                    "first_omega_per_nm": np.nan if first is None else first, "onset_per_nm": onset,
+                    "last_shape_per_nm": np.nan if got.last_shape_per_nm is None else got.last_shape_per_nm,
+                    "no_shape_per_nm": np.nan if got.no_shape_per_nm is None else got.no_shape_per_nm})
+    return pd.DataFrame(out)

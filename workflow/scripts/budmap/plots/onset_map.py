@@ -1,0 +1,130 @@
+"""Where does the bud start? The omega onset c0 (and where no open shape remains) over tension x
+radius, from the best classifier, with the solver's own onsets on the scene's combinations."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.colors import TwoSlopeNorm
+
+from budmap import scan
+from budmap.config import Scene
+from budmap.models.io import outcome_probabilities
+from budmap.plots.common import axis_label, format_value, fourth_parameter, note, scene_point, value_range
+
+RADIUS_LABEL = r"microparticle radius $r$ (nm): flat patch radius $2r$, domain radius $6r$"
+
+
+def onset_grid(classifier, scene: Scene, fourth_value: float | None, points: int) -> dict:
+    """The classifier's onsets on a points x points grid over tension x radius (scene ranges),
+    each read along the scene's c0 grid (budmap.scan.crossings): {tension, radius, omega,
+    no_shape (None for a binary classifier)}, arrays (radius, tension), NaN where none."""
+    fourth = fourth_parameter(scene)
+    c0 = scene.c0_per_nm.grid()
+    tension = np.linspace(*value_range(scene, "tension_pN_per_nm"), points)
+    radius = np.linspace(*value_range(scene, "radius_nm"), points)
+    rr, tt, cc = np.meshgrid(radius, tension, c0, indexing="ij")  # (radius, tension, c0)
+    base = scene_point(scene)
+    if fourth is not None:
+        if fourth_value is None:
+            raise ValueError(f"scene varies {fourth}: a value for it is needed")
+        base[fourth] = float(fourth_value)
+    frame = pd.DataFrame({name: np.full(rr.size, value) for name, value in base.items()})
+    frame["radius_nm"], frame["tension_pN_per_nm"], frame["c0_per_nm"] = rr.ravel(), tt.ravel(), cc.ravel()
+    proba = outcome_probabilities(classifier, frame)
+    shape = (points * points, len(c0))
+    omega = scan.crossings(c0, scan.omega_margin(proba).reshape(shape)).reshape(points, points)
+    margin = scan.no_shape_margin(proba)
+    gone = None if margin is None else scan.crossings(c0, margin.reshape(shape)).reshape(points, points)
+    return {"tension": tension, "radius": radius, "omega": omega, "no_shape": gone}
+
+
+def classifier_onsets_at(classifier, scene: Scene, combos: pd.DataFrame) -> np.ndarray:
+    """The classifier's omega onset at each combination's own parameters (NaN where none)."""
+    c0 = scene.c0_per_nm.grid()
+    rows = combos.loc[combos.index.repeat(len(c0))].reset_index(drop=True)
+    rows["c0_per_nm"] = np.tile(c0, len(combos))
+    for name, value in scene.fixed.items():
+        rows[name] = value
+    margin = scan.omega_margin(outcome_probabilities(classifier, rows)).reshape(len(combos), len(c0))
+    return scan.crossings(c0, margin)
+
+
+def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: str, fourth_value: float | None,
+                   points: int = 40):
+    """A: the omega onset c0 (filled contours) with the solver's onset on each combination as a
+    point coloured by the classifier's error there. B: the c0 past which no open shape remains,
+    from the classifier where it knows the outcomes without a shape, with the solver's own (the
+    first grid point without a shape) as points."""
+    fourth = fourth_parameter(scene)
+    grid = onset_grid(classifier, scene, fourth_value, points)
+    c_lo, c_hi = value_range(scene, "c0_per_nm")
+    levels = np.linspace(c_lo, c_hi, 15)
+    params = ["tension_pN_per_nm", "radius_nm", *([fourth] if fourth else [])]
+    solver = scan.solver_onsets(dataset, params)
+    fig, axes = plt.subplots(1, 2, figsize=(15, 6.5), layout="constrained")
+    where = format_value(fourth, fourth_value) if fourth else "no fourth parameter"
+
+    ax = axes[0]
+    filled = ax.contourf(grid["tension"], grid["radius"], grid["omega"], levels=levels, cmap="viridis", extend="neither")
+    if np.isnan(grid["omega"]).any():
+        ax.contourf(grid["tension"], grid["radius"], np.isnan(grid["omega"]).astype(float), levels=[0.5, 1.5],
+                    colors="none", hatches=["xx"])
+        ax.fill([], [], facecolor="none", hatch="xx", edgecolor="k", label=f"no omega up to c0 = {c_hi:g} 1/nm")
+    fig.colorbar(filled, ax=ax, label=r"omega onset $c_0$ (1/nm), " + classifier.name)
+    has = solver["onset_per_nm"].notna().to_numpy()
+    if has.any():
+        predicted = classifier_onsets_at(classifier, scene, solver.loc[has, params])
+        error = predicted - solver.loc[has, "onset_per_nm"].to_numpy()
+        found = np.isfinite(error)
+        step = (c_hi - c_lo) / max(scene.c0_per_nm.steps - 1, 1)
+        bound = max(float(np.nanmax(np.abs(error))) if found.any() else step, step)
+        sc = ax.scatter(solver.loc[has, "tension_pN_per_nm"][found], solver.loc[has, "radius_nm"][found], c=error[found],
+                        cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -bound, bound), s=22, edgecolors="k", linewidths=0.4,
+                        label=f"solver's onset ({found.sum()} combinations), colour: {classifier.name} - solver")
+        if (~found).any():
+            ax.scatter(solver.loc[has, "tension_pN_per_nm"][~found], solver.loc[has, "radius_nm"][~found], marker="x",
+                       color="m", s=22, label=f"solver has an omega, {classifier.name} none ({(~found).sum()})")
+        fig.colorbar(sc, ax=ax, label=r"onset error, classifier - solver (1/nm); "
+                     f"one c0 step = {step:.2g}")
+        inside = np.abs(error[found]) <= step
+        ax.set_title(f"A) omega onset at {where}; solver points at their own parameters:\n"
+                     f"{inside.sum()} of {found.sum()} within one c0 step ({step:.3g} 1/nm)", fontsize=10)
+    else:
+        ax.set_title(f"A) omega onset at {where} (the solver found no omega on any combination)", fontsize=10)
+    none = ~has
+    if none.any():
+        ax.scatter(solver.loc[none, "tension_pN_per_nm"], solver.loc[none, "radius_nm"], marker="o", facecolors="none",
+                   edgecolors="0.4", s=18, label=f"solver: no omega on the grid ({none.sum()})")
+
+    ax = axes[1]
+    if grid["no_shape"] is not None:
+        filled = ax.contourf(grid["tension"], grid["radius"], grid["no_shape"], levels=levels, cmap="magma")
+        fig.colorbar(filled, ax=ax, label=r"no open shape from $c_0$ (1/nm), " + classifier.name)
+        ax.set_title(f"B) c0 past which no open shape remains (snap-through, Laplace bound), {classifier.name}", fontsize=10)
+    else:
+        ax.set_title(f"B) where the solver's shapes end (first c0 without one); {classifier.name} is binary and "
+                     "cannot say", fontsize=10)
+    ends = solver["no_shape_per_nm"].notna().to_numpy()
+    if ends.any():
+        sc = ax.scatter(solver.loc[ends, "tension_pN_per_nm"], solver.loc[ends, "radius_nm"], c=solver.loc[ends, "no_shape_per_nm"],
+                        cmap="magma", vmin=c_lo, vmax=c_hi, s=22, edgecolors="k", linewidths=0.4,
+                        label=f"solver: no shape from this c0 ({ends.sum()} combinations)")
+        if grid["no_shape"] is None:
+            fig.colorbar(sc, ax=ax, label=r"solver: first $c_0$ without a shape (1/nm)")
+    if (~ends).any():
+        ax.scatter(solver.loc[~ends, "tension_pN_per_nm"], solver.loc[~ends, "radius_nm"], marker="o", facecolors="none",
+                   edgecolors="0.4", s=18, label=f"solver: a shape at every c0 ({(~ends).sum()})")
+    if grid["no_shape"] is None and not ends.any():
+        note(ax, "B) the classifier is binary and the solver found a shape everywhere")
+    for ax in axes:
+        ax.set_xlabel(axis_label("tension_pN_per_nm"))
+        ax.set_ylabel(RADIUS_LABEL)
+        ax.set_xlim(grid["tension"][0], grid["tension"][-1])
+        ax.set_ylim(grid["radius"][0], grid["radius"][-1])
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+    fig.suptitle(f"Where does the bud start? Scene '{scene_name}', classifier '{classifier.name}' (best test average "
+                 f"precision), the c0 grid {c_lo:g}..{c_hi:g} 1/nm in {scene.c0_per_nm.steps} steps")
+    return fig
