@@ -102,7 +102,11 @@ training:
     #   of every sweep in the data). nn_classifier: early stopping on validation loss, since AUPRC
     #   saturates near 1 on a small validation split and then stops at an arbitrary epoch.
     # regressors.scaled: r, z over the radius and standardised (shapes scale with the patch),
-    #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison.
+    #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison, on the
+    #   same standardised targets: on raw nm (the paper's; r up to 6 r = 3000 nm dominates the
+    #   loss) this short schedule collapsed on the rigidity scene (test normalised error 0.57) and
+    #   on 200 pressure combinations scored 0.187 against 0.038 standardised and 0.107 for 5
+    #   nearest neighbours (benchmarks/regressor_paper.py, docs/predict.md).
     default:
       runtime_minutes: 20
       xgb:
@@ -140,7 +144,7 @@ training:
           patience: 60
           schedule: onecycle
           loss: mae
-          target: nm
+          target: radius_standardised
           clamp_r_nonnegative: false
         scaled:
           layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dense: 128}]

@@ -16,7 +16,7 @@ from budmap.config import Scene  # noqa: E402
 AXIS_LABELS = {
     "c0_per_nm": r"preferred curvature $c_0$ (1/nm)",
     "tension_pN_per_nm": r"tension $\lambda$ (pN/nm)",
-    "radius_nm": r"patch radius $r$ (nm)",
+    "radius_nm": r"microparticle radius $r$ (nm; flat patch radius $2r$, domain $6r$)",
     "pressure_pN_per_nm2": r"pressure $p$ (pN/nm$^2$)",
     "rigidity_ratio": r"rigidity ratio $\delta$ (patch / membrane)",
     "kappa_pN_nm": r"bending rigidity $\kappa$ (pN nm)",

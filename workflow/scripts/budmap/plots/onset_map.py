@@ -13,8 +13,6 @@ from budmap.config import Scene
 from budmap.models.io import outcome_probabilities
 from budmap.plots.common import axis_label, format_value, fourth_parameter, note, scene_point, value_range
 
-RADIUS_LABEL = r"microparticle radius $r$ (nm): flat patch radius $2r$, domain radius $6r$"
-
 
 def onset_grid(classifier, scene: Scene, fourth_value: float | None, points: int) -> dict:
     """The classifier's onsets on a points x points grid over tension x radius (scene ranges),
@@ -120,7 +118,7 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         note(ax, "B) the classifier is binary and the solver found a shape everywhere")
     for ax in axes:
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
-        ax.set_ylabel(RADIUS_LABEL)
+        ax.set_ylabel(axis_label("radius_nm"))
         ax.set_xlim(grid["tension"][0], grid["tension"][-1])
         ax.set_ylim(grid["radius"][0], grid["radius"][-1])
         if ax.get_legend_handles_labels()[0]:
