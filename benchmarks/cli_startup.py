@@ -20,6 +20,7 @@ import sys
 import time
 
 COMMANDS = {
+    "python -c pass (the interpreter alone)": [sys.executable, "-c", "pass"],
     "budmap --help": [sys.executable, "-m", "budmap.cli", "--help"],
     "budmap sweep --help": [sys.executable, "-m", "budmap.cli", "sweep", "--help"],
     "budmap predict --help": [sys.executable, "-m", "budmap.cli", "predict", "--help"],

@@ -90,6 +90,12 @@ def main() -> None:
     truth = 0.5 * (args.reference_hill + args.reference_omega)
     print(f"reference (solver, fine grid): last hill {args.reference_hill}, first omega {args.reference_omega}; "
           f"onset {truth:.6f} 1/nm; grid {args.grid}, step {step:.3g}")
+    # the imports predict cannot avoid (its models are pandas, torch and xgboost, which loads
+    # scikit-learn and scipy.stats), timed the same way: on a loaded machine compare against this
+    imports = [sys.executable, "-c", "import pandas, torch, xgboost"]
+    runs = [timed(imports) for _ in range(args.repeat)]
+    print(f"\nimports only (python -c 'import pandas, torch, xgboost'): median wall {statistics.median(r[0] for r in runs):.2f} s, "
+          f"CPU {statistics.median(r[1] for r in runs):.2f} s")
     for label, cmd in (("models only", base), ("--verify", [*base, "--verify"])):
         runs = [timed(cmd) for _ in range(args.repeat)]
         wall = statistics.median(r[0] for r in runs)

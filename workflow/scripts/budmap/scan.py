@@ -24,7 +24,8 @@ import numpy as np
 import pandas as pd
 
 SHAPE_OUTCOMES = frozenset({"hill", "omega"})
-"""Outcomes with an open membrane shape (budmap.models.io.SHAPE_OUTCOMES says the same)."""
+"""Outcomes with an open membrane shape (CONTRACTS: of "hill", "omega", "closed_neck",
+"no_equilibrium", "unresolved"): a profile is predicted only there."""
 UNSURE = (0.1, 0.9)
 """Probabilities between these are 'unsure': they bound an onset's uncertainty."""
 FAR_SPANS = 2.0

@@ -187,9 +187,8 @@ def load_regressor(path: str | Path) -> TorchRegressor:
 
 
 BINARY_CLASSES = ("hill", "omega")
-"""The outcomes of a binary (omega or not) classifier, in column order."""
-SHAPE_OUTCOMES = frozenset({"hill", "omega"})
-"""Outcomes that have an open membrane shape: a profile is drawn (predicted) only there."""
+"""The outcomes of a binary (omega or not) classifier, in column order (those with a shape:
+budmap.scan.SHAPE_OUTCOMES)."""
 
 
 def outcome_probabilities(model, frame: pd.DataFrame) -> pd.DataFrame:
@@ -206,4 +205,4 @@ def outcome_probabilities(model, frame: pd.DataFrame) -> pd.DataFrame:
             raise ValueError(f"{model.name}: predict_outcome_proba gave shape {proba.shape}, expected {(len(frame), len(classes))}")
         return pd.DataFrame(proba, columns=list(classes), index=frame.index)
     p = np.asarray(model.predict_proba(frame), dtype=float)
-    return pd.DataFrame({"hill": 1.0 - p, "omega": p}, index=frame.index)
+    return pd.DataFrame(dict(zip(BINARY_CLASSES, (1.0 - p, p))), index=frame.index)

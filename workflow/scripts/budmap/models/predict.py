@@ -28,6 +28,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from budmap.presets import DEFAULT_PRESET, PRESETS
+
 FLAGS = {
     "radius_nm": ("--radius-nm", "microparticle (patch) radius r in nm: patch area 4 pi r^2, a flat patch of radius 2r, "
                   "the clamped domain's radius 6r"),
@@ -59,7 +61,8 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--out", type=Path, default=None, help="CSV for the predicted (and, with --verify, solved) profiles")
     parser.add_argument("--probabilities-out", type=Path, default=None, help="CSV: each classifier's outcome probabilities per c0")
     parser.add_argument("--verify", action="store_true", help="also sweep the solver over the grid (fold passing) and report its onset")
-    parser.add_argument("--preset", default="balanced", help="solver preset for --verify (default balanced)")
+    parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
+                        help=f"solver preset for --verify (default {DEFAULT_PRESET})")
     parser.add_argument("--refine", type=int, default=10,
                         help="with --verify: steps of a second sweep between the solver's last hill and first omega (0: none; default 10)")
     parser.add_argument("--extrapolate", action="store_true", help="predict even far outside the models' training ranges")
