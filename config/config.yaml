@@ -104,9 +104,10 @@ training:
     # regressors.scaled: r, z over the radius and standardised (shapes scale with the patch),
     #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison, on the
     #   same standardised targets: on raw nm (the paper's; r up to 6 r = 3000 nm dominates the
-    #   loss) this short schedule collapsed on the rigidity scene (test normalised error 0.57) and
-    #   on 200 pressure combinations scored 0.187 against 0.038 standardised and 0.107 for 5
-    #   nearest neighbours (benchmarks/regressor_paper.py, docs/predict.md).
+    #   loss) this short schedule collapses to nearly one pole height (rigidity, 60 combinations:
+    #   test normalised error 0.353, predicted pole heights vary 13 nm where the true vary 49;
+    #   standardised 0.074 and 49 nm; pressure, 200 combinations: 0.187 against 0.038;
+    #   benchmarks/regressor_paper.py, docs/predict.md).
     default:
       runtime_minutes: 20
       xgb:
