@@ -102,7 +102,12 @@ training:
     #   of every sweep in the data). nn_classifier: early stopping on validation loss, since AUPRC
     #   saturates near 1 on a small validation split and then stops at an arbitrary epoch.
     # regressors.scaled: r, z over the radius and standardised (shapes scale with the patch),
-    #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison.
+    #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison, on the
+    #   same standardised targets: on raw nm (the paper's; r up to 6 r = 3000 nm dominates the
+    #   loss) this short schedule collapses to nearly one pole height (rigidity, 60 combinations:
+    #   test normalised error 0.353, predicted pole heights vary 13 nm where the true vary 49;
+    #   standardised 0.074 and 49 nm; pressure, 200 combinations: 0.187 against 0.038;
+    #   benchmarks/regressor_paper.py, docs/predict.md).
     default:
       runtime_minutes: 20
       xgb:
@@ -140,7 +145,7 @@ training:
           patience: 60
           schedule: onecycle
           loss: mae
-          target: nm
+          target: radius_standardised
           clamp_r_nonnegative: false
         scaled:
           layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dense: 128}]
