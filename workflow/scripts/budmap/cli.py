@@ -1,4 +1,4 @@
-"""The budmap command line: `budmap sweep` (one combination over a c0 grid) and `budmap predict`."""
+"""The budmap command line: `budmap sweep` (one combination over a c0 grid), `budmap predict` and `budmap infer`."""
 
 from __future__ import annotations
 
@@ -90,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_predict_parser(sub)
+    from .inverse_cli import add_infer_parser  # imports nothing heavy; its handler does
+
+    add_infer_parser(sub)
     return parser
 
 

@@ -1,0 +1,695 @@
+"""Shape to parameters: every parameter set of a scene whose solver shape reproduces an observed
+profile within its noise (`budmap infer`).
+
+The statistic: with independent noise of standard deviation sigma on r and z, the distance of an
+observed point to the true contour is (for a contour that is straight on the scale of sigma) the
+normal component of that noise, N(0, sigma^2). So chi2 = sum_i d_i^2 / sigma^2, d_i the distance
+from observed point i to the model contour (budmap.contour), follows chi-square with n degrees of
+freedom at the true parameters (n - 1 with a fitted vertical offset), and a parameter set is
+*consistent* when chi2 <= the 95% quantile of that distribution: the true one passes with
+probability 0.95 (a bit more, as curvature and cropping only shorten distances).
+
+How the set is found (the surrogate proposes, the solver decides):
+1. proposals: the scaled shape regressor on a scrambled Sobol sample of the scene's box (c0
+   always free), ranked by the same distance; a second sample zooms in on the best ones;
+2. seeds: the best few proposals with distinct (tension, radius, fourth parameter) are solved by
+   budmap.folds.trace_branches over the scene's c0 grid, which gives every branch's shapes
+   (the U and omega that coexist between two folds included); each is scored;
+3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
+   signed distances from the best solved shapes, every evaluation a solve warm-started from the
+   nearest solved shape of the same branch (rescaled to the new radius);
+4. the set: from each consistent optimum, the linearised region chi2 <= threshold is walked along
+   the directions of its extreme points in each parameter (rays solved until they leave it or
+   the box, the boundary bisected) and sampled inside; every point is solved and checked.
+Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
+success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
+solves, not time, so the same input gives the same answer on any machine.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+from scipy.optimize import least_squares
+from scipy.stats import qmc
+
+from .contour import Contour, fit_offset, polyline_distances_batch
+from .helfrich import LAM, PSI, H, L, X, Y, Problem
+from .params import R0_NM, MembraneParams
+from .presets import SolverPreset, get_preset
+from .shapes import dense_samples, label_of
+from .solve import ShapeResult, cpu_deadline, solve_shape
+
+REQUIRED_COLUMNS = ("r_nm", "z_nm")
+MIN_POINTS = 10
+REGRESSOR_FILE = "regressor_scaled.pt"
+CONFIDENCE = 0.95
+LAPLACE_SLACK = 1.35
+"""Proposals with pressure above this times 2 tension / radius are dropped: the largest ratio at
+which the solver found any shape on the paper's combinations is 1.31 (README, Laplace bound)."""
+MAX_JUMP_FRACTION = 0.4
+"""A step between consecutive observed points longer than this fraction of the profile's extent
+means the points are not in order along the contour."""
+
+
+class ProfileError(ValueError):
+    """The observed profile cannot be used; the message names the problem."""
+
+
+# --------------------------------------------------------------------------- input checks
+
+
+@dataclass(frozen=True)
+class Observation:
+    r_nm: np.ndarray
+    z_nm: np.ndarray
+    sigma_nm: float
+
+    @property
+    def n(self) -> int:
+        return int(self.r_nm.size)
+
+
+def read_profile(path: str | Path) -> pd.DataFrame:
+    path = Path(path)
+    if not path.is_file():
+        raise ProfileError(f"profile {path}: file not found")
+    try:
+        return pd.read_csv(path, comment="#")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ProfileError(f"profile {path}: not a readable CSV ({exc})") from None
+
+
+def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") -> Observation:
+    """The observed points, or ProfileError naming what is wrong (before any solve)."""
+    if not (isinstance(sigma_nm, (int, float)) and math.isfinite(sigma_nm) and sigma_nm > 0):
+        raise ProfileError(f"--sigma-nm must be a finite number > 0, got {sigma_nm!r}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
+    if missing:
+        raise ProfileError(f"{where}: missing column(s) {missing}; needs r_nm, z_nm (has {list(frame.columns)})")
+    values = {}
+    for c in REQUIRED_COLUMNS:
+        v = pd.to_numeric(frame[c], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ProfileError(f"{where}: column {c} has {bad.size} NaN, inf or non-numeric value(s) "
+                               f"(first at row {bad[0]}: {frame[c].iloc[bad[0]]!r})")
+        values[c] = v
+    r, z = values["r_nm"], values["z_nm"]
+    if r.size < MIN_POINTS:
+        raise ProfileError(f"{where}: {r.size} point(s); at least {MIN_POINTS} are needed")
+    neg = np.flatnonzero(r < 0)
+    if neg.size:
+        raise ProfileError(f"{where}: r_nm must be >= 0 (distance from the axis); {neg.size} negative value(s), "
+                           f"first at row {neg[0]}: {r[neg[0]]!r}")
+    if np.max(r) < 1.0:
+        raise ProfileError(f"{where}: every r_nm is below 1 (max {np.max(r):.3g}): is it in micrometres? "
+                           "give nanometres")
+    if not r[0] < r[-1]:
+        raise ProfileError(f"{where}: points are not ordered from the pole outwards: the first r_nm "
+                           f"({r[0]:.4g}) is not below the last ({r[-1]:.4g})")
+    extent = float(np.hypot(np.ptp(r), np.ptp(z)))
+    jumps = np.hypot(np.diff(r), np.diff(z))
+    worst = int(np.argmax(jumps))
+    if jumps[worst] > MAX_JUMP_FRACTION * extent:
+        raise ProfileError(f"{where}: points are not ordered along the contour from the pole outwards: rows "
+                           f"{worst} and {worst + 1} are {jumps[worst]:.4g} nm apart, more than "
+                           f"{MAX_JUMP_FRACTION:g} of the profile's extent ({extent:.4g} nm)")
+    return Observation(r, z, float(sigma_nm))
+
+
+# --------------------------------------------------------------------------- the scene
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """The scene's free parameters (c0 first) with their ranges, and the fixed ones."""
+
+    scene: str
+    names: tuple[str, ...]
+    low: np.ndarray
+    high: np.ndarray
+    fixed: dict[str, float]
+    c0_grid: np.ndarray  # the scene's c0 grid: the traces run on it
+
+    def to_params(self, u: np.ndarray) -> dict[str, float]:
+        theta = self.low + np.clip(u, 0.0, 1.0) * (self.high - self.low)
+        return {n: float(v) for n, v in zip(self.names, theta)}
+
+    def to_unit(self, theta: dict[str, float]) -> np.ndarray:
+        return np.array([(theta[n] - lo) / (hi - lo) for n, lo, hi in zip(self.names, self.low, self.high)])
+
+    def membrane(self, u: np.ndarray) -> MembraneParams:
+        return MembraneParams(**(self.fixed | self.to_params(u)))
+
+    def ranges(self) -> dict[str, list[float]]:
+        return {n: [float(lo), float(hi)] for n, lo, hi in zip(self.names, self.low, self.high)}
+
+
+def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
+    """The scene of a models dir and its regressor's path, or ProfileError naming what is missing.
+
+    The free parameters are the regressor sidecar's features; their ranges, the fixed values and
+    the c0 grid come from the sidecar's `scene` entry when it has one, else from the provenance
+    of the dataset the models were trained on (results/{scene}/dataset.parquet, beside models/).
+    """
+    models_dir = Path(models_dir)
+    if not models_dir.is_dir():
+        raise ProfileError(f"--models-dir {models_dir}: not a directory")
+    reg = models_dir / REGRESSOR_FILE
+    side = reg.with_name(reg.stem + ".meta.json")
+    missing = [p.name for p in (reg, side) if not p.is_file()]
+    if missing:
+        raise ProfileError(f"--models-dir {models_dir}: missing {missing} (the scaled shape regressor proposes "
+                           "candidates; train it with the workflow's train_regressor rule)")
+    meta = json.loads(side.read_text())
+    features = list(meta.get("features", []))
+    if not features or features[0] != "c0_per_nm":
+        raise ProfileError(f"{side}: features {features} do not start with c0_per_nm")
+    scene = meta.get("scene")
+    if scene is None:
+        dataset = models_dir.parent / "dataset.parquet"
+        if not dataset.is_file():
+            raise ProfileError(f"--models-dir {models_dir}: the sidecar {side.name} names no scene and there is no "
+                               f"dataset at {dataset} to read the scene's ranges and fixed parameters from")
+        from .dataset import read_provenance
+
+        scene = read_provenance(dataset)["scene"]
+    vary = scene["vary"]
+    absent = [f for f in features[1:] if f not in vary]
+    if absent:
+        raise ProfileError(f"{side}: features {absent} are not varied by scene {scene.get('name')!r} ({list(vary)})")
+    c0 = scene["c0_per_nm"]
+    low = np.array([c0["min"]] + [vary[f]["min"] for f in features[1:]], float)
+    high = np.array([c0["max"]] + [vary[f]["max"] for f in features[1:]], float)
+    grid = np.linspace(c0["min"], c0["max"], int(c0["steps"]))
+    return SearchSpace(scene.get("name", models_dir.parent.name), tuple(features), low, high,
+                       {k: float(v) for k, v in scene["fixed"].items()}, grid), reg
+
+
+# --------------------------------------------------------------------------- solved shapes
+
+
+@dataclass
+class Solved:
+    """A checked solver shape at parameters u (unit box) and its misfit to the observation."""
+
+    u: np.ndarray
+    params: MembraneParams
+    result: ShapeResult
+    branch: int  # the branch of the seed trace its warm starts descend from (see Search.locate_branch)
+    family: int  # 100 x the seed's index + the branch it descends from: warm starts stay on one branch
+    source: str
+    chi2: float = math.nan
+    rms_nm: float = math.nan
+    offset_nm: float = 0.0
+    label: str = ""
+    signed: np.ndarray | None = None
+    r_nm: np.ndarray | None = None
+    z_nm: np.ndarray | None = None
+
+
+def contour_nm(params: MembraneParams, res: ShapeResult, preset: SolverPreset) -> tuple[np.ndarray, np.ndarray, float]:
+    """The shape's contour in nm (z from the flat membrane at the clamped edge), densely sampled,
+    and its largest tangent angle (deg)."""
+    prob = Problem(params.dimensionless(), eps=preset.eps)
+    _, u = dense_samples(prob, res.sol, res.a)
+    return u[X] * R0_NM, (u[Y] - u[Y, -1]) * R0_NM, float(np.degrees(np.max(np.abs(u[PSI]))))
+
+
+@dataclass
+class Budget:
+    """Counts, not seconds: the same input does the same work on any machine."""
+
+    proposals: int = 2**12
+    zoom: int = 2**10  # per zoom round: half-widths 0.1 and 0.03 of the box round the best 8
+    screen_points: int = 60  # observed points the surrogate's proposals are ranked on
+    seeds: int = 3
+    refine_evals: int = 50
+    walk_solves: int = 10  # per parameter and direction
+    samples: int = 20
+
+
+class Search:
+    def __init__(self, obs: Observation, space: SearchSpace, preset: str | SolverPreset = "balanced",
+                 fit_offset: bool = False, budget: Budget | None = None, seed: int = 0):
+        self.obs = obs
+        self.space = space
+        self.preset = get_preset(preset)
+        self.fit_offset = fit_offset
+        self.budget = budget or Budget()
+        self.seed = seed
+        self.dof = obs.n - (1 if fit_offset else 0)
+        self.threshold = float(stats.chi2.ppf(CONFIDENCE, self.dof))
+        self.solved: list[Solved] = []
+        self.n_solves = 0
+        self.n_failed = 0
+        self.n_traces = 0
+        self.seconds_traces = 0.0
+        self.branch_info: dict | None = None
+        self.phase_seconds: dict[str, float] = {}
+
+    # ---- scoring
+    def score(self, s: Solved) -> Solved:
+        r, z, max_psi = contour_nm(s.params, s.result, self.preset)
+        contour = Contour(r, z)
+        if self.fit_offset:
+            dz, near = fit_offset(contour, self.obs.r_nm, self.obs.z_nm)
+        else:
+            dz, near = 0.0, contour.nearest(self.obs.r_nm, self.obs.z_nm)
+        s.offset_nm = float(dz)
+        s.signed = near.signed_nm / self.obs.sigma_nm
+        s.chi2 = float(np.sum(s.signed**2))
+        s.rms_nm = float(np.sqrt(np.mean(near.distance_nm**2)))
+        s.label = label_of(max_psi)
+        s.r_nm, s.z_nm = r, z
+        self.solved.append(s)
+        return s
+
+    @property
+    def consistent(self) -> list[Solved]:
+        return [s for s in self.solved if s.chi2 <= self.threshold]
+
+    def best(self) -> Solved | None:
+        return min(self.solved, key=lambda s: s.chi2) if self.solved else None
+
+    # ---- proposals
+    def propose(self, regressor) -> pd.DataFrame:
+        """Surrogate screen of the box, then a zoom round the best proposals; ranked by misfit."""
+        sp, d = self.space, len(self.space.names)
+        rng = np.random.default_rng(self.seed)
+        u = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.proposals)
+        table = self._screen(regressor, u)
+        for half in (0.1, 0.03):
+            top = table.nsmallest(8, "screen")[list(sp.names)].to_numpy()
+            top_u = (top - sp.low) / (sp.high - sp.low)
+            z = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.zoom)
+            zoom_u = np.clip(top_u[np.arange(len(z)) % len(top_u)] + 2.0 * half * (z - 0.5), 0.0, 1.0)
+            table = pd.concat([table, self._screen(regressor, zoom_u)], ignore_index=True)
+        return table.sort_values("screen", kind="stable").reset_index(drop=True)
+
+    def _screen(self, regressor, u: np.ndarray) -> pd.DataFrame:
+        import warnings
+
+        sp = self.space
+        theta = sp.low + u * (sp.high - sp.low)
+        frame = pd.DataFrame(theta, columns=list(sp.names))
+        if "pressure_pN_per_nm2" in frame:
+            full = frame.assign(**{k: v for k, v in sp.fixed.items() if k not in frame})
+            bound = 2.0 * full["tension_pN_per_nm"] / full["radius_nm"]
+            keep = (full["pressure_pN_per_nm2"] <= LAPLACE_SLACK * bound).to_numpy()
+            frame, u = frame[keep].reset_index(drop=True), u[keep]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the scene's box may reach a little past the train split's
+            r, z = regressor.predict_profiles(frame)
+        pick = np.unique(np.linspace(0, self.obs.n - 1, min(self.obs.n, self.budget.screen_points)).round().astype(int))
+        ro, zo = self.obs.r_nm[pick], self.obs.z_nm[pick]
+        if self.fit_offset:  # the pole is the first observed point: align pole heights
+            z = z + (zo[0] - z[:, :1])
+        dist = polyline_distances_batch(ro, zo, r, z)
+        frame["screen"] = np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
+        return frame
+
+    def pick_seeds(self, table: pd.DataFrame) -> list[np.ndarray]:
+        """The best proposals whose (tension, radius, fourth parameter) differ by > 0.1 of the box."""
+        sp = self.space
+        u = (table[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
+        seeds: list[np.ndarray] = []
+        for row in u:
+            if all(np.max(np.abs(row[1:] - s[1:])) > 0.1 for s in seeds):
+                seeds.append(row)
+            if len(seeds) >= self.budget.seeds:
+                break
+        return seeds
+
+    # ---- the solver
+    def trace(self, u: np.ndarray, family: int) -> list[Solved]:
+        """Every branch's shapes for the seed's (tension, radius, ...), c0 from 0 past the seed's."""
+        from .folds import trace_branches
+
+        sp = self.space
+        c0_seed = sp.to_params(u)["c0_per_nm"]
+        span = sp.high[0] - sp.low[0]
+        top = min(sp.high[0], max(1.5 * c0_seed, c0_seed + 0.25 * span))
+        grid = sp.c0_grid[sp.c0_grid <= top + 1e-12]
+        params = sp.membrane(u)
+        self.n_traces += 1
+        t0 = time.perf_counter()
+        traced = trace_branches(params, grid, self.preset)
+        self.seconds_traces += time.perf_counter() - t0
+        out = []
+        for rec, res in zip(traced.records, traced.results):
+            if res is None or not res.converged:
+                continue
+            uu = u.copy()
+            uu[0] = (rec["c0_per_nm"] - sp.low[0]) / span
+            branch = int(rec["branch_id"])
+            out.append(self.score(Solved(uu, params.with_c0(rec["c0_per_nm"]), res, branch, 100 * family + branch, "trace")))
+        return out
+
+    def solve_near(self, u: np.ndarray, anchor: Solved, source: str, depth: int = 0) -> Solved | None:
+        """The shape at u, warm-started from a solved shape (rescaled to the new radius); where that
+        fails, through the midpoint (at most two levels). None when it does not converge."""
+        u = np.clip(u, 0.0, 1.0)
+        params = self.space.membrane(u)
+        prob = Problem(params.dimensionless(), eps=self.preset.eps)
+        s = params.radius_nm / anchor.params.radius_nm
+        lam_old = anchor.result.u[LAM, -1]
+        a = anchor.result.a * (s * s)
+        a[-1] = prob.d.a_max
+        g = anchor.result.sol(np.minimum(a / (s * s), anchor.result.a[-1]))
+        g[X] *= s
+        g[Y] *= s
+        g[H] /= s
+        g[L] /= s
+        g[LAM] = prob.d.lam + (g[LAM] - lam_old) / (s * s)
+        # a small mesh budget: a diverging guess fails fast and goes through the midpoint instead
+        res = solve_shape(prob, a, g, self.preset, cpu_deadline(self.preset.time_limit_s),
+                          max_nodes=int(1.5 * a.size) + 50)
+        self.n_solves += 1
+        if res.converged:
+            return self.score(Solved(u, params, res, anchor.branch, anchor.family, source))
+        self.n_failed += 1
+        if depth >= 2 or np.max(np.abs(u - anchor.u)) < 1e-4:
+            return None
+        mid = self.solve_near(0.5 * (u + anchor.u), anchor, source, depth + 1)
+        return None if mid is None else self.solve_near(u, mid, source, depth + 1)
+
+    def nearest(self, u: np.ndarray, family: int | None = None, pool: list[Solved] | None = None) -> Solved:
+        pool = [s for s in (pool or self.solved) if family is None or s.family == family] or self.solved
+        return min(pool, key=lambda s: float(np.sum((s.u - u) ** 2)))
+
+    def locate_branch(self, best: Solved) -> dict:
+        """Which traced branch the best shape lies on: trace_branches at its own (tension, radius,
+        ...), on the scene's grid with its c0 added, and the shape there that matches it (the
+        warm starts that found it may have come from another branch's parameters)."""
+        from .folds import trace_branches
+
+        sp = self.space
+        c0 = best.params.c0_per_nm
+        span = sp.high[0] - sp.low[0]
+        top = min(sp.high[0], max(1.5 * c0, c0 + 0.25 * span))
+        grid = np.union1d(sp.c0_grid[sp.c0_grid <= top + 1e-12], [c0])
+        step = int(np.searchsorted(grid, c0))
+        self.n_traces += 1
+        traced = trace_branches(best.params.with_c0(0.0), grid, self.preset)
+        pick = np.linspace(0, best.r_nm.size - 1, 400).round().astype(int)
+        found = []
+        for rec, res in zip(traced.records, traced.results):
+            if rec["step"] != step or res is None or not res.converged:
+                continue
+            r, z, max_psi = contour_nm(best.params, res, self.preset)
+            gap = float(np.sqrt(np.mean(Contour(r, z).distances(best.r_nm[pick], best.z_nm[pick]) ** 2)))
+            found.append({"branch": int(rec["branch_id"]), "label": label_of(max_psi), "rms_gap_nm": gap})
+        match = min(found, key=lambda f: f["rms_gap_nm"]) if found else None
+        branch = match["branch"] if match is not None and match["rms_gap_nm"] < 0.5 else None
+        folds = [{"kind": f.kind, "c0_per_nm": f.c0_per_nm} for f in traced.folds]
+        return {"branch": branch, "shapes_at_best": found, "folds": folds}
+
+    # ---- refinement
+    def refine(self, start: Solved) -> tuple[Solved, np.ndarray | None]:
+        """Least squares on the signed distances from `start`, inside the box; the best shape met
+        and the Jacobian (in sigma per unit of the box) at the end."""
+        n_fail = np.full(self.obs.n, 10.0 * math.sqrt(self.threshold / self.obs.n))
+        count = [0]
+        family = start.family
+
+        def residuals(u):
+            count[0] += 1
+            anchor = self.nearest(u, family)
+            s = self.solve_near(u, anchor, "refine")
+            return n_fail if s is None else s.signed
+
+        try:
+            fit = least_squares(residuals, start.u, bounds=(0.0, 1.0), method="trf", jac="2-point",
+                                diff_step=0.004, x_scale=0.05, max_nfev=self.budget.refine_evals, xtol=1e-4, ftol=1e-4)
+            jac = fit.jac
+        except (ValueError, np.linalg.LinAlgError):
+            jac = None
+        fam = [s for s in self.solved if s.family == family]
+        return min(fam, key=lambda s: s.chi2), jac
+
+    # ---- the consistent set
+    def explore(self, centre: Solved, jac: np.ndarray | None, rng: np.random.Generator) -> None:
+        """Walk the region chi2 <= threshold round a consistent optimum: for each parameter, both
+        ways along the valley floor (profile walks) to where it leaves the region or the box;
+        then samples inside the linearised region."""
+        d = len(self.space.names)
+        if centre.chi2 > self.threshold:
+            return
+        if jac is None or not np.all(np.isfinite(jac)):
+            jac = np.eye(self.obs.n, d) * 100.0
+        for k in range(d):
+            for sign in (1.0, -1.0):
+                self._walk(centre, k, sign, jac.copy())
+        room = self.threshold - centre.chi2
+        cov = _covariance(jac)
+        chol = np.linalg.cholesky(cov) * math.sqrt(room)
+        inside = [s for s in self.consistent if s.family == centre.family] or [centre]
+        for _ in range(self.budget.samples):
+            z = rng.normal(size=d)
+            z *= rng.uniform() ** (1.0 / d) / np.linalg.norm(z)
+            u = np.clip(centre.u + chol @ z, 0.0, 1.0)
+            s = self.solve_near(u, self.nearest(u, pool=inside), "sample")
+            if s is not None and s.chi2 <= self.threshold:
+                inside.append(s)
+
+    def _walk(self, centre: Solved, k: int, sign: float, jac: np.ndarray) -> None:
+        """Move parameter k away from the optimum (the others following the linearised valley),
+        each step solved from the last; a step that leaves the region is corrected once by a
+        Gauss-Newton step in the other parameters, else halved. The Jacobian is kept current by
+        Broyden updates from the solved steps (no extra solves)."""
+        d = len(self.space.names)
+        others = [i for i in range(d) if i != k]
+        p, solves = centre, 0
+        cov = _covariance(jac)
+        h = sign * 0.5 * math.sqrt(max(self.threshold - centre.chi2, 1.0) * cov[k, k])
+        h = float(np.clip(h, -0.3, 0.3)) or sign * 0.01
+        while solves < self.budget.walk_solves and abs(h) >= 0.002:
+            cov = _covariance(jac)
+            slope = cov[:, k] / cov[k, k]
+            target = float(np.clip(p.u[k] + h, 0.0, 1.0))
+            if abs(target - p.u[k]) < 1e-9:
+                return
+            q = self.solve_near(p.u + (target - p.u[k]) * slope, p, "walk")
+            solves += 1
+            if q is not None:
+                jac = _broyden(jac, p, q)
+            if q is not None and q.chi2 > self.threshold:
+                step = np.linalg.lstsq(jac[:, others], -q.signed, rcond=None)[0]
+                u2 = q.u.copy()
+                u2[others] += step
+                q2 = self.solve_near(u2, q, "walk")
+                solves += 1
+                if q2 is not None:
+                    jac = _broyden(jac, q, q2)
+                    if q2.chi2 < q.chi2:
+                        q = q2
+            if q is not None and q.chi2 <= self.threshold:
+                p = q
+                h *= 1.5
+            else:
+                h *= 0.5
+
+    # ---- all of it
+    def run(self, regressor) -> "InverseResult":
+        t0 = time.perf_counter()
+        clock = [t0]
+
+        def lap(name):
+            now = time.perf_counter()
+            self.phase_seconds[name] = self.phase_seconds.get(name, 0.0) + now - clock[0]
+            clock[0] = now
+
+        table = self.propose(regressor)
+        lap("propose")
+        optima = []
+        for index, u in enumerate(self.pick_seeds(table)):
+            shapes = self.trace(u, index)
+            lap("trace")
+            if not shapes:
+                continue
+            optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
+            lap("refine")
+            if optima[-1][0].chi2 <= self.threshold:
+                break  # a trace holds every branch at its parameters; further seeds are for misses
+        rng = np.random.default_rng(self.seed)
+        for best, jac in optima:
+            if best.chi2 <= self.threshold:
+                self.explore(best, jac, rng)
+        lap("explore")
+        best = self.best()
+        if best is not None:
+            self.branch_info = self.locate_branch(best)
+            lap("locate_branch")
+        return self.result(time.perf_counter() - t0, table)
+
+    def result(self, seconds: float, table: pd.DataFrame | None = None) -> "InverseResult":
+        return InverseResult(self, seconds)
+
+
+@dataclass
+class InverseResult:
+    search: Search
+    seconds: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def members(self) -> list[Solved]:
+        return self.search.consistent
+
+    def to_json(self) -> dict:
+        s, sp = self.search, self.search.space
+        best = s.best()
+        members = self.members
+        out = {
+            "scene": sp.scene,
+            "statistic": (f"chi2 = sum of squared distances from the {s.obs.n} observed points to the solver contour "
+                          f"over sigma^2; consistent when chi2 <= the {CONFIDENCE:.0%} quantile of chi-square with "
+                          f"{s.dof} degrees of freedom"),
+            "sigma_nm": s.obs.sigma_nm,
+            "n_points": s.obs.n,
+            "fit_offset": s.fit_offset,
+            "chi2_threshold": s.threshold,
+            "ranges": sp.ranges(),
+            "fixed": sp.fixed,
+            "consistent": bool(members),
+            "n_consistent": len(members),
+            "n_solved": len(s.solved),
+            "n_failed_solves": s.n_failed,
+            "n_traces": s.n_traces,
+            "phase_seconds": dict(s.phase_seconds),
+            "seconds": self.seconds,
+        }
+        if best is None:
+            out |= {"best": None, "intervals": None, "range_fraction": None, "rms_nm": None, "verified": False,
+                    "message": "no shape was solved for any proposal: no parameter set in the scene reproduces "
+                               "this profile as far as the solver can tell"}
+            return out
+        where = {n: best.params.as_dict()[n] for n in sp.names}
+        info = s.branch_info or {"branch": None}
+        branch = info["branch"]
+        summary = {"rms_nm": best.rms_nm, "chi2": best.chi2, "label": best.label, "outcome": best.label,
+                   "branch": branch, "stable_branch": None if branch is None else branch % 2 == 0,
+                   "branch_trace": info, "offset_nm": best.offset_nm,
+                   "verified": bool(best.result.converged)}
+        if not members:
+            out |= {"best": None, "intervals": None, "range_fraction": None, "closest": where, **summary,
+                    "message": (f"no parameter set in the scene reproduces this profile: the smallest misfit found is "
+                                f"rms {best.rms_nm:.3g} nm (chi2 {best.chi2:.1f} against {s.threshold:.1f}) at "
+                                + ", ".join(f"{k} = {v:.4g}" for k, v in where.items()))}
+            return out
+        vals = np.array([[m.params.as_dict()[n] for n in sp.names] for m in members])
+        lo, hi = vals.min(axis=0), vals.max(axis=0)
+        out |= {"best": where,
+                "intervals": {n: [float(a), float(b)] for n, a, b in zip(sp.names, lo, hi)},
+                "range_fraction": {n: float((b - a) / (h - l)) for n, a, b, l, h in zip(sp.names, lo, hi, sp.low, sp.high)},
+                **summary,
+                "labels_in_set": sorted({m.label for m in members}),
+                "message": f"{len(members)} solved parameter sets lie within the noise"}
+        return out
+
+    def set_frame(self) -> pd.DataFrame:
+        """The consistent set: one row per solved, checked parameter set."""
+        s, sp = self.search, self.search.space
+        rows = []
+        for m in self.members:
+            d = m.params.as_dict()
+            keep = (m.r_nm <= s.obs.r_nm.max() * 1.2 + 5 * s.obs.sigma_nm)
+            last = int(np.flatnonzero(keep)[-1]) if keep.any() else len(m.r_nm) - 1
+            r, z = _resampled(m.r_nm[: last + 1], m.z_nm[: last + 1] + m.offset_nm, 200)
+            rows.append({**{n: d[n] for n in sp.names}, "chi2": m.chi2, "rms_nm": m.rms_nm, "label": m.label,
+                         "seed_branch": m.branch, "offset_nm": m.offset_nm,
+                         "source": m.source, "r_nm": r.tolist(), "z_nm": z.tolist()})
+        cols = list(sp.names) + ["chi2", "rms_nm", "label", "seed_branch", "offset_nm", "source", "r_nm", "z_nm"]
+        return pd.DataFrame(rows, columns=cols)
+
+
+def _covariance(jac: np.ndarray) -> np.ndarray:
+    """(J^T J)^-1 with a small ridge: a parameter the shape does not pin down gets a large
+    variance (its region reaches the box) rather than an infinite one."""
+    hess = jac.T @ jac
+    d = hess.shape[0]
+    return np.linalg.inv(hess + 1e-3 * np.eye(d) + 1e-9 * float(np.trace(hess)) * np.eye(d))
+
+
+def _broyden(jac: np.ndarray, a: Solved, b: Solved) -> np.ndarray:
+    du = b.u - a.u
+    nn = float(du @ du)
+    if nn < 1e-16:
+        return jac
+    return jac + np.outer((b.signed - a.signed) - jac @ du, du) / nn
+
+
+def _resampled(r, z, n):
+    from .shapes import arc_length_profile
+
+    return arc_length_profile(np.asarray(r), np.asarray(z), n)
+
+
+def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_offset: bool = False,
+          preset: str = "balanced", budget: Budget | None = None, seed: int = 0) -> InverseResult:
+    """Check the inputs (ProfileError before any solve), then search (module docstring)."""
+    obs = check_profile(profile, sigma_nm)
+    space, reg_path = search_space(models_dir)
+    from .models.io import load_regressor
+
+    regressor = load_regressor(reg_path)
+    if list(regressor.features) != list(space.names):
+        raise ProfileError(f"{reg_path}: features {regressor.features} differ from the scene's {list(space.names)}")
+    return Search(obs, space, preset, fit_offset, budget, seed).run(regressor)
+
+
+# --------------------------------------------------------------------------- synthetic observations
+
+
+def synthetic_profile(r_nm: np.ndarray, z_nm: np.ndarray, sigma_nm: float, n_points: int, rng: np.random.Generator,
+                      crop_fraction: float = 0.1, skirt_fraction: float = 0.25) -> pd.DataFrame:
+    """An observation of a solver contour as a micrograph trace would give it: cropped to where z
+    exceeds crop_fraction of the bud height, plus a skirt of skirt_fraction of that arc length,
+    n_points equally spaced in arc length, independent N(0, sigma^2) noise on r and z (r
+    reflected at the axis, as a trace measures distance from it)."""
+    r, z = np.asarray(r_nm, float), np.asarray(z_nm, float)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))])
+    above = np.flatnonzero(z > crop_fraction * z[0])
+    end = s[above[-1]] if above.size else s[-1]
+    end = min(s[-1], end * (1.0 + skirt_fraction))
+    si = np.linspace(0.0, end, n_points)
+    ri, zi = np.interp(si, s, r), np.interp(si, s, z)
+    ri = np.abs(ri + rng.normal(0.0, sigma_nm, n_points))
+    zi = zi + rng.normal(0.0, sigma_nm, n_points)
+    return pd.DataFrame({"r_nm": ri, "z_nm": zi})
+
+
+def truth_check(fit: dict, truth: dict | None) -> dict | None:
+    """Per free parameter: whether the truth lies inside the reported interval."""
+    if truth is None or not fit.get("intervals"):
+        return None
+    return {n: bool(lo <= truth[n] <= hi) for n, (lo, hi) in fit["intervals"].items() if n in truth}
+
+
+def write_outputs(result: InverseResult, out: str | Path, set_out=None, figure=None, truth: dict | None = None,
+                  profile_name: str = "") -> dict:
+    """fit.json (and the set's Parquet and the figure when asked); returns the fit dictionary."""
+    fit = result.to_json()
+    if truth is not None:
+        fit["truth"] = truth
+        fit["truth_inside"] = truth_check(fit, truth)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(fit, indent=2, allow_nan=False, default=float) + "\n")
+    if set_out is not None:
+        Path(set_out).parent.mkdir(parents=True, exist_ok=True)
+        result.set_frame().to_parquet(set_out, index=False)
+    if figure is not None:
+        from .plots.inverse import plot_fit
+
+        plot_fit(result, fit, figure, truth, profile_name)
+    return fit
