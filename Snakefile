@@ -16,6 +16,7 @@ include: "workflow/rules/solve.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/inverse.smk"
 
 
 # Later stages: add their include: lines above and their targets to final_targets() in common.smk.
@@ -24,4 +25,4 @@ include: "workflow/rules/figures.smk"
 rule all:
     default_target: True
     input:
-        final_targets(),
+        final_targets() + inverse_targets(),

@@ -246,6 +246,43 @@ properties:
         type: string
         default: resources/solver_benchmark.csv
 
+  inverse:
+    description: >-
+      Shape to parameters (budmap infer): for each observed profile, every parameter set of the
+      scene whose solver shape lies within the noise (chi-square 95% on the distances of its
+      points to the solver contour). Writes results/{scene}/inverse/{name}.json, .parquet (the
+      consistent set) and .png. With no profiles, nothing runs.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      scene:
+        description: The scene whose models propose candidates and whose ranges are searched (needed with profiles).
+        type: string
+      sigma_nm:
+        description: Noise of the traced points (nm, on r and on z).
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0
+      fit_offset:
+        description: Fit an unknown vertical offset of each profile.
+        type: boolean
+        default: false
+      seed:
+        description: Seed of the surrogate's proposals (the result is deterministic for a seed).
+        type: integer
+        minimum: 0
+        default: 0
+      profiles:
+        description: >-
+          Observed profiles by name (the name becomes the output file name): CSV paths, relative
+          to the working directory, with columns r_nm, z_nm ordered from the pole outwards.
+        type: object
+        default: {}
+        propertyNames:
+          pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+        additionalProperties: {type: string, minLength: 1}
+
 $defs:
   range:
     description: "An evenly spaced grid: steps values from min to max inclusive (numpy.linspace)."

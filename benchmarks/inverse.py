@@ -1,0 +1,186 @@
+"""`budmap infer` on synthetic observations from the solver at parameters the models never saw.
+
+For each scene: combinations of the dataset's test split, grid points chosen (seeded) across hills
+and omegas, small and large patches, and omegas on fold branches (branch_id 2) where the dataset
+has them. Each truth is re-solved (budmap.folds.trace_branches on the scene's c0 grid; the shape at
+the row's step and branch), observed as budmap.inverse.synthetic_profile does (cropped to z > 10%
+of the bud height plus a skirt of a quarter of that arc length, 100-150 points, N(0, 1 nm^2) on r
+and on z), and inferred with budmap.inverse.infer (models loaded per profile, as the CLI does).
+
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/inverse.py \
+        --results benchmarks/out/inverse_models --cases 12 --out benchmarks/out/inverse.csv
+
+--results holds {scene}/dataset.parquet (with a split column) and {scene}/models/ (a default run's
+results/, or benchmarks/inverse_models.py's output). Prints, and writes beside --out as .md: the
+share of cases whose truth lies inside every reported interval, the largest rms / sigma, the
+median seconds per profile with the machine's load average, and per scene and label the median
+interval width per parameter as a fraction of its range.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from budmap.folds import trace_branches
+from budmap.inverse import contour_nm, infer, search_space, synthetic_profile
+from budmap.params import MembraneParams
+from budmap.presets import get_preset
+
+PHYSICAL = ("radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_ratio", "kappa_pN_nm",
+            "edge_steepness", "gaussian_modulus_step")
+MIN_HEIGHT_NM = 10.0  # a hill lower than this is flat at 1 nm noise: no shape to fit
+
+
+def pick_cases(frame: pd.DataFrame, n: int, rng: np.random.Generator) -> pd.DataFrame:
+    """Test-split rows: up to n, spread over (label, small/large patch), fold-branch omegas first."""
+    rows = frame[(frame["split"] == "test") & frame["converged"].astype(bool)].copy()
+    height = rows["z_nm"].map(lambda z: float(z[0]))  # the pole's height over the flat membrane
+    rows = rows[(rows["label"] == "omega") | (height >= MIN_HEIGHT_NM)]
+    mid = rows["radius_nm"].median()
+    rows["size"] = np.where(rows["radius_nm"] <= mid, "small", "large")
+    picked = []
+    fold = rows[(rows["branch_id"] == 2) & (rows["label"] == "omega")]
+    if len(fold):
+        picked.append(fold.sample(min(2, len(fold)), random_state=rng.integers(1 << 31)))
+    groups = [g for _, g in rows.groupby(["label", "size"])]
+    per = int(np.ceil((n - sum(len(p) for p in picked)) / max(1, len(groups))))
+    for g in groups:
+        g = g.drop_duplicates("combo_id")  # one grid point per combination in each group
+        picked.append(g.sample(min(per, len(g)), random_state=rng.integers(1 << 31)))
+    out = pd.concat(picked).drop_duplicates(["combo_id", "step", "branch_id"]).head(n)
+    return out.reset_index(drop=True)
+
+
+def truth_contour(row, scene_grid: np.ndarray, preset: str):
+    params = MembraneParams(**{k: float(row[k]) for k in PHYSICAL})
+    c0 = float(row["c0_per_nm"])
+    top = min(scene_grid[-1], max(1.5 * c0, c0 + 0.25 * (scene_grid[-1] - scene_grid[0])))
+    grid = scene_grid[scene_grid <= top + 1e-12]
+    traced = trace_branches(params, grid, preset)
+    for rec, res in zip(traced.records, traced.results):
+        if res is not None and rec["step"] == int(row["step"]) and rec["branch_id"] == int(row["branch_id"]):
+            p = params.with_c0(rec["c0_per_nm"])
+            r, z, _ = contour_nm(p, res, get_preset(preset))
+            return p, r, z, rec["label"]
+    return None
+
+
+EXAMPLE = dict(radius_nm=45.0, tension_pN_per_nm=0.02, c0_per_nm=0.0175)
+"""The shipped example: an omega past two folds (branch 2), where a U coexists at the same parameters."""
+
+
+def write_example(path: Path, sigma_nm: float, seed: int) -> None:
+    """resources/inverse_example_profile.csv (+ _truth.json): a solver shape with noise, saying so."""
+    params = MembraneParams(radius_nm=EXAMPLE["radius_nm"], tension_pN_per_nm=EXAMPLE["tension_pN_per_nm"])
+    c0 = EXAMPLE["c0_per_nm"]
+    grid = np.union1d(np.linspace(0.0, 0.07, 100)[:40], [c0])
+    traced = trace_branches(params, grid, "balanced")
+    step = int(np.searchsorted(grid, c0))
+    rec, res = next((r, s) for r, s in zip(traced.records, traced.results)
+                    if s is not None and r["step"] == step and r["branch_id"] == 2)
+    p = params.with_c0(c0)
+    r, z, _ = contour_nm(p, res, get_preset("balanced"))
+    obs = synthetic_profile(r, z, sigma_nm, 120, np.random.default_rng(seed))
+    header = (f"# Synthetic profile made by budmap (benchmarks/inverse.py --example), not a measurement: the solver's\n"
+              f"# {rec['label']} on branch {rec['branch_id']} (past two folds; a U coexists) at radius_nm = {p.radius_nm:g}, "
+              f"tension_pN_per_nm = {p.tension_pN_per_nm:g},\n"
+              f"# pressure_pN_per_nm2 = 0, c0_per_nm = {c0:g} (preset balanced), cropped to z > 10% of the bud height plus a\n"
+              f"# skirt, 120 points, noise N(0, {sigma_nm:g} nm^2) on r and z (seed {seed}). Truth: {path.stem}_truth.json.\n")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(header + obs.to_csv(index=False, float_format="%.4f"))
+    truth = {n: p.as_dict()[n] for n in ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2")}
+    path.with_name(path.stem + "_truth.json").write_text(json.dumps(truth, indent=2) + "\n")
+    print(f"wrote {path} and its truth")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--results", type=Path, help="{scene}/dataset.parquet and {scene}/models/")
+    ap.add_argument("--example", type=Path, default=None, help="only write the example profile here and stop")
+    ap.add_argument("--scenes", nargs="*", default=["pressure", "rigidity"])
+    ap.add_argument("--cases", type=int, default=12, help="cases per scene")
+    ap.add_argument("--sigma-nm", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default="balanced")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/out/inverse.csv"))
+    args = ap.parse_args(argv)
+    if args.example is not None:
+        write_example(args.example, args.sigma_nm, args.seed)
+        return 0
+    if args.results is None:
+        ap.error("--results is required (or --example)")
+    rng = np.random.default_rng(args.seed)
+    results = []
+    if args.out.exists():
+        results = pd.read_csv(args.out).to_dict("records")  # resume: cases already done are kept
+    done = {(r["scene"], r["combo_id"], r["step"], r["branch_id"]) for r in results}
+    for scene in args.scenes:
+        models = args.results / scene / "models"
+        frame = pd.read_parquet(args.results / scene / "dataset.parquet")
+        space, _ = search_space(models)
+        cases = pick_cases(frame, args.cases, rng)
+        for _, row in cases.iterrows():
+            key = (scene, int(row["combo_id"]), int(row["step"]), int(row["branch_id"]))
+            case_rng = np.random.default_rng([args.seed, *key[1:]])
+            if key in done:
+                continue
+            truth = truth_contour(row, space.c0_grid, args.preset)
+            if truth is None:
+                print(f"{key}: the shape was not found again by the trace; skipped")
+                continue
+            params, r, z, label = truth
+            obs = synthetic_profile(r, z, args.sigma_nm, int(case_rng.integers(100, 151)), case_rng)
+            load0 = os.getloadavg()[0]
+            t0 = time.perf_counter()
+            fit = infer(models, obs, args.sigma_nm, seed=args.seed).to_json()
+            seconds = time.perf_counter() - t0
+            true = {n: params.as_dict()[n] for n in space.names}
+            inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
+                      for n in space.names}
+            rec = {"scene": scene, "combo_id": key[1], "step": key[2], "branch_id": key[3], "label": label,
+                   "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
+                   "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
+                   "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
+                   "all_inside": all(inside.values()), "seconds": seconds, "load_avg_1min": load0,
+                   "n_traces": fit["n_traces"], "n_solved": fit["n_solved"]}
+            for n in space.names:
+                rec[f"true_{n}"] = true[n]
+                rec[f"inside_{n}"] = inside[n]
+                rec[f"width_{n}"] = fit["range_fraction"][n] if fit["range_fraction"] else np.nan
+            results.append(rec)
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            pd.DataFrame(results).to_csv(args.out, index=False)
+            print(json.dumps({k: rec[k] for k in ("scene", "combo_id", "step", "branch_id", "label", "consistent",
+                                                   "found_label", "found_branch", "rms_nm", "all_inside", "seconds",
+                                                   "load_avg_1min")}, default=str), flush=True)
+    table = pd.DataFrame(results)
+    text = summary(table, args.sigma_nm)
+    print(text)
+    args.out.with_suffix(".md").write_text(text + "\n")
+    return 0
+
+
+def summary(table: pd.DataFrame, sigma: float) -> str:
+    lines = [f"cases: {len(table)} ({', '.join(f'{s} {n}' for s, n in table['scene'].value_counts().sort_index().items())})",
+             f"truth inside every interval: {table['all_inside'].mean():.2f} ({int(table['all_inside'].sum())}/{len(table)})",
+             f"largest rms / sigma of the best solver shape: {np.nanmax(table['rms_nm']) / sigma:.2f}",
+             f"median seconds per profile: {table['seconds'].median():.1f} (max {table['seconds'].max():.1f}; "
+             f"1-min load average during the run: median {table['load_avg_1min'].median():.1f} on 2 cores)", ""]
+    width_cols = [c for c in table.columns if c.startswith("width_")]
+    lines.append("| scene | label | cases | " + " | ".join(c[6:] for c in width_cols) + " |")
+    lines.append("| --- | --- | ---: | " + " | ".join("---:" for _ in width_cols) + " |")
+    for (scene, label), g in table.groupby(["scene", "label"]):
+        cells = [f"{g[c].median():.3f}" if g[c].notna().any() else "" for c in width_cols]
+        lines.append(f"| {scene} | {label} | {len(g)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,202 @@
+"""`budmap infer`: solver shapes plus noise come back as parameter sets that contain them.
+
+The observations are made by the solver itself (budmap.folds.trace_branches at known
+parameters, then budmap.inverse.synthetic_profile: cropped to z > 10% of the bud height plus a
+skirt, noise N(0, sigma^2) on r and z). At the true parameters chi2 = sum d_i^2 / sigma^2 follows
+chi-square with n degrees of freedom (module docstring of budmap.inverse), so the truth is inside
+the 95% set with probability 0.95; the seeds below are fixed, so these tests are deterministic.
+
+The proposer here is a nearest-neighbour table of solver shapes (the `primary` rows of one trace),
+not a trained regressor: it knows only the hill where a U and an omega coexist, and nothing near
+the true c0, so whatever the search finds there it finds with the solver.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT / "workflow" / "scripts") not in sys.path:
+    sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from budmap import inverse  # noqa: E402
+from budmap.cli import main as cli_main  # noqa: E402
+from budmap.folds import trace_branches  # noqa: E402
+from budmap.inverse import Budget, ProfileError, Search, SearchSpace, check_profile, contour_nm, synthetic_profile  # noqa: E402
+from budmap.params import MembraneParams  # noqa: E402
+from budmap.presets import get_preset  # noqa: E402
+
+NAMES = ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2")
+FIXED = {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0}
+SPACE = SearchSpace("pressure", NAMES, np.array([0.0, 0.003, 25.0, 0.0]), np.array([0.07, 0.15, 500.0, 3e-4]),
+                    FIXED, np.linspace(0.0, 0.07, 100))
+TRUTH = MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.02)  # folds at c0 0.0148 and 0.0189 1/nm
+FAST = Budget(proposals=512, zoom=128, seeds=2, refine_evals=40, walk_solves=8, samples=4)
+
+
+class TableProposer:
+    """A stand-in surrogate from the shapes of one traced combination: for a query it takes the shape
+    at the same c0 x radius (shapes of one patch scale with its radius), scaled to the query's radius.
+    It knows nothing of tension and pressure, and little of radius: further than 0.1 of their ranges
+    from the table's (0.03 for radius), it proposes the flat membrane."""
+
+    def __init__(self, rows):
+        self.features = list(NAMES)
+        self.radius = rows[0]["radius_nm"]
+        self.rest = SPACE.to_unit({n: rows[0][n] for n in NAMES})[1:]
+        self.c0 = np.array([r["c0_per_nm"] for r in rows])
+        self.r = np.array([r["r_nm"] for r in rows])
+        self.z = np.array([r["z_nm"] for r in rows])
+
+    def predict_profiles(self, frame):
+        u = (frame[self.features].to_numpy() - SPACE.low) / (SPACE.high - SPACE.low)
+        scale = frame["radius_nm"].to_numpy() / self.radius
+        j = np.argmin(np.abs(frame["c0_per_nm"].to_numpy()[:, None] * scale[:, None] - self.c0[None]), axis=1)
+        r, z = self.r[j] * scale[:, None], self.z[j] * scale[:, None]
+        far = np.max(np.abs(u[:, 1:] - self.rest) / [0.1, 0.03, 0.1], axis=1) > 1.0
+        r[far] = np.linspace(0.0, 6.0, r.shape[1])[None] * frame["radius_nm"].to_numpy()[far, None]
+        z[far] = 0.0
+        return r, z
+
+
+@pytest.fixture(scope="module")
+def traced():
+    """The truth's combination traced on a grid off the scene's (truth c0 between its points)."""
+    grid = np.linspace(0.0, 0.0245, 36)
+    return grid, trace_branches(TRUTH, grid, "balanced")
+
+
+def _observation(traced, branch, c0_near, seed, n=120):
+    grid, tr = traced
+    pairs = [(rec, res) for rec, res in zip(tr.records, tr.results) if res is not None and rec["branch_id"] == branch]
+    rec, res = min(pairs, key=lambda p: abs(p[0]["c0_per_nm"] - c0_near))
+    params = TRUTH.with_c0(rec["c0_per_nm"])
+    r, z, _ = contour_nm(params, res, get_preset("balanced"))
+    frame = synthetic_profile(r, z, 1.0, n, np.random.default_rng(seed))
+    return params, rec, frame
+
+
+def _proposer(traced, avoid_c0):
+    _, tr = traced
+    rows = [r for r in tr.records if r["converged"] and r["primary"] and abs(r["c0_per_nm"] - avoid_c0) > 0.002]
+    return TableProposer(rows)
+
+
+def _inside(fit, params):
+    return {n: fit["intervals"][n][0] <= params.as_dict()[n] <= fit["intervals"][n][1] for n in NAMES}
+
+
+def test_round_trip_hill(traced):
+    """A hill (branch 0) plus 1 nm noise: its parameters lie in the set, the best fits within the noise."""
+    params, rec, frame = _observation(traced, 0, 0.009, seed=1)
+    assert rec["label"] == "hill"
+    search = Search(check_profile(frame, 1.0), SPACE, "balanced", budget=FAST)
+    fit = search.run(_proposer(traced, rec["c0_per_nm"])).to_json()
+    assert fit["consistent"] and fit["verified"]
+    assert fit["rms_nm"] <= 1.5
+    assert fit["chi2"] <= fit["chi2_threshold"]
+    assert all(_inside(fit, params).values()), (fit["intervals"], params)
+    assert fit["label"] == "hill" and fit["branch"] == 0
+
+
+def test_omega_on_fold_branch(traced):
+    """An omega that exists only past two folds (branch 2, where the U coexists): the proposer knows only
+    the hill there, the trace finds the omega, and the best shape is located on branch 2."""
+    params, rec, frame = _observation(traced, 2, 0.0175, seed=2)
+    assert rec["label"] == "omega"
+    search = Search(check_profile(frame, 1.0), SPACE, "balanced", budget=FAST)
+    fit = search.run(_proposer(traced, -1.0)).to_json()
+    assert fit["consistent"] and fit["label"] == "omega"
+    assert fit["branch"] == 2
+    labels = {s["label"] for s in fit["branch_trace"]["shapes_at_best"]}
+    assert "hill" in labels  # the U that coexists with it
+    assert fit["rms_nm"] <= 1.5
+    assert all(_inside(fit, params).values()), (fit["intervals"], params)
+
+
+def test_profile_outside_the_ranges(traced):
+    """A cap of a 2 um sphere, 1.5 um high: no patch of the scene (radius <= 500 nm) makes it. The answer
+    says so, with the smallest misfit found and where, and reports no set."""
+    t = np.linspace(0.0, 1.2, 100)
+    frame = pd.DataFrame({"r_nm": 2000.0 * np.sin(t), "z_nm": 2000.0 * np.cos(t) - 2000.0 * np.cos(1.2) + 50})
+    search = Search(check_profile(frame, 1.0), SPACE, "balanced", budget=FAST)
+    fit = search.run(_proposer(traced, -1.0)).to_json()
+    assert not fit["consistent"] and fit["n_consistent"] == 0
+    assert fit["best"] is None and fit["intervals"] is None
+    assert fit["rms_nm"] > 10.0
+    assert set(fit["closest"]) == set(NAMES)
+    assert "no parameter set" in fit["message"]
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def _good(n=30):
+    s = np.linspace(0.0, 1.0, n)
+    return pd.DataFrame({"r_nm": 60.0 * s, "z_nm": 40.0 * (1 - s) ** 2})
+
+
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (lambda f: f.drop(columns="z_nm"), "missing column"),
+        (lambda f: f.iloc[:9], "at least 10"),
+        (lambda f: f.assign(z_nm=f["z_nm"].where(f.index != 4, np.nan)), "NaN"),
+        (lambda f: f.assign(r_nm=f["r_nm"].where(f.index != 7, np.inf)), "inf"),
+        (lambda f: f.assign(r_nm=f["r_nm"] - 5.0), "negative"),
+        (lambda f: f.iloc[::-1].reset_index(drop=True), "ordered"),
+        (lambda f: f.sample(frac=1.0, random_state=3).reset_index(drop=True), "ordered"),
+        (lambda f: f / 1000.0, "micrometres"),
+    ],
+)
+def test_bad_profiles_are_refused(change, words):
+    with pytest.raises(ProfileError, match=words):
+        check_profile(change(_good()), 1.0)
+
+
+def test_bad_sigma_is_refused():
+    with pytest.raises(ProfileError, match="sigma"):
+        check_profile(_good(), 0.0)
+
+
+def test_models_dir_without_the_regressor(tmp_path):
+    with pytest.raises(ProfileError, match="regressor_scaled"):
+        inverse.search_space(tmp_path)
+
+
+def test_cli_refuses_before_any_solve(tmp_path, monkeypatch, capsys):
+    """Through `budmap infer`: exit code 2, the problem named, nothing solved, nothing written."""
+    import budmap.folds
+    import budmap.solve
+
+    def boom(*a, **k):
+        raise AssertionError("a solve started on bad input")
+
+    monkeypatch.setattr(budmap.folds, "trace_branches", boom)
+    monkeypatch.setattr(budmap.solve, "solve_shape", boom)
+    monkeypatch.setattr(inverse, "solve_shape", boom)
+    profile = tmp_path / "obs.csv"
+    _good().iloc[::-1].to_csv(profile, index=False)
+    out = tmp_path / "fit.json"
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
+    assert rc == 2 and not out.exists()
+    assert "ordered" in capsys.readouterr().err
+    _good().to_csv(profile, index=False)
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
+    assert rc == 2 and not out.exists()
+    assert "regressor_scaled" in capsys.readouterr().err
+
+
+def test_truth_file_is_checked(tmp_path):
+    bad = tmp_path / "truth.json"
+    bad.write_text(json.dumps(["c0"]))
+    from budmap.inverse_cli import read_truth
+
+    with pytest.raises(ValueError, match="truth"):
+        read_truth(bad)

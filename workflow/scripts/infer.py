@@ -1,0 +1,21 @@
+"""Infer the parameter sets that reproduce one observed profile (budmap infer) and write them."""
+
+import logging
+import sys
+from pathlib import Path
+
+from budmap.inverse import infer, read_profile, write_outputs
+
+
+def main(smk) -> None:
+    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
+    sys.stderr = open(smk.log[0], "a")
+    models_dir = Path(smk.input.regressor).parent
+    result = infer(models_dir, read_profile(smk.input.profile), smk.params.sigma_nm, smk.params.fit_offset,
+                   smk.params.preset, seed=smk.params.seed)
+    fit = write_outputs(result, smk.output.fit, smk.output.members, smk.output.figure, None, smk.wildcards.name)
+    logging.info("%s: %s (%d consistent, best rms %s nm, %.1f s)", smk.wildcards.name, fit["message"],
+                 fit["n_consistent"], fit["rms_nm"], fit["seconds"])
+
+
+main(snakemake)  # noqa: F821 (injected by Snakemake)
