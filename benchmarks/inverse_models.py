@@ -33,7 +33,7 @@ COLUMNS = ["combo_id", "step", "branch_id", "primary", "converged", "label", "om
 
 def scene_frame(run: Path, scene, config: dict, min_combos: int) -> tuple[pd.DataFrame, str]:
     samples = read_samples(run / scene.name / "samples.parquet")
-    shards = sorted((run / scene.name / "shards").glob("[0-9]*[0-9].parquet"))
+    shards = sorted(p for p in (run / scene.name / "shards").glob("*.parquet") if not p.name.endswith(".folds.parquet"))
     parts = [pd.read_parquet(p)[COLUMNS] for p in shards]
     frame = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=COLUMNS)
     how = f"{frame['combo_id'].nunique()} combinations from {len(shards)} finished shards of {run / scene.name}"

@@ -1,48 +1,7 @@
 # Shape to parameters (budmap infer) for the profiles in config["inverse"]: every parameter set of
 # the scene whose solver shape reproduces each profile within its noise. No profiles: no jobs.
-import re
-
-INVERSE = config.get("inverse", {})
-INVERSE_PROFILES = INVERSE.get("profiles", {})
-
-
-def _inverse_problems():
-    """The scene must exist and train the scaled regressor; every profile file must exist."""
-    if not INVERSE_PROFILES:
-        return []
-    scene = INVERSE.get("scene")
-    if scene not in SCENES:
-        return [f"inverse.scene = {scene!r}: not one of the scenes {SCENE_NAMES}"]
-    problems = []
-    if "scaled" not in REGRESSORS:
-        problems.append(
-            f"inverse: the training preset {TRAINING['preset']!r} trains no 'scaled' regressor, "
-            "which proposes the candidates"
-        )
-    for name, path in INVERSE_PROFILES.items():
-        if not Path(path).is_file():
-            problems.append(f"inverse.profiles.{name} = {path!r}: file not found")
-    return problems
-
-
-_INVERSE_PROBLEMS = _inverse_problems()
-if _INVERSE_PROBLEMS:
-    raise WorkflowError("invalid config:\n  " + "\n  ".join(_INVERSE_PROBLEMS))
-
-
-def inverse_targets():
-    if not INVERSE_PROFILES:
-        return []
-    return expand(
-        "results/{scene}/inverse/{name}.{ext}",
-        scene=INVERSE["scene"],
-        name=sorted(INVERSE_PROFILES),
-        ext=("json", "parquet", "png"),
-    )
-
-
-def inverse_profile(wildcards):
-    return INVERSE_PROFILES[wildcards.name]
+# Helpers (INVERSE_PROFILES, inverse_targets, inverse_profile): inverse_common.smk.
+include: "inverse_common.smk"
 
 
 rule infer:

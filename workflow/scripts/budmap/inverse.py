@@ -11,7 +11,10 @@ probability 0.95 (a bit more, as curvature and cropping only shorten distances).
 
 How the set is found (the surrogate proposes, the solver decides):
 1. proposals: the scaled shape regressor on a scrambled Sobol sample of the scene's box (c0
-   always free), ranked by the same distance; a second sample zooms in on the best ones;
+   always free), ranked by the same distance, two more samples zooming in on the best ones; and
+   the solver shapes the models were trained on (every branch; dataset.parquet beside models/,
+   without its test split), ranked the same way: the regressor learns one shape per parameter
+   point, so it cannot propose the omega of a fold branch where a U is the primary shape;
 2. seeds: the best few proposals with distinct (tension, radius, fourth parameter) are solved by
    budmap.folds.trace_branches over the scene's c0 grid, which gives every branch's shapes
    (the U and omega that coexist between two folds included); each is scored;
@@ -233,8 +236,8 @@ class Budget:
     screen_points: int = 60  # observed points the surrogate's proposals are ranked on
     seeds: int = 3
     refine_evals: int = 50
-    walk_solves: int = 10  # per parameter and direction
-    samples: int = 20
+    walk_solves: int = 6  # per parameter and direction
+    samples: int = 10
 
 
 class Search:
@@ -281,8 +284,9 @@ class Search:
         return min(self.solved, key=lambda s: s.chi2) if self.solved else None
 
     # ---- proposals
-    def propose(self, regressor) -> pd.DataFrame:
-        """Surrogate screen of the box, then a zoom round the best proposals; ranked by misfit."""
+    def propose(self, regressor, library: pd.DataFrame | None = None) -> pd.DataFrame:
+        """Surrogate screen of the box, then a zoom round the best proposals; the solver shapes of the
+        library (the models' training rows, every branch) screened the same way; ranked by misfit."""
         sp, d = self.space, len(self.space.names)
         rng = np.random.default_rng(self.seed)
         u = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.proposals)
@@ -293,6 +297,14 @@ class Search:
             z = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.zoom)
             zoom_u = np.clip(top_u[np.arange(len(z)) % len(top_u)] + 2.0 * half * (z - 0.5), 0.0, 1.0)
             table = pd.concat([table, self._screen(regressor, zoom_u)], ignore_index=True)
+        table["proposer"] = "surrogate"
+        if library is not None and len(library):
+            lib = library[list(sp.names)].copy()
+            r = np.stack(library["r_nm"].to_numpy())
+            z = np.stack(library["z_nm"].to_numpy())
+            lib["screen"] = self._misfits(r, z)
+            lib["proposer"] = "library"
+            table = pd.concat([table, lib], ignore_index=True)
         return table.sort_values("screen", kind="stable").reset_index(drop=True)
 
     def _screen(self, regressor, u: np.ndarray) -> pd.DataFrame:
@@ -309,13 +321,17 @@ class Search:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the scene's box may reach a little past the train split's
             r, z = regressor.predict_profiles(frame)
+        frame["screen"] = self._misfits(r, z)
+        return frame
+
+    def _misfits(self, r: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Mean squared distance / sigma^2 of (a subsample of) the observed points to each 50-point profile."""
         pick = np.unique(np.linspace(0, self.obs.n - 1, min(self.obs.n, self.budget.screen_points)).round().astype(int))
         ro, zo = self.obs.r_nm[pick], self.obs.z_nm[pick]
         if self.fit_offset:  # the pole is the first observed point: align pole heights
             z = z + (zo[0] - z[:, :1])
         dist = polyline_distances_batch(ro, zo, r, z)
-        frame["screen"] = np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
-        return frame
+        return np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
 
     def pick_seeds(self, table: pd.DataFrame) -> list[np.ndarray]:
         """The best proposals whose (tension, radius, fourth parameter) differ by > 0.1 of the box."""
@@ -499,7 +515,7 @@ class Search:
                 h *= 0.5
 
     # ---- all of it
-    def run(self, regressor) -> "InverseResult":
+    def run(self, regressor, library: pd.DataFrame | None = None) -> "InverseResult":
         t0 = time.perf_counter()
         clock = [t0]
 
@@ -508,7 +524,7 @@ class Search:
             self.phase_seconds[name] = self.phase_seconds.get(name, 0.0) + now - clock[0]
             clock[0] = now
 
-        table = self.propose(regressor)
+        table = self.propose(regressor, library)
         lap("propose")
         optima = []
         for index, u in enumerate(self.pick_seeds(table)):
@@ -644,7 +660,25 @@ def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_of
     regressor = load_regressor(reg_path)
     if list(regressor.features) != list(space.names):
         raise ProfileError(f"{reg_path}: features {regressor.features} differ from the scene's {list(space.names)}")
-    return Search(obs, space, preset, fit_offset, budget, seed).run(regressor)
+    return Search(obs, space, preset, fit_offset, budget, seed).run(regressor, read_library(Path(models_dir), space))
+
+
+def read_library(models_dir: Path, space: SearchSpace) -> pd.DataFrame | None:
+    """The solver shapes the models were trained on (results/{scene}/dataset.parquet beside models/,
+    converged rows of every branch, the test split left out), as proposals: unlike the regressor,
+    which learns one shape per parameter point, they hold the shapes of every fold branch."""
+    path = models_dir.parent / "dataset.parquet"
+    if not path.is_file():
+        return None
+    import pyarrow.parquet as pq
+
+    columns = [*space.names, "converged", "split", "r_nm", "z_nm"]
+    have = pq.read_schema(path).names
+    if any(c not in have for c in columns):
+        return None
+    frame = pq.read_table(path, columns=columns).to_pandas()
+    keep = frame["converged"].astype(bool) & (frame["split"] != "test")
+    return frame[keep].reset_index(drop=True)
 
 
 # --------------------------------------------------------------------------- synthetic observations
