@@ -52,7 +52,7 @@ def pick_cases(frame: pd.DataFrame, n: int, rng: np.random.Generator) -> pd.Data
     groups = [g for _, g in rows.groupby(["label", "size"])]
     per = int(np.ceil((n - sum(len(p) for p in picked)) / max(1, len(groups))))
     for g in groups:
-        g = g.drop_duplicates("combo_id")  # one grid point per combination in each group
+        g = g.sample(frac=1.0, random_state=rng.integers(1 << 31)).drop_duplicates("combo_id")  # one grid point per combination
         picked.append(g.sample(min(per, len(g)), random_state=rng.integers(1 << 31)))
     out = pd.concat(picked).drop_duplicates(["combo_id", "step", "branch_id"]).head(n)
     return out.reset_index(drop=True)
@@ -104,6 +104,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, help="{scene}/dataset.parquet and {scene}/models/")
     ap.add_argument("--example", type=Path, default=None, help="only write the example profile here and stop")
+    ap.add_argument("--table", type=Path, nargs="*", default=None, help="only summarise these earlier --out tables")
     ap.add_argument("--scenes", nargs="*", default=["pressure", "rigidity"])
     ap.add_argument("--cases", type=int, default=12, help="cases per scene")
     ap.add_argument("--sigma-nm", type=float, default=1.0)
@@ -114,9 +115,11 @@ def main(argv=None) -> int:
     if args.example is not None:
         write_example(args.example, args.sigma_nm, args.seed)
         return 0
+    if args.table:
+        print(summary(pd.concat([pd.read_csv(p) for p in args.table], ignore_index=True), args.sigma_nm))
+        return 0
     if args.results is None:
-        ap.error("--results is required (or --example)")
-    rng = np.random.default_rng(args.seed)
+        ap.error("--results is required (or --example, --table)")
     results = []
     if args.out.exists():
         results = pd.read_csv(args.out).to_dict("records")  # resume: cases already done are kept
@@ -125,7 +128,7 @@ def main(argv=None) -> int:
         models = args.results / scene / "models"
         frame = pd.read_parquet(args.results / scene / "dataset.parquet")
         space, _ = search_space(models)
-        cases = pick_cases(frame, args.cases, rng)
+        cases = pick_cases(frame, args.cases, np.random.default_rng(args.seed))  # per scene: resumable
         for _, row in cases.iterrows():
             key = (scene, int(row["combo_id"]), int(row["step"]), int(row["branch_id"]))
             case_rng = np.random.default_rng([args.seed, *key[1:]])
@@ -138,9 +141,9 @@ def main(argv=None) -> int:
             params, r, z, label = truth
             obs = synthetic_profile(r, z, args.sigma_nm, int(case_rng.integers(100, 151)), case_rng)
             load0 = os.getloadavg()[0]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fit = infer(models, obs, args.sigma_nm, seed=args.seed).to_json()
-            seconds = time.perf_counter() - t0
+            seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
             true = {n: params.as_dict()[n] for n in space.names}
             inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
                       for n in space.names}
@@ -148,7 +151,7 @@ def main(argv=None) -> int:
                    "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
                    "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
                    "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
-                   "all_inside": all(inside.values()), "seconds": seconds, "load_avg_1min": load0,
+                   "all_inside": all(inside.values()), "seconds": seconds, "cpu_seconds": cpu, "load_avg_1min": load0,
                    "n_traces": fit["n_traces"], "n_solved": fit["n_solved"]}
             for n in space.names:
                 rec[f"true_{n}"] = true[n]
@@ -158,7 +161,7 @@ def main(argv=None) -> int:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             pd.DataFrame(results).to_csv(args.out, index=False)
             print(json.dumps({k: rec[k] for k in ("scene", "combo_id", "step", "branch_id", "label", "consistent",
-                                                   "found_label", "found_branch", "rms_nm", "all_inside", "seconds",
+                                                   "found_label", "found_branch", "rms_nm", "all_inside", "seconds", "cpu_seconds",
                                                    "load_avg_1min")}, default=str), flush=True)
     table = pd.DataFrame(results)
     text = summary(table, args.sigma_nm)
@@ -171,8 +174,11 @@ def summary(table: pd.DataFrame, sigma: float) -> str:
     lines = [f"cases: {len(table)} ({', '.join(f'{s} {n}' for s, n in table['scene'].value_counts().sort_index().items())})",
              f"truth inside every interval: {table['all_inside'].mean():.2f} ({int(table['all_inside'].sum())}/{len(table)})",
              f"largest rms / sigma of the best solver shape: {np.nanmax(table['rms_nm']) / sigma:.2f}",
-             f"median seconds per profile: {table['seconds'].median():.1f} (max {table['seconds'].max():.1f}; "
-             f"1-min load average during the run: median {table['load_avg_1min'].median():.1f} on 2 cores)", ""]
+             f"rms / sigma <= 1.5: {int((table['rms_nm'] <= 1.5 * sigma).sum())}/{len(table)}; consistent set found: "
+             f"{int(table['consistent'].sum())}/{len(table)}",
+             f"median seconds per profile: wall {table['seconds'].median():.1f} (max {table['seconds'].max():.1f}), "
+             f"CPU {table['cpu_seconds'].median():.1f} (max {table['cpu_seconds'].max():.1f}); 1-min load average "
+             f"during the run: median {table['load_avg_1min'].median():.1f} on 2 cores", ""]
     width_cols = [c for c in table.columns if c.startswith("width_")]
     lines.append("| scene | label | cases | " + " | ".join(c[6:] for c in width_cols) + " |")
     lines.append("| --- | --- | ---: | " + " | ".join("---:" for _ in width_cols) + " |")
