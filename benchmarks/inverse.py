@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from budmap.folds import trace_branches
-from budmap.inverse import contour_nm, infer, search_space, synthetic_profile
+from budmap.inverse import Budget, contour_nm, infer, search_space, synthetic_profile
 from budmap.params import MembraneParams
 from budmap.presets import get_preset
 
@@ -38,7 +38,7 @@ PHYSICAL = ("radius_nm", "tension_pN_per_nm", "pressure_pN_per_nm2", "rigidity_r
 MIN_HEIGHT_NM = 10.0  # a hill lower than this is flat at 1 nm noise: no shape to fit
 
 
-def pick_cases(frame: pd.DataFrame, n: int, rng: np.random.Generator) -> pd.DataFrame:
+def pick_cases(frame: pd.DataFrame, n: int, rng: np.random.Generator, first_step: bool = False) -> pd.DataFrame:
     """Test-split rows: up to n, spread over (label, small/large patch), fold-branch omegas first."""
     rows = frame[(frame["split"] == "test") & frame["converged"].astype(bool)].copy()
     height = rows["z_nm"].map(lambda z: float(z[0]))  # the pole's height over the flat membrane
@@ -52,7 +52,9 @@ def pick_cases(frame: pd.DataFrame, n: int, rng: np.random.Generator) -> pd.Data
     groups = [g for _, g in rows.groupby(["label", "size"])]
     per = int(np.ceil((n - sum(len(p) for p in picked)) / max(1, len(groups))))
     for g in groups:
-        g = g.sample(frac=1.0, random_state=rng.integers(1 << 31)).drop_duplicates("combo_id")  # one grid point per combination
+        if not first_step:  # (first_step: the selection of the first run, the lowest grid point of each)
+            g = g.sample(frac=1.0, random_state=rng.integers(1 << 31))
+        g = g.drop_duplicates("combo_id")  # one grid point per combination in each group
         picked.append(g.sample(min(per, len(g)), random_state=rng.integers(1 << 31)))
     out = pd.concat(picked).drop_duplicates(["combo_id", "step", "branch_id"]).head(n)
     return out.reset_index(drop=True)
@@ -104,6 +106,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, help="{scene}/dataset.parquet and {scene}/models/")
     ap.add_argument("--example", type=Path, default=None, help="only write the example profile here and stop")
+    ap.add_argument("--first-step", action="store_true", help="pick cases as the first run did (lowest grid point per combination)")
+    ap.add_argument("--walk-solves", type=int, default=None, help="override Budget.walk_solves (exploration)")
+    ap.add_argument("--only", nargs="*", default=None, help="only these cases, as scene:combo_id:step:branch_id")
     ap.add_argument("--table", type=Path, nargs="*", default=None, help="only summarise these earlier --out tables")
     ap.add_argument("--scenes", nargs="*", default=["pressure", "rigidity"])
     ap.add_argument("--cases", type=int, default=12, help="cases per scene")
@@ -128,11 +133,11 @@ def main(argv=None) -> int:
         models = args.results / scene / "models"
         frame = pd.read_parquet(args.results / scene / "dataset.parquet")
         space, _ = search_space(models)
-        cases = pick_cases(frame, args.cases, np.random.default_rng(args.seed))  # per scene: resumable
+        cases = pick_cases(frame, args.cases, np.random.default_rng(args.seed), args.first_step)  # per scene: resumable
         for _, row in cases.iterrows():
             key = (scene, int(row["combo_id"]), int(row["step"]), int(row["branch_id"]))
             case_rng = np.random.default_rng([args.seed, *key[1:]])
-            if key in done:
+            if key in done or (args.only and ":".join(map(str, key)) not in args.only):
                 continue
             truth = truth_contour(row, space.c0_grid, args.preset)
             if truth is None:
@@ -142,7 +147,8 @@ def main(argv=None) -> int:
             obs = synthetic_profile(r, z, args.sigma_nm, int(case_rng.integers(100, 151)), case_rng)
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
-            fit = infer(models, obs, args.sigma_nm, seed=args.seed).to_json()
+            budget = Budget() if args.walk_solves is None else Budget(walk_solves=args.walk_solves)
+            fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
             seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
             true = {n: params.as_dict()[n] for n in space.names}
             inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
