@@ -21,9 +21,11 @@ How the set is found (the surrogate proposes, the solver decides):
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
    nearest solved shape of the same branch (rescaled to the new radius);
-4. the set: from each consistent optimum, the linearised region chi2 <= threshold is walked along
-   the directions of its extreme points in each parameter (rays solved until they leave it or
-   the box, the boundary bisected) and sampled inside; every point is solved and checked.
+4. the set: from each consistent optimum, each parameter is walked both ways along the valley
+   floor (its step from the linearised region, the others following its regression slope, a
+   Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
+   the region or the box ends, and the linearised region is sampled; every point solved and checked;
+5. the best shape's branch is located by a trace at its own (tension, radius, ...).
 Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
 success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
 solves, not time, so the same input gives the same answer on any machine.
