@@ -1,4 +1,5 @@
-"""The budmap command line: `budmap sweep` (one combination over a c0 grid) and `budmap predict`.
+"""The budmap command line: `budmap sweep` (one combination over a c0 grid), `budmap predict`
+and `budmap infer`.
 
 Importing this module (and building the parser, so `budmap --help`) loads no numpy, pandas,
 pyarrow, torch, scikit-learn or xgboost: each subcommand's handler imports what it needs.
@@ -127,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .models.predict import add_predict_parser
 
     add_predict_parser(sub)
+    from .inverse_cli import add_infer_parser  # imports nothing heavy; its handler does
+
+    add_infer_parser(sub)
     return parser
 
 
