@@ -16,6 +16,7 @@ include: "workflow/rules/solve.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/adaptive.smk"
 
 
 # Later stages: add their include: lines above and their targets to final_targets() in common.smk.

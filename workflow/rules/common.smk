@@ -9,7 +9,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 
 from budmap.config import ConfigError, validate_config
 from budmap.dataset import LABEL_POLICIES
-from budmap.sampling import n_combos, shard_sizes
+from budmap.sampling import adaptive, round_sizes, scene_shard_sizes, shard_rounds
 from budmap.plots.common import fourth_parameter
 from budmap.presets import get_preset
 from budmap.truth import check_slice
@@ -27,14 +27,31 @@ FOLLOW_FOLDS = (
 )
 COMBOS_PER_SHARD = config["sharding"]["combos_per_shard"]
 SHARD_SIZES = {
-    name: shard_sizes(n_combos(scene), COMBOS_PER_SHARD).tolist()
+    name: scene_shard_sizes(scene, COMBOS_PER_SHARD).tolist()
     for name, scene in SCENES.items()
 }
+# Adaptive scenes (sampling.adaptive, adaptive.smk): their rounds and the round of each shard.
+ADAPTIVE_SCENES = sorted(name for name, scene in SCENES.items() if adaptive(scene))
+LAST_ROUND = {name: len(round_sizes(SCENES[name])) - 1 for name in ADAPTIVE_SCENES}
+SHARD_ROUNDS = {
+    name: shard_rounds(SCENES[name], COMBOS_PER_SHARD).tolist()
+    for name in ADAPTIVE_SCENES
+}
+
+
+def _scene_pattern(names):
+    """A wildcard pattern matching exactly these scene names (none: a pattern nothing matches)."""
+    return "|".join(names) if names else "(?!)"
+
+
+SAMPLED_SCENE = _scene_pattern([n for n in SCENE_NAMES if n not in ADAPTIVE_SCENES])
+ADAPTIVE_SCENE = _scene_pattern(ADAPTIVE_SCENES)
 
 
 wildcard_constraints:
     scene="|".join(SCENE_NAMES),
     shard=r"\d+",
+    round=r"\d+",
 
 
 def scene_dict(wildcards):
@@ -46,6 +63,46 @@ def combos_input(wildcards):
     """The scene's combos file, when it has one, so that editing the file reruns sampling."""
     sampling = SCENES[wildcards.scene].sampling
     return [sampling["combos_file"]] if "combos_file" in sampling else []
+
+
+def shard_samples(wildcards):
+    """The sample table a solve job reads: its round's (cumulative) table in an adaptive scene,
+    so that round k's shards wait only on round k's picks."""
+    if wildcards.scene in ADAPTIVE_SCENES:
+        k = SHARD_ROUNDS[wildcards.scene][int(wildcards.shard)]
+        return f"results/{wildcards.scene}/rounds/{k}/samples.parquet"
+    return f"results/{wildcards.scene}/samples.parquet"
+
+
+def _round_shards(wildcards, pattern):
+    rounds = SHARD_ROUNDS[wildcards.scene]
+    upto = int(wildcards.round)
+    shards = [s for s, k in enumerate(rounds) if k <= upto]
+    return expand(pattern, scene=wildcards.scene, shard=shards)
+
+
+def round_shard_files(wildcards):
+    """Every shard of rounds 0..round (the data the next round's models learn from)."""
+    return _round_shards(wildcards, "results/{scene}/shards/{shard}.parquet")
+
+
+def round_fold_shard_files(wildcards):
+    return _round_shards(wildcards, "results/{scene}/shards/{shard}.folds.parquet")
+
+
+def previous_round(wildcards):
+    """What round k's picks read: round k-1's samples, merged data and classifiers."""
+    stem = f"results/{wildcards.scene}/rounds/{int(wildcards.round) - 1}"
+    return {
+        "samples": f"{stem}/samples.parquet",
+        "models": [f"{stem}/models/{CLASSIFIER_FILES[c]}" for c in CLASSIFIER_FILES]
+        + [f"{stem}/models/{c}.meta.json" for c in CLASSIFIER_FILES],
+    }
+
+
+def last_round_samples(wildcards):
+    k = LAST_ROUND[wildcards.scene]
+    return f"results/{wildcards.scene}/rounds/{k}/samples.parquet"
 
 
 def _every_shard(wildcards, pattern):
@@ -218,6 +275,22 @@ def figure_targets():
     return targets
 
 
+def adaptive_targets():
+    """Sensitivity (every scene) and the rounds figure (adaptive scenes)."""
+    targets = expand(
+        "results/{scene}/metrics/sensitivity.csv", scene=SCENE_NAMES
+    ) + expand(
+        "results/{scene}/figures/sensitivity.{ext}",
+        scene=SCENE_NAMES,
+        ext=["png", "pdf"],
+    )
+    return targets + expand(
+        "results/{scene}/figures/adaptive_rounds.{ext}",
+        scene=ADAPTIVE_SCENES,
+        ext=["png", "pdf"],
+    )
+
+
 def final_targets():
     """The default targets (input of `all`): datasets, model metrics, figures."""
-    return dataset_targets() + model_targets() + figure_targets()
+    return dataset_targets() + model_targets() + figure_targets() + adaptive_targets()

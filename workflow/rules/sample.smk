@@ -5,6 +5,8 @@ rule sample:
         "results/{scene}/samples.parquet",
     log:
         "results/{scene}/logs/sample.log",
+    wildcard_constraints:
+        scene=SAMPLED_SCENE,
     conda:
         "../../envs/data.yaml"
     threads: 1

@@ -1,6 +1,6 @@
 rule solve:
     input:
-        "results/{scene}/samples.parquet",
+        shard_samples,
     output:
         rows="results/{scene}/shards/{shard}.parquet",
         folds="results/{scene}/shards/{shard}.folds.parquet",

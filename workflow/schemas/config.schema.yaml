@@ -310,8 +310,8 @@ $defs:
         $ref: "#/$defs/nonnegative_range"
       sampling:
         description: >-
-          Which combinations to solve: either the rows of a CSV (combos_file) or n_combos points drawn
-          without replacement from the grid of the varied ranges.
+          Which combinations to solve: the rows of a CSV (combos_file), n_combos points drawn
+          without replacement from the grid of the varied ranges, or adaptive rounds on that grid.
         type: object
         additionalProperties: false
         properties:
@@ -330,3 +330,31 @@ $defs:
             description: Seed of the grid draw (with n_combos only).
             type: integer
             minimum: 0
+          adaptive:
+            description: >-
+              Adaptive sampling on the grid of the varied ranges (budmap.adaptive): an initial
+              Latin-hypercube design of `initial` combinations, then `rounds` rounds that each add
+              `per_round` combinations where the classifiers trained on the rounds before are
+              least sure of the omega boundary along c0, spread apart. initial + rounds x per_round
+              combinations in all; every combination records its round in samples.parquet.
+            type: object
+            additionalProperties: false
+            required: [initial, rounds, per_round]
+            properties:
+              initial:
+                description: Combinations of the initial space-filling design (round 0); at least 3, one per split.
+                type: integer
+                minimum: 3
+              rounds:
+                description: Rounds after the initial design (0 = the design alone).
+                type: integer
+                minimum: 0
+              per_round:
+                description: Combinations each round adds.
+                type: integer
+                minimum: 1
+              seed:
+                description: Seed of the initial design and of each round's candidate points.
+                type: integer
+                minimum: 0
+                default: 0

@@ -233,14 +233,26 @@ def _scene_problems(name: str, raw: dict[str, Any], base_dir: Path) -> Iterator[
         if param not in raw["vary"] and param not in raw["fixed"] and param not in _MEMBRANE_DEFAULTS:
             yield f"{prefix}: {param} has no default; put it under {prefix}.vary or {prefix}.fixed"
     sampling = raw["sampling"]
-    if ("combos_file" in sampling) == ("n_combos" in sampling):
+    given = [k for k in ("combos_file", "n_combos", "adaptive") if k in sampling]
+    if len(given) != 1:
         yield (
-            f"{prefix}.sampling = {sampling!r}: give exactly one of combos_file or n_combos "
+            f"{prefix}.sampling = {sampling!r}: give exactly one of combos_file, n_combos or adaptive "
             "(a --configfile merges into config/config.yaml; pass --replace-workflow-config to replace it)"
         )
         return
-    if "combos_file" in sampling and "seed" in sampling:
-        yield f"{prefix}.sampling.seed = {sampling['seed']!r}: a seed only applies with n_combos"
+    if "n_combos" not in sampling and "seed" in sampling:
+        where = "; an adaptive design takes its seed under sampling.adaptive.seed" if "adaptive" in sampling else ""
+        yield f"{prefix}.sampling.seed = {sampling['seed']!r}: a seed only applies with n_combos{where}"
+        return
+    if "adaptive" in sampling:
+        settings = sampling["adaptive"]
+        grid_size = math.prod(r["steps"] for r in raw["vary"].values())
+        total = settings["initial"] + settings["rounds"] * settings["per_round"]
+        if total > grid_size:
+            yield (
+                f"{prefix}.sampling.adaptive = {settings!r}: initial + rounds x per_round = {total} "
+                f"combinations is more than the {grid_size} points of the grid"
+            )
         return
     if "n_combos" in sampling:
         grid_size = math.prod(r["steps"] for r in raw["vary"].values())

@@ -1,0 +1,170 @@
+"""Adaptive sampling rounds: where to solve next, from the classifiers trained on what is solved.
+
+Every solve gives a whole c0 line, so a round picks combinations (points of the varied
+parameters' grid), not (combination, c0) points. For a candidate combination the classifiers'
+omega probabilities along its c0 line say how sure they are of the outcome there; the
+acquisition is, averaged over the line's c0 grid points,
+
+    ambiguity + disagreement = (1 - |2 p_mean - 1|) + (max_m p_m - min_m p_m)
+
+(p_m: classifier m's omega probability, p_mean their mean): a line scores high where the mean
+probability sits near 0.5 over many c0 steps (a boundary the models place vaguely) and where the
+classifiers place the boundary at different c0 (they disagree). A line far from any boundary,
+which both models call hill (or omega) at every c0, scores 0.
+
+Spread: a round is picked greedily, one combination at a time, each scored
+
+    (acquisition + FLOOR) x (1 - exp(-(d / spacing)^2))
+
+with d the distance (unit coordinates of the varied ranges) to the nearest combination already
+solved or picked and spacing = SPREAD x n_final^(-1/d_varied), half the side of the cell one
+combination of the final design would own: a pick damps the score of its neighbours, so a round
+does not pile its combinations onto one uncertain spot, and FLOOR lets the spread fill the space
+once nothing is uncertain. (A hard cut-off, min(1, d / spacing), left points beyond the spacing
+unpenalised: on a boundary that depends on tension alone it put all 24 picks of a round on one
+tension; the Gaussian damping spreads them over 7, tests/test_adaptive.py.) Candidates are a scrambled Sobol' set on the grid, seeded by
+(seed, round), minus the grid points already solved: the same config, seed and models give the
+same picks.
+
+The classifiers are used through omega_probability() only (CONTRACTS: predict_proba is P(omega)
+for binary and multi-class models alike).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.stats import qmc
+
+from budmap.config import Scene
+from budmap.sampling import (
+    adaptive,
+    grid_index,
+    grid_values,
+    n_combos,
+    round_sizes,
+    round_table,
+    snap_unique,
+    unit_coordinates,
+)
+
+CANDIDATES_LOG2 = 12
+"""2^12 = 4096 Sobol' candidate points per round (each predicted along the whole c0 grid)."""
+
+SPREAD = 0.5
+"""Spacing of the spread term, in units of the final design's cell side."""
+
+FLOOR = 1e-3
+"""Acquisition floor: where no line is uncertain, the spread alone orders the candidates."""
+
+
+def omega_probability(model, frame: pd.DataFrame) -> np.ndarray:
+    """P(omega) of each row from one classifier (the one place adaptive sampling calls a model)."""
+    return np.asarray(model.predict_proba(frame), dtype=float)
+
+
+def line_frame(scene: Scene, varied: pd.DataFrame) -> pd.DataFrame:
+    """Every (combination, c0 grid point) as a feature frame: combination-major, c0-minor."""
+    c0 = scene.c0_per_nm.grid()
+    out = {name: np.repeat(varied[name].to_numpy(dtype=float), len(c0)) for name in scene.vary}
+    return pd.DataFrame({"c0_per_nm": np.tile(c0, len(varied)), **out})[list(scene.features)]
+
+
+def line_probabilities(scene: Scene, varied: pd.DataFrame, models: Sequence) -> np.ndarray:
+    """(n_models, n_combinations, n_c0) omega probabilities along each combination's c0 line."""
+    frame = line_frame(scene, varied)
+    n_c0 = scene.c0_per_nm.steps
+    return np.stack([omega_probability(m, frame).reshape(len(varied), n_c0) for m in models])
+
+
+def acquisition(probabilities: np.ndarray) -> np.ndarray:
+    """(n_combinations,) line uncertainty from (n_models, n_combinations, n_c0) probabilities:
+    the mean over c0 of ambiguity (1 - |2 p_mean - 1|) plus disagreement (max - min over models)."""
+    p = np.asarray(probabilities, dtype=float)
+    mean = p.mean(axis=0)
+    ambiguity = 1.0 - np.abs(2.0 * mean - 1.0)
+    disagreement = p.max(axis=0) - p.min(axis=0)
+    return (ambiguity + disagreement).mean(axis=1)
+
+
+def spacing(scene: Scene) -> float:
+    """The spread term's length: SPREAD x the side of one final combination's cell."""
+    return SPREAD * n_combos(scene) ** (-1.0 / max(len(scene.vary), 1))
+
+
+def greedy_spread(score: np.ndarray, candidates: np.ndarray, solved: np.ndarray, n: int, length: float) -> np.ndarray:
+    """Indices of n candidates picked one at a time by (score + FLOOR) x (1 - exp(-(d / length)^2)),
+    d the distance to the nearest solved or already picked point (unit coordinates). Ties go to
+    the lower index, so the picks are a function of the inputs alone."""
+    if n > len(candidates):
+        raise ValueError(f"{n} picks asked from {len(candidates)} candidates")
+    base = np.asarray(score, dtype=float) + FLOOR
+    if len(solved):
+        d = np.sqrt(((candidates[:, None, :] - solved[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+    else:
+        d = np.full(len(candidates), np.inf)
+    picked = []
+    available = np.ones(len(candidates), dtype=bool)
+    for _ in range(n):
+        value = np.where(available, base * -np.expm1(-((d / length) ** 2)), -np.inf)
+        i = int(np.argmax(value))
+        picked.append(i)
+        available[i] = False
+        d = np.minimum(d, np.sqrt(((candidates - candidates[i]) ** 2).sum(axis=1)))
+    return np.array(picked, dtype=np.int64)
+
+
+def candidates(scene: Scene, solved: pd.DataFrame, seed: int, round_: int) -> np.ndarray:
+    """Grid indices of the round's candidates: 2^CANDIDATES_LOG2 scrambled Sobol' points (seed,
+    round) snapped to the grid, without repeats and without the solved grid points."""
+    engine = qmc.Sobol(d=len(scene.vary), scramble=True, rng=np.random.default_rng([seed, round_]))
+    u = engine.random_base2(CANDIDATES_LOG2)
+    steps = np.array([r.steps for r in scene.vary.values()])
+    cells = np.minimum((u * steps).astype(np.int64), steps - 1)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    cells = cells[np.sort(first)]
+    taken = {tuple(c) for c in grid_index(scene, solved)}
+    return cells[[tuple(c) not in taken for c in cells]]
+
+
+def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, seed: int, round_: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The round's n new combinations (varied columns) and every candidate's score.
+
+    solved: the combinations of the rounds before (varied columns); models: classifiers trained
+    on their merged dataset. Returns (picks, candidates with columns of the varied parameters,
+    `acquisition` and `picked`).
+    """
+    cells = candidates(scene, solved, seed, round_)
+    if len(cells) < n:
+        # a nearly exhausted grid: fall back on every free grid point the Sobol' set missed
+        extra = snap_unique(scene, np.random.default_rng([seed, round_]).random((n - len(cells), len(scene.vary))),
+                            taken={tuple(c) for c in grid_index(scene, solved)} | {tuple(c) for c in cells})
+        cells = np.vstack([cells, extra])
+    varied = grid_values(scene, cells)
+    score = acquisition(line_probabilities(scene, varied, models))
+    units = unit_coordinates(scene, varied)
+    chosen = greedy_spread(score, units, unit_coordinates(scene, solved), n, spacing(scene))
+    table = varied.assign(acquisition=score, picked=False)
+    table.loc[chosen, "picked"] = True
+    return varied.iloc[chosen].reset_index(drop=True), table
+
+
+def next_round_samples(
+    scene: Scene, samples: pd.DataFrame, models: Sequence, round_: int, combos_per_shard: int
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Round `round_`'s sample table: the rounds before (samples, with `round`) plus the new picks,
+    whose combo_ids and shards continue theirs. Also returns the candidates' scores."""
+    settings = adaptive(scene)
+    if settings is None:
+        raise ValueError(f"scene '{scene.name}' has no sampling.adaptive")
+    sizes = round_sizes(scene)
+    if not 1 <= round_ < len(sizes):
+        raise ValueError(f"round {round_} is not one of scene '{scene.name}''s rounds 1..{len(sizes) - 1}")
+    if sorted(set(samples["round"])) != list(range(round_)):
+        raise ValueError(f"round {round_} needs the samples of rounds 0..{round_ - 1}, got rounds {sorted(set(samples['round']))}")
+    picks, scored = pick_round(scene, samples, models, sizes[round_], int(settings["seed"]), round_)
+    new = round_table(scene, picks, round_, int(samples["combo_id"].max()) + 1, int(samples["shard"].max()) + 1,
+                      combos_per_shard)
+    return pd.concat([samples, new], ignore_index=True), scored.assign(round=np.int32(round_))
