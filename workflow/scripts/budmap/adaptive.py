@@ -1,16 +1,19 @@
 """Adaptive sampling rounds: where to solve next, from the classifiers trained on what is solved.
 
 Every solve gives a whole c0 line, so a round picks combinations (points of the varied
-parameters' grid), not (combination, c0) points. For a candidate combination the classifiers'
-omega probabilities along its c0 line say how sure they are of the outcome there; the
-acquisition is, averaged over the line's c0 grid points,
+parameters' grid), not (combination, c0) points, and what decides a map is where along the line
+the outcome changes: the omega onset. For a candidate combination each classifier m gives its
+onset, the first c0 grid point where its omega probability p_m reaches 0.5 (the grid's end if
+none), and the acquisition is, in units of the c0 grid's length,
 
-    ambiguity + disagreement = (1 - |2 p_mean - 1|) + (max_m p_m - min_m p_m)
+    (max_m onset_m - min_m onset_m) + sum over c0 of max(0, 1 - 4 |p_mean - 0.5|)
 
-(p_m: classifier m's omega probability, p_mean their mean): a line scores high where the mean
-probability sits near 0.5 over many c0 steps (a boundary the models place vaguely) and where the
-classifiers place the boundary at different c0 (they disagree). A line far from any boundary,
-which both models call hill (or omega) at every c0, scores 0.
+the classifiers' disagreement on the onset, plus the width of the band where their mean is
+unsure. A line that both models call hill (or omega) throughout scores 0; so does the plateau
+of a tree model that extrapolates a constant 0.9 past the data. (A first version averaged
+1 - |2 p_mean - 1| plus |p_1 - p_2| over the whole line: on the Gaussian-modulus scene it
+sent its rounds to lines without a boundary, scored by such plateaus: 3 of 8 new lines crossed
+the boundary, against 13 of 16 in the initial design; docs/adaptive.md.)
 
 Spread: a round is picked greedily, one combination at a time, each scored
 
@@ -22,7 +25,7 @@ combination of the final design would own: a pick damps the score of its neighbo
 does not pile its combinations onto one uncertain spot, and FLOOR lets the spread fill the space
 once nothing is uncertain. (A hard cut-off, min(1, d / spacing), left points beyond the spacing
 unpenalised: on a boundary that depends on tension alone it put all 24 picks of a round on one
-tension; the Gaussian damping spreads them over 7, tests/test_adaptive.py.) Candidates are a scrambled Sobol' set on the grid, seeded by
+tension; the Gaussian damping spreads them over several, tests/test_adaptive.py.) Candidates are a scrambled Sobol' set on the grid, seeded by
 (seed, round), minus the grid points already solved: the same config, seed and models give the
 same picks.
 
@@ -79,14 +82,34 @@ def line_probabilities(scene: Scene, varied: pd.DataFrame, models: Sequence) -> 
     return np.stack([omega_probability(m, frame).reshape(len(varied), n_c0) for m in models])
 
 
-def acquisition(probabilities: np.ndarray) -> np.ndarray:
-    """(n_combinations,) line uncertainty from (n_models, n_combinations, n_c0) probabilities:
-    the mean over c0 of ambiguity (1 - |2 p_mean - 1|) plus disagreement (max - min over models)."""
+def onsets(probabilities: np.ndarray, threshold: float = 0.5) -> np.ndarray:
+    """Where the probability first reaches threshold along the last axis, in grid points: linear
+    between the two grid points either side (0 when the first reaches it, the axis length when
+    none does). Fractional, so that two lines whose boundaries differ by less than a step do not
+    tie (ties leave the choice to the spread alone)."""
     p = np.asarray(probabilities, dtype=float)
+    above = p >= threshold
+    first = above.argmax(axis=-1)
+    before = np.take_along_axis(p, np.maximum(first - 1, 0)[..., None], axis=-1)[..., 0]
+    at = np.take_along_axis(p, first[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.clip((threshold - before) / (at - before), 0.0, 1.0)
+    position = np.where(first > 0, first - 1 + np.nan_to_num(frac, nan=1.0), 0.0)
+    return np.where(above.any(axis=-1), position, float(p.shape[-1]))
+
+
+def acquisition(probabilities: np.ndarray) -> np.ndarray:
+    """(n_combinations,) onset uncertainty from (n_models, n_combinations, n_c0) probabilities:
+    the spread of the models' (fractional) onsets plus the c0 points where their mean is unsure
+    (weight 1 - 4 |p_mean - 0.5|, 0 outside 0.25-0.75), both over the number of c0 points."""
+    p = np.asarray(probabilities, dtype=float)
+    n_c0 = p.shape[-1]
+    onset = onsets(p)
     mean = p.mean(axis=0)
-    ambiguity = 1.0 - np.abs(2.0 * mean - 1.0)
-    disagreement = p.max(axis=0) - p.min(axis=0)
-    return (ambiguity + disagreement).mean(axis=1)
+    # 1 at p_mean = 0.5 falling linearly to 0 at 0.25 and 0.75: continuous, so near-equal lines
+    # score near-equal and the spread term, not the grid's alignment, separates them
+    unsure = np.clip(1.0 - 4.0 * np.abs(mean - 0.5), 0.0, None).sum(axis=-1)
+    return (onset.max(axis=0) - onset.min(axis=0) + unsure) / n_c0
 
 
 def spacing(scene: Scene) -> float:

@@ -1,0 +1,280 @@
+"""Adaptive sampling against random sampling at equal solved combinations, on held-out truth.
+
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/adaptive.py --scene gaussian \
+        --c0-steps 40 --initial 16 --rounds 3 --per-round 8 --random 40
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/adaptive.py --scene pressure \
+        --initial 50 --rounds 3 --per-round 50 --random 50 100 150 200 \
+        --truth-dataset /work/defaultrun/results/pressure/dataset.parquet \
+        --truth-slice /work/defaultrun/results/pressure/truth_slice.parquet
+
+Two arms on the same scene, solver, label policy, split and training preset as the workflow
+(config/config.yaml): `random`, the prefixes of one seeded random draw without replacement from
+the scene's grid (sizes --random), and `adaptive`, one run of budmap.adaptive (initial design,
+then rounds; its sizes are the rounds). Each combination is swept once and cached under --out
+(sweeps/), so the arms and the sizes share nothing but the cache, and a rerun only evaluates.
+At every size both classifiers are trained as the workflow trains them (cached under models/)
+and scored against truth the runs never see:
+
+- `slice`: a truth slice (budmap.truth: tensions x c0 at the figures.at radius and fourth value),
+  read from --truth-slice or, without one, solved here once (cached);
+- `combos`: every converged primary grid point of --truth-dataset (the default run's dataset on
+  the paper's combinations), overall and in the band within 2 c0 steps of a label change along
+  the combination's line.
+
+Output: --out/results_<scene>.csv (one row per arm x size x model x truth), the samples of every
+arm (samples_<scene>_<arm>.parquet, with `round`), and a table on stdout. The scene `gaussian` is
+README's example (tension x radius x Gaussian-modulus step); others come from --config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import hashlib
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
+
+from budmap.adaptive import next_round_samples, omega_probability  # noqa: E402
+from budmap.config import load_config, validate_config  # noqa: E402
+from budmap.continuation import sweep_branches  # noqa: E402
+from budmap.dataset import PHYSICAL_COLUMNS, SHARD_SCHEMA, assign_splits, records_to_table, write_parquet_atomic  # noqa: E402
+from budmap.sampling import grid_values, round_table, sample, write_round_samples  # noqa: E402
+from budmap.models.features import OutsideTrainingRange  # noqa: E402
+from budmap.truth import agreement, boundary_band, read_slice, solve_slice, to_grid  # noqa: E402
+
+# The models see c0 only where the solver found shapes; the truth grid runs past it (expected).
+warnings.simplefilter("ignore", OutsideTrainingRange)
+
+GAUSSIAN = {
+    "description": "Tension x radius x Gaussian-modulus step of the patch (README's example).",
+    "vary": {
+        "tension_pN_per_nm": {"min": 0.003, "max": 0.15, "steps": 30},
+        "radius_nm": {"min": 25.0, "max": 500.0, "steps": 41},
+        "gaussian_modulus_step": {"min": -1.0, "max": 1.0, "steps": 21},
+    },
+    "fixed": {"pressure_pN_per_nm2": 0.0, "rigidity_ratio": 1.0},
+    "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 100},
+}
+GAUSSIAN_AT = {"radius_nm": 96.25, "gaussian_modulus_step": 0.0}
+CLASSIFIERS = ("xgb", "nn_classifier")
+
+
+def load_scene(args) -> tuple:
+    config = load_config(args.config)
+    if args.scene == "gaussian":
+        config["scenes"] = {"gaussian": copy.deepcopy(GAUSSIAN)}
+        config.setdefault("figures", {}).setdefault("at", {})["gaussian"] = GAUSSIAN_AT
+    raw = config["scenes"][args.scene]
+    config["scenes"] = {args.scene: raw}
+    if args.c0_steps:
+        raw["c0_per_nm"]["steps"] = args.c0_steps
+    raw["sampling"] = {"adaptive": {"initial": args.initial, "rounds": args.rounds, "per_round": args.per_round,
+                                    "seed": args.seed}}
+    scene = validate_config(config, base_dir=ROOT)[args.scene]
+    return scene, config
+
+
+class SweepCache:
+    """One Parquet file per solved combination (its rows without the run keys), keyed by its values."""
+
+    def __init__(self, root: Path, scene, solver: dict):
+        self.scene, self.solver = scene, solver
+        self.dir = root / "sweeps" / f"{scene.name}_{scene.c0_per_nm.steps}"
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.seconds = 0.0
+        self.solved = 0
+
+    def _path(self, values: dict) -> Path:
+        key = json.dumps({k: round(float(values[k]), 12) for k in PHYSICAL_COLUMNS}, sort_keys=True)
+        return self.dir / (hashlib.sha1(key.encode()).hexdigest()[:16] + ".parquet")
+
+    def rows(self, combo) -> pd.DataFrame:
+        values = {k: float(combo[k]) for k in PHYSICAL_COLUMNS}
+        path = self._path(values)
+        if not path.exists():
+            from budmap.params import MembraneParams
+
+            start = time.perf_counter()
+            records, _ = sweep_branches(MembraneParams(**values), self.scene.c0_per_nm.grid(), **self.solver)
+            self.seconds += time.perf_counter() - start
+            self.solved += 1
+            for r in records:
+                r.update(scene=self.scene.name, combo_id=0, paper_index=None, shard=0)
+            write_parquet_atomic(records_to_table(records), path)
+        return pq.read_table(path, schema=SHARD_SCHEMA).to_pandas()
+
+
+def dataset(cache: SweepCache, samples: pd.DataFrame, split: dict) -> pd.DataFrame:
+    """The merged dataset of these combinations, as the workflow's merge builds it (split by combination)."""
+    parts = []
+    for combo in samples.to_dict("records"):
+        rows = cache.rows(combo)
+        rows["combo_id"] = int(combo["combo_id"])
+        parts.append(rows)
+    frame = pd.concat(parts, ignore_index=True).sort_values(["combo_id", "step", "branch_id"], kind="stable")
+    frame["n_solutions"] = frame.groupby(["combo_id", "step"])["converged"].transform("sum").astype(np.int32)
+    splits = assign_splits(samples["combo_id"], split, split["seed"])
+    frame["split"] = frame["combo_id"].map(splits)
+    return frame.reset_index(drop=True)
+
+
+def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
+    """Both classifiers, as the workflow trains them; cached under `where` by a digest of the
+    combinations (equal data, e.g. a shared round 0, trains once; a changed pick never reuses
+    another's models)."""
+    from budmap.models.io import load_classifier
+    from budmap.models.train import train_classifier
+
+    combos = frame.drop_duplicates("combo_id")[["combo_id", *PHYSICAL_COLUMNS]].to_numpy().tobytes()
+    where = where / hashlib.sha1(combos).hexdigest()[:16]
+    files = {"xgb": where / "xgb.ubj", "nn_classifier": where / "nn_classifier.pt"}
+    models = []
+    for kind in CLASSIFIERS:
+        if not files[kind].exists():
+            model, _ = train_classifier(frame, scene.features, kind, training, threads=1)
+            where.mkdir(parents=True, exist_ok=True)
+            model.save(files[kind])
+        models.append(load_classifier(files[kind]))
+    return models
+
+
+def random_samples(scene, n: int, seed: int) -> pd.DataFrame:
+    """The first n of one seeded random order of the grid's points (prefixes nest)."""
+    steps = [r.steps for r in scene.vary.values()]
+    flat = np.random.default_rng(seed).choice(int(np.prod(steps)), size=n, replace=False)
+    index = np.column_stack(np.unravel_index(flat, steps))
+    return round_table(scene, grid_values(scene, index), 0, 0, 0, 10**9)
+
+
+def line_changes(frame: pd.DataFrame) -> float:
+    """Share of the combinations whose primary converged line holds both labels."""
+    rows = frame[frame["primary"] & frame["converged"]]
+    return float(rows.groupby("combo_id")["label"].nunique().reindex(frame["combo_id"].unique(), fill_value=0).ge(2).mean())
+
+
+def combos_agreement(truth: pd.DataFrame, proba: np.ndarray, band_steps: int = 2) -> dict:
+    """Agreement on the truth dataset's primary grid points (full combination x c0 grid)."""
+    converged = to_grid(truth, truth["converged"].to_numpy(dtype=bool))
+    omega = to_grid(truth, (truth["label"] == "omega").fillna(False).to_numpy(dtype=bool)) & converged
+    predicted = to_grid(truth, proba) >= 0.5
+    band = boundary_band(converged, omega, band_steps)
+    ok = predicted == omega
+    return {"overall": float(ok[converged].mean()), "band": float(ok[band].mean()), "n_converged": int(converged.sum()),
+            "n_band": int(band.sum()), "wrong_band": int((~ok & band).sum()), "wrong": int((~ok & converged).sum())}
+
+
+def evaluate(models, truths: dict) -> list[dict]:
+    out = []
+    for model in models:
+        for name, (kind, frame) in truths.items():
+            p = omega_probability(model, frame)
+            if kind == "slice":
+                a = agreement(frame, p, 0.5, 2)
+                a["wrong_band"] = int(round((1 - a["band"]) * a["n_band"])) if a["band"] is not None else None
+            else:
+                a = combos_agreement(frame, p)
+            out.append({"model": model.name, "truth": name, **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band")}})
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scene", default="pressure")
+    parser.add_argument("--config", type=Path, default=ROOT / "config" / "config.yaml")
+    parser.add_argument("--c0-steps", type=int, default=None, help="override the scene's c0 steps")
+    parser.add_argument("--initial", type=int, default=50)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--per-round", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=1, help="seed of the adaptive design and of the random draw")
+    parser.add_argument("--random", type=int, nargs="*", default=[50, 100, 150, 200], help="sizes of the random arm")
+    parser.add_argument("--truth-dataset", type=Path, default=None)
+    parser.add_argument("--truth-slice", type=Path, default=None)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "adaptive")
+    parser.add_argument("--initial-from-random", action="store_true",
+                        help="round 0 = the random arm's first --initial combinations instead of the design")
+    parser.add_argument("--wait", type=float, default=0.0, help="seconds to wait for the truth files to appear")
+    args = parser.parse_args(argv)
+
+    scene, config = load_scene(args)
+    solver = config["solver"]
+    follow = solver["follow_folds"] and solver["preset"] != "paper"
+    solver_args = dict(preset=solver["preset"], follow_folds=follow, label_policy=solver["label_policy"],
+                       work_budget=solver["fold_work_budget"])
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    cache = SweepCache(out, scene, solver_args)
+    tag = f"{scene.name}_{scene.c0_per_nm.steps}_seed{args.seed}" + ("_shared" if args.initial_from_random else "")
+    started = time.perf_counter()
+
+    # adaptive arm: one run, its sizes are the rounds; random arm: prefixes of one draw.
+    # Truth is read only after both arms are trained (--wait: the default run may still be writing it).
+    trained = []
+    path = out / f"samples_{tag}_adaptive.parquet"
+    draw = random_samples(scene, max([*args.random, args.initial]), args.seed)
+    # --initial-from-random: round 0 is the random arm's first `initial` combinations (shared
+    # solves; the arms then differ only in how they grow), else the Latin-hypercube design
+    samples = draw.iloc[: args.initial].copy() if args.initial_from_random else sample(scene, 10**9)
+    for k in range(args.rounds + 1):
+        frame = dataset(cache, samples, config["split"])
+        models = train(frame, scene, config["training"], out / "models" / tag)
+        new = frame[frame["combo_id"].isin(samples.loc[samples["round"] == k, "combo_id"])]
+        trained.append(("adaptive", len(samples), frame, models, {"round": k, "new_lines_with_boundary": line_changes(new)}))
+        print(f"adaptive round {k}: {len(samples)} combinations, {time.perf_counter() - started:.0f} s", flush=True)
+        if k < args.rounds:
+            samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9)
+    write_round_samples(samples, path)
+
+    for size in sorted(args.random):
+        frame = dataset(cache, draw.iloc[:size], config["split"])
+        models = train(frame, scene, config["training"], out / "models" / tag)
+        trained.append(("random", size, frame, models, {"round": 0, "new_lines_with_boundary": line_changes(frame)}))
+        print(f"random {size}: {time.perf_counter() - started:.0f} s", flush=True)
+    write_round_samples(draw.iloc[: max(args.random, default=0)], out / f"samples_{tag}_random.parquet")
+
+    # truth: the slice (given, or solved here once) and the default run's dataset
+    truths = {}
+    slice_path = args.truth_slice or out / f"truth_slice_{scene.name}_{scene.c0_per_nm.steps}.parquet"
+    wait_for = [p for p in (args.truth_slice, args.truth_dataset) if p is not None]
+    deadline = time.time() + args.wait
+    while any(not p.exists() for p in wait_for) and time.time() < deadline:
+        time.sleep(30)
+    if not slice_path.exists():
+        if args.truth_slice:
+            raise SystemExit(f"--truth-slice {slice_path} does not exist (waited {args.wait} s)")
+        at = config["figures"]["at"][scene.name]
+        t = time.perf_counter()
+        records = solve_slice(scene, at, config["figures"]["truth_slice"]["tension_steps"], workers=1, **solver_args)
+        write_parquet_atomic(records_to_table(records), slice_path)
+        print(f"truth slice solved in {time.perf_counter() - t:.0f} s -> {slice_path}", flush=True)
+    truths["slice"] = ("slice", read_slice(slice_path))
+    if args.truth_dataset:
+        if not args.truth_dataset.exists():
+            raise SystemExit(f"--truth-dataset {args.truth_dataset} does not exist (waited {args.wait} s)")
+        truth = pq.read_table(args.truth_dataset).to_pandas()
+        truths["combos"] = ("combos", truth[truth["primary"]].reset_index(drop=True))
+
+    rows = []
+    for arm, size, frame, models, extra in trained:
+        for r in evaluate(models, truths):
+            rows.append({"scene": scene.name, "seed": args.seed, "arm": arm, "size": size,
+                         "lines_with_boundary": line_changes(frame), **extra, **r})
+    print(pd.DataFrame(rows).to_string(index=False), flush=True)
+    table = pd.DataFrame(rows)
+    table.to_csv(out / f"results_{tag}.csv", index=False)
+    print(f"{cache.solved} sweeps solved in {cache.seconds:.0f} s this run; {time.perf_counter() - started:.0f} s in all"
+          f" -> {out / f'results_{tag}.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
