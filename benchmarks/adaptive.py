@@ -231,7 +231,7 @@ def main(argv=None) -> int:
         trained.append(("adaptive", len(samples), frame, models, {"round": k, "new_lines_with_boundary": line_changes(new)}))
         print(f"adaptive round {k}: {len(samples)} combinations, {time.perf_counter() - started:.0f} s", flush=True)
         if k < args.rounds:
-            samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9)
+            samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
     write_round_samples(samples, path)
 
     for size in sorted(args.random):

@@ -144,6 +144,20 @@ def test_acquisition_scores_uncertain_and_disputed_lines():
     assert acquisition(p).tolist() == [1.0, 0.0, 2.0, 1.0, 0.5]
 
 
+def test_acquisition_counts_only_the_c0_a_solve_reaches():
+    """reach = 1 on a 4-point line: two models with onsets 0.5 and 2.5 (mean 0.5 at points 1
+    and 2) count onsets min(onset, 2) = 0.5 and 2 and the band at point 1 only: (1.5 + 1)/4;
+    reach = -1 (no shape expected): nothing counts, 0. The reach of a new line is the mean
+    highest shape step of its 3 nearest solved lines."""
+    from budmap.adaptive import expected_reach
+
+    p = np.zeros((2, 2, 4))
+    p[0, :, 1:], p[1, :, 3:] = 1.0, 1.0
+    assert acquisition(p, np.array([1, -1])).tolist() == [0.625, 0.0]
+    solved = np.array([[0.0], [0.1], [0.2], [0.9]])
+    assert expected_reach(solved, np.array([10, 20, 30, 90]), np.array([[0.05], [1.0]])) == pytest.approx([20.0, 140 / 3])
+
+
 def test_spread_keeps_picks_apart():
     """Equal scores on a dense cluster, half scores on three far corners: after the first pick in
     the cluster, a second pick there (d <= 0.014, damping 1 - exp(-(0.014/0.3)^2) = 0.002) scores
@@ -251,3 +265,40 @@ def test_round_dag_dry_run(tmp_path):
     assert counts["solve"] == "4" and counts["merge"] == "1" and "sample" not in counts
     for k in (1, 2):
         assert f"results/pressure/rounds/{k}/samples.parquet" in done.stdout
+
+
+@pytest.mark.workflow
+def test_round_dag_resumes_after_a_killed_round(tmp_path):
+    """A run killed in round 1 (round 0 complete: design, shards, merge, models; round 1's picks
+    written; its solve jobs not): the rerun's plan for the final sample table redoes nothing of
+    round 0 nor round 1's picks, only round 1's shard (shard 2), round 1's merge and models and
+    round 2's picks. Empty files stand in for the outputs, so the plan is judged on their presence and
+    age alone (--rerun-triggers mtime: without Snakemake's records of a real run, its code and
+    params triggers would call every file stale)."""
+    import os
+
+    repo = copy_repo(tmp_path / "repo")
+    config = yaml.safe_load((repo / "config" / "smoke.yaml").read_text())
+    config["scenes"]["pressure"]["sampling"] = {"adaptive": {"initial": 4, "rounds": 2, "per_round": 2, "seed": 3}}
+    (repo / "config" / "adaptive.yaml").write_text(yaml.safe_dump(config))
+    done_files = [
+        "rounds/0/samples.parquet", "shards/0.parquet", "shards/0.folds.parquet", "shards/1.parquet",
+        "shards/1.folds.parquet", "rounds/0/dataset.parquet", "rounds/0/folds.parquet",
+        *(f"rounds/0/models/{f}" for f in ("xgb.ubj", "xgb.meta.json", "nn_classifier.pt", "nn_classifier.meta.json")),
+        "rounds/0/metrics/xgb.json", "rounds/0/metrics/nn_classifier.json",
+        "rounds/1/samples.parquet", "rounds/1/candidates.parquet",
+    ]
+    for i, name in enumerate(done_files):
+        path = repo / "results" / "pressure" / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("")
+        os.utime(path, (1e9 + i, 1e9 + i))  # in the order the jobs would have written them
+    done = snakemake(repo, "results/pressure/samples.parquet", "-n", "--rerun-triggers", "mtime",
+                     "--replace-workflow-config", "--configfile", "config/adaptive.yaml")
+    assert done.returncode == 0, done.stderr[-3000:]
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)$", done.stdout, flags=re.M))
+    assert "adaptive_design" not in counts
+    assert counts["adaptive_pick"] == "1" and counts["solve"] == "1"
+    assert counts["adaptive_merge"] == "1" and counts["adaptive_train_nn"] == "1"
+    assert "results/pressure/rounds/2/samples.parquet" in done.stdout
+    assert sorted(set(re.findall(r"wildcards: scene=pressure, shard=(\d+)", done.stdout))) == ["2"]

@@ -95,6 +95,7 @@ def previous_round(wildcards):
     stem = f"results/{wildcards.scene}/rounds/{int(wildcards.round) - 1}"
     return {
         "samples": f"{stem}/samples.parquet",
+        "dataset": f"{stem}/dataset.parquet",
         "models": [f"{stem}/models/{CLASSIFIER_FILES[c]}" for c in CLASSIFIER_FILES]
         + [f"{stem}/models/{c}.meta.json" for c in CLASSIFIER_FILES],
     }

@@ -6,6 +6,7 @@ import sys
 
 from budmap.adaptive import next_round_samples
 from budmap.config import Scene
+from budmap.dataset import read_dataset
 from budmap.models.io import load_classifier
 from budmap.sampling import read_round_samples, write_round_samples
 
@@ -17,7 +18,7 @@ def main(smk) -> None:
     models = [load_classifier(p) for p in smk.input.models if not p.endswith(".meta.json")]
     round_ = int(smk.wildcards.round)
     samples, scored = next_round_samples(scene, read_round_samples(smk.input.samples), models, round_,
-                                         smk.params.combos_per_shard)
+                                         smk.params.combos_per_shard, read_dataset(smk.input.dataset))
     write_round_samples(samples, smk.output.samples)
     scored.to_parquet(smk.output.candidates, index=False)
     picked = scored[scored["picked"]]

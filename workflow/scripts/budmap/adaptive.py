@@ -15,6 +15,11 @@ of a tree model that extrapolates a constant 0.9 past the data. (A first version
 sent its rounds to lines without a boundary, scored by such plateaus: 3 of 8 new lines crossed
 the boundary, against 13 of 16 in the initial design; docs/adaptive.md.)
 
+Only c0 a solve can answer counts: a line's shapes end at a snap-through or a closing neck, and
+past that the models extrapolate. With the merged dataset at hand, each candidate's reach is
+the mean highest shape step of its 3 nearest solved lines; the band and the onsets are counted
+up to it (acquisition(..., reach)).
+
 Spread: a round is picked greedily, one combination at a time, each scored
 
     (acquisition + FLOOR) x (1 - exp(-(d / spacing)^2))
@@ -35,6 +40,7 @@ for binary and multi-class models alike).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,6 +48,7 @@ import pandas as pd
 from scipy.stats import qmc
 
 from budmap.config import Scene
+from budmap.models.features import OutsideTrainingRange
 from budmap.sampling import (
     adaptive,
     grid_index,
@@ -62,10 +69,17 @@ SPREAD = 0.5
 FLOOR = 1e-3
 """Acquisition floor: where no line is uncertain, the spread alone orders the candidates."""
 
+REACH_NEIGHBOURS = 3
+"""Solved lines whose highest shape predicts how far up in c0 a candidate's solve will get."""
+
 
 def omega_probability(model, frame: pd.DataFrame) -> np.ndarray:
-    """P(omega) of each row from one classifier (the one place adaptive sampling calls a model)."""
-    return np.asarray(model.predict_proba(frame), dtype=float)
+    """P(omega) of each row from one classifier (the one place adaptive sampling and the
+    sensitivity call a model). Candidates span the whole scene, so rows outside the training
+    ranges are expected here: that warning is for a user's single prediction, not for this."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutsideTrainingRange)
+        return np.asarray(model.predict_proba(frame), dtype=float)
 
 
 def line_frame(scene: Scene, varied: pd.DataFrame) -> pd.DataFrame:
@@ -98,18 +112,42 @@ def onsets(probabilities: np.ndarray, threshold: float = 0.5) -> np.ndarray:
     return np.where(above.any(axis=-1), position, float(p.shape[-1]))
 
 
-def acquisition(probabilities: np.ndarray) -> np.ndarray:
+def acquisition(probabilities: np.ndarray, reach: np.ndarray | None = None) -> np.ndarray:
     """(n_combinations,) onset uncertainty from (n_models, n_combinations, n_c0) probabilities:
     the spread of the models' (fractional) onsets plus the c0 points where their mean is unsure
-    (weight 1 - 4 |p_mean - 0.5|, 0 outside 0.25-0.75), both over the number of c0 points."""
+    (weight 1 - 4 |p_mean - 0.5|, 0 outside 0.25-0.75), both over the number of c0 points.
+
+    reach: per combination, the last c0 grid point where the solver is expected to find a shape
+    (expected_reach); the band counts only points up to it and onsets beyond it count as at
+    reach + 1, so a dispute about c0 no solve will reach scores nothing."""
     p = np.asarray(probabilities, dtype=float)
     n_c0 = p.shape[-1]
     onset = onsets(p)
     mean = p.mean(axis=0)
     # 1 at p_mean = 0.5 falling linearly to 0 at 0.25 and 0.75: continuous, so near-equal lines
     # score near-equal and the spread term, not the grid's alignment, separates them
-    unsure = np.clip(1.0 - 4.0 * np.abs(mean - 0.5), 0.0, None).sum(axis=-1)
-    return (onset.max(axis=0) - onset.min(axis=0) + unsure) / n_c0
+    weight = np.clip(1.0 - 4.0 * np.abs(mean - 0.5), 0.0, None)
+    if reach is not None:
+        reach = np.asarray(reach, dtype=float)
+        weight = weight * (np.arange(n_c0)[None, :] <= reach[:, None])
+        onset = np.minimum(onset, reach[None, :] + 1.0)
+    return (onset.max(axis=0) - onset.min(axis=0) + weight.sum(axis=-1)) / n_c0
+
+
+def solved_reach(dataset: pd.DataFrame) -> pd.Series:
+    """Per combo_id, the highest c0 step with a checked primary shape (-1 where none)."""
+    rows = dataset[dataset["primary"].astype(bool) & dataset["converged"].astype(bool)]
+    top = rows.groupby("combo_id")["step"].max()
+    return top.reindex(dataset["combo_id"].unique(), fill_value=-1).astype(float)
+
+
+def expected_reach(solved_units: np.ndarray, solved_top: np.ndarray, units: np.ndarray, k: int = REACH_NEIGHBOURS) -> np.ndarray:
+    """The c0 step a new line's shapes are expected to reach: the mean over its k nearest solved
+    lines (unit coordinates) of their highest step with a shape."""
+    d = ((units[:, None, :] - solved_units[None, :, :]) ** 2).sum(axis=2)
+    k = min(k, len(solved_top))
+    nearest = np.argsort(d, axis=1, kind="stable")[:, :k]
+    return np.asarray(solved_top, dtype=float)[nearest].mean(axis=1)
 
 
 def spacing(scene: Scene) -> float:
@@ -152,12 +190,15 @@ def candidates(scene: Scene, solved: pd.DataFrame, seed: int, round_: int) -> np
     return cells[[tuple(c) not in taken for c in cells]]
 
 
-def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, seed: int, round_: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, seed: int, round_: int,
+               dataset: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The round's n new combinations (varied columns) and every candidate's score.
 
-    solved: the combinations of the rounds before (varied columns); models: classifiers trained
-    on their merged dataset. Returns (picks, candidates with columns of the varied parameters,
-    `acquisition` and `picked`).
+    solved: the combinations of the rounds before (varied columns, combo_id); models:
+    classifiers trained on their merged dataset; dataset: that dataset (its highest shape per
+    line limits the acquisition to the c0 a solve is expected to reach; None: the whole grid).
+    Returns (picks, candidates with columns of the varied parameters, `reach`, `acquisition`
+    and `picked`).
     """
     cells = candidates(scene, solved, seed, round_)
     if len(cells) < n:
@@ -166,16 +207,21 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
                             taken={tuple(c) for c in grid_index(scene, solved)} | {tuple(c) for c in cells})
         cells = np.vstack([cells, extra])
     varied = grid_values(scene, cells)
-    score = acquisition(line_probabilities(scene, varied, models))
     units = unit_coordinates(scene, varied)
+    reach = None
+    if dataset is not None:
+        top = solved_reach(dataset).reindex(solved["combo_id"]).fillna(-1.0).to_numpy()
+        reach = expected_reach(unit_coordinates(scene, solved), top, units)
+    score = acquisition(line_probabilities(scene, varied, models), reach)
     chosen = greedy_spread(score, units, unit_coordinates(scene, solved), n, spacing(scene))
-    table = varied.assign(acquisition=score, picked=False)
+    table = varied.assign(reach=np.nan if reach is None else reach, acquisition=score, picked=False)
     table.loc[chosen, "picked"] = True
     return varied.iloc[chosen].reset_index(drop=True), table
 
 
 def next_round_samples(
-    scene: Scene, samples: pd.DataFrame, models: Sequence, round_: int, combos_per_shard: int
+    scene: Scene, samples: pd.DataFrame, models: Sequence, round_: int, combos_per_shard: int,
+    dataset: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Round `round_`'s sample table: the rounds before (samples, with `round`) plus the new picks,
     whose combo_ids and shards continue theirs. Also returns the candidates' scores."""
@@ -187,7 +233,7 @@ def next_round_samples(
         raise ValueError(f"round {round_} is not one of scene '{scene.name}''s rounds 1..{len(sizes) - 1}")
     if sorted(set(samples["round"])) != list(range(round_)):
         raise ValueError(f"round {round_} needs the samples of rounds 0..{round_ - 1}, got rounds {sorted(set(samples['round']))}")
-    picks, scored = pick_round(scene, samples, models, sizes[round_], int(settings["seed"]), round_)
+    picks, scored = pick_round(scene, samples, models, sizes[round_], int(settings["seed"]), round_, dataset)
     new = round_table(scene, picks, round_, int(samples["combo_id"].max()) + 1, int(samples["shard"].max()) + 1,
                       combos_per_shard)
     return pd.concat([samples, new], ignore_index=True), scored.assign(round=np.int32(round_))

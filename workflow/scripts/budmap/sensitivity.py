@@ -73,6 +73,10 @@ def sobol_table(func, names: Sequence[str], bounds: Sequence[tuple[float, float]
     values = np.asarray(func(np.vstack([a, b, ab.reshape(d * n, d)]).T), dtype=float)
     if not np.isfinite(values).all():
         raise ValueError("the function returned non-finite values")
+    # Centred: the indices do not change when a constant is added, but the first-order
+    # estimator's variance grows with the output's mean squared (a probability near 0.3 over
+    # most of the space gave 95% intervals of -1.3 to 1.6 on the smoke run's classifier).
+    values = values - values[: 2 * n].mean()
     f_a, f_b, f_ab = values[:n], values[n : 2 * n], values[2 * n :].reshape(d, n)
     with np.errstate(invalid="ignore", divide="ignore"):  # a constant output has no variance: NaN indices
         first, total = _estimate(f_a, f_b, f_ab)
