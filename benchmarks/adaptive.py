@@ -21,8 +21,9 @@ and scored against truth the runs never see:
   the paper's combinations), overall and in the band within 2 c0 steps of a label change along
   the combination's line.
 
-Output: --out/results_<scene>.csv (one row per arm x size x model x truth), the samples of every
-arm (samples_<scene>_<arm>.parquet, with `round`), and a table on stdout. The scene `gaussian` is
+Output: --out/results_<tag>.csv (one row per arm x size x model x truth), the samples of every
+arm (samples_<tag>_<arm>.parquet, with `round`), the Sobol' indices of the last adaptive round's
+classifiers (sensitivity_<tag>.csv, budmap.sensitivity), and the tables on stdout. The scene `gaussian` is
 README's example (tension x radius x Gaussian-modulus step); others come from --config.
 """
 
@@ -50,6 +51,7 @@ from budmap.continuation import sweep_branches  # noqa: E402
 from budmap.dataset import PHYSICAL_COLUMNS, SHARD_SCHEMA, assign_splits, records_to_table, write_parquet_atomic  # noqa: E402
 from budmap.sampling import grid_values, round_table, sample, write_round_samples  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
+from budmap.sensitivity import scene_sensitivity  # noqa: E402
 from budmap.truth import agreement, boundary_band, read_slice, solve_slice, to_grid  # noqa: E402
 
 # The models see c0 only where the solver found shapes; the truth grid runs past it (expected).
@@ -271,6 +273,11 @@ def main(argv=None) -> int:
     print(pd.DataFrame(rows).to_string(index=False), flush=True)
     table = pd.DataFrame(rows)
     table.to_csv(out / f"results_{tag}.csv", index=False)
+    # which parameters drive the boundary, on the last adaptive round's classifiers
+    final = [t for t in trained if t[0] == "adaptive"][-1]
+    sens = scene_sensitivity(scene, final[3], seed=int(config["training"]["seed"]))
+    sens.to_csv(out / f"sensitivity_{tag}.csv", index=False)
+    print(sens.round(3).to_string(index=False))
     print(f"{cache.solved} sweeps solved in {cache.seconds:.0f} s this run; {time.perf_counter() - started:.0f} s in all"
           f" -> {out / f'results_{tag}.csv'}")
     return 0
