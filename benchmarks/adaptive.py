@@ -204,6 +204,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "adaptive")
     parser.add_argument("--initial-from-random", action="store_true",
                         help="round 0 = the random arm's first --initial combinations instead of the design")
+    parser.add_argument("--slice-tensions", type=int, default=None,
+                        help="tensions of the truth slice solved here (default: figures.truth_slice.tension_steps)")
     parser.add_argument("--wait", type=float, default=0.0, help="seconds to wait for the truth files to appear")
     args = parser.parse_args(argv)
 
@@ -245,7 +247,8 @@ def main(argv=None) -> int:
 
     # truth: the slice (given, or solved here once) and the default run's dataset
     truths = {}
-    slice_path = args.truth_slice or out / f"truth_slice_{scene.name}_{scene.c0_per_nm.steps}.parquet"
+    slice_name = f"truth_slice_{scene.name}_{scene.c0_per_nm.steps}" + (f"_t{args.slice_tensions}" if args.slice_tensions else "")
+    slice_path = args.truth_slice or out / f"{slice_name}.parquet"
     wait_for = [p for p in (args.truth_slice, args.truth_dataset) if p is not None]
     deadline = time.time() + args.wait
     while any(not p.exists() for p in wait_for) and time.time() < deadline:
@@ -255,7 +258,8 @@ def main(argv=None) -> int:
             raise SystemExit(f"--truth-slice {slice_path} does not exist (waited {args.wait} s)")
         at = config["figures"]["at"][scene.name]
         t = time.perf_counter()
-        records = solve_slice(scene, at, config["figures"]["truth_slice"]["tension_steps"], workers=1, **solver_args)
+        steps = args.slice_tensions or config["figures"]["truth_slice"]["tension_steps"]
+        records = solve_slice(scene, at, steps, workers=1, **solver_args)
         write_parquet_atomic(records_to_table(records), slice_path)
         print(f"truth slice solved in {time.perf_counter() - t:.0f} s -> {slice_path}", flush=True)
     truths["slice"] = ("slice", read_slice(slice_path))
