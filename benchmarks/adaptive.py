@@ -3,9 +3,12 @@
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/adaptive.py --scene gaussian \
         --c0-steps 40 --initial 16 --rounds 3 --per-round 8 --random 40
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/adaptive.py --scene pressure \
-        --initial 50 --rounds 3 --per-round 50 --random 50 100 150 200 \
-        --truth-dataset /work/defaultrun/results/pressure/dataset.parquet \
-        --truth-slice /work/defaultrun/results/pressure/truth_slice.parquet
+        --initial 50 --rounds 1 --per-round 25 --random 50 75 --initial-from-random --slice-tensions 10
+    # with the default run's outputs as truth (add to the line above):
+    #   --truth-dataset results/pressure/dataset.parquet --truth-slice results/pressure/truth_slice.parquet
+
+The random sizes are prefixes of one draw of max(--random, --initial) combinations: change the
+largest size and the draw (and the sweep cache's use) changes with it.
 
 Two arms on the same scene, solver, label policy, split and training preset as the workflow
 (config/config.yaml): `random`, the prefixes of one seeded random draw without replacement from
