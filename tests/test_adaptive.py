@@ -158,6 +158,21 @@ def test_acquisition_counts_only_the_c0_a_solve_reaches():
     assert expected_reach(solved, np.array([10, 20, 30, 90]), np.array([[0.05], [1.0]])) == pytest.approx([20.0, 140 / 3])
 
 
+def test_no_pick_above_the_laplace_bound():
+    """With a dataset, a candidate whose pressure exceeds 2 tension / radius is expected to have
+    no shape (reach -1): it scores only the floor. Two mock models disagreeing everywhere make
+    every other candidate score more, so no pick lies above the bound."""
+    from budmap.adaptive import above_laplace_bound
+
+    scene = _scene(initial=8, rounds=1, per_round=6, c0_steps=20)
+    samples = sample(scene, 100)
+    rows = [{"combo_id": c, "step": k, "primary": True, "converged": True} for c in samples["combo_id"] for k in range(20)]
+    picks, scored = pick_round(scene, samples, [Boundary("a"), Boundary("b", shift=0.02)], 6, 3, 1, pd.DataFrame(rows))
+    above = above_laplace_bound(scene, scored)
+    assert above.any() and (scored.loc[above, "reach"] == -1).all()
+    assert not above_laplace_bound(scene, picks).any()
+
+
 def test_spread_keeps_picks_apart():
     """Equal scores on a dense cluster, half scores on three far corners: after the first pick in
     the cluster, a second pick there (d <= 0.014, damping 1 - exp(-(0.014/0.3)^2) = 0.002) scores

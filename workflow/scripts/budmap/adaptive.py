@@ -17,8 +17,9 @@ the boundary, against 13 of 16 in the initial design; docs/adaptive.md.)
 
 Only c0 a solve can answer counts: a line's shapes end at a snap-through or a closing neck, and
 past that the models extrapolate. With the merged dataset at hand, each candidate's reach is
-the mean highest shape step of its 3 nearest solved lines; the band and the onsets are counted
-up to it (acquisition(..., reach)).
+the mean highest shape step of its 3 nearest solved lines, and none (-1) above the Laplace
+bound 2 tension / radius; the band and the onsets are counted up to it (acquisition(..., reach)).
+(Without the bound, a pressure round put 9 of 25 picks above it, where no solve gives a shape.)
 
 Spread: a round is picked greedily, one combination at a time, each scored
 
@@ -49,6 +50,7 @@ from scipy.stats import qmc
 
 from budmap.config import Scene
 from budmap.models.features import OutsideTrainingRange
+from budmap.params import laplace_pressure_pN_per_nm2
 from budmap.sampling import (
     adaptive,
     grid_index,
@@ -141,6 +143,13 @@ def solved_reach(dataset: pd.DataFrame) -> pd.Series:
     return top.reindex(dataset["combo_id"].unique(), fill_value=-1).astype(float)
 
 
+def above_laplace_bound(scene: Scene, varied: pd.DataFrame) -> np.ndarray:
+    """Combinations whose pressure exceeds 2 tension / radius (budmap.params)."""
+    values = {**scene.fixed, **{k: varied[k].to_numpy(dtype=float) for k in scene.vary}}
+    bound = laplace_pressure_pN_per_nm2(np.asarray(values["tension_pN_per_nm"]), np.asarray(values["radius_nm"]))
+    return np.asarray(values["pressure_pN_per_nm2"]) > bound
+
+
 def expected_reach(solved_units: np.ndarray, solved_top: np.ndarray, units: np.ndarray, k: int = REACH_NEIGHBOURS) -> np.ndarray:
     """The c0 step a new line's shapes are expected to reach: the mean over its k nearest solved
     lines (unit coordinates) of their highest step with a shape."""
@@ -212,6 +221,9 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
     if dataset is not None:
         top = solved_reach(dataset).reindex(solved["combo_id"]).fillna(-1.0).to_numpy()
         reach = expected_reach(unit_coordinates(scene, solved), top, units)
+        # above the Laplace bound no shape is expected at all (the solver's census: every paper
+        # combination without a shape at c0 = 0 lies above 0.97 of it), whatever the neighbours
+        reach = np.where(above_laplace_bound(scene, varied), -1.0, reach)
     score = acquisition(line_probabilities(scene, varied, models), reach)
     chosen = greedy_spread(score, units, unit_coordinates(scene, solved), n, spacing(scene))
     table = varied.assign(reach=np.nan if reach is None else reach, acquisition=score, picked=False)
