@@ -1,7 +1,9 @@
 """A synthetic dataset with the exact DESIGN.md columns, for fast model tests.
 
 Omega where c0 exceeds a smooth threshold in (tension, radius, pressure); the continuation
-"fails" a little past it (non-converged rows, as in the real sweeps); profiles are smooth
+"fails" a little past it (non-converged rows, as in the real sweeps), where the neck has closed
+(outcome closed_neck) except on every seventh combination (unresolved); in the pressure scene,
+combinations above 2.7e-4 pN/nm^2 have no shape at all (no_equilibrium); profiles are smooth
 functions of the parameters with an overhang (r decreasing towards the pole) for omegas.
 """
 
@@ -42,9 +44,14 @@ def synthetic_dataset(n_combos: int = 80, n_c0: int = 25, seed: int = 0, scene: 
     rows = []
     for combo in range(n_combos):
         thr = omega_threshold_per_nm(tension[combo], radius[combo], pressure[combo]) * rigidity[combo] ** 0.3
+        no_equilibrium = bool(pressure[combo] > 2.7e-4)
         for step, c0 in enumerate(c0_grid):
-            converged = bool(c0 < thr + 0.006)
+            converged = bool(c0 < thr + 0.006) and not no_equilibrium
             omega = bool(c0 > thr)
+            if converged:
+                outcome = "omega" if omega else "hill"
+            else:
+                outcome = "no_equilibrium" if no_equilibrium else ("unresolved" if combo % 7 == 3 else "closed_neck")
             r, z = _profile(radius[combo], c0, thr)
             rows.append(
                 {
@@ -69,6 +76,7 @@ def synthetic_dataset(n_combos: int = 80, n_c0: int = 25, seed: int = 0, scene: 
                     "converged": converged,
                     "label": ("omega" if omega else "hill") if converged else None,
                     "omega": omega if converged else None,
+                    "outcome": outcome,
                     "max_psi_deg": 120.0 if omega else 45.0,
                     "neck_radius_nm": 0.5 * radius[combo] if omega else np.nan,
                     "height_nm": float(z[0]),

@@ -47,7 +47,8 @@ def _row(combo: pd.Series, step: int, branch_id: int = 0) -> dict:
         branch_id=branch_id, primary=branch_id == 0, bvp_converged=converged, c0_per_nm=0.01 * step,
         status="converged" if converged else "max_nodes", message="", converged=converged,
         label=("omega" if step == 2 else "hill") if converged else None,
-        omega=(step == 2) if converged else None, max_psi_deg=30.0 * step, neck_radius_nm=math.nan,
+        omega=(step == 2) if converged else None,
+        outcome=("omega" if step == 2 else "hill") if converged else "unresolved", max_psi_deg=30.0 * step, neck_radius_nm=math.nan,
         height_nm=float(step), energy_pN_nm=1.0, r_nm=list(np.linspace(0, 3, PROFILE_POINTS)),
         z_nm=list(np.zeros(PROFILE_POINTS)), n_nodes=100, residual=1e-4, seconds=0.1,
     )

@@ -18,6 +18,7 @@ from scipy.interpolate import interp1d
 from .folds import trace_branches
 from .helfrich import Problem, flat_state
 from .mesh import graded_mesh, paper_mesh
+from .outcomes import TraceEnd, assign_outcomes
 from .params import MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
@@ -70,9 +71,20 @@ def trace(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
     """Like sweep, with each record's ShapeResult (None where nothing was solved)."""
     preset = get_preset(preset)
     grid = _check_grid(c0_grid_per_nm)
-    if preset.protocol == "paper":
-        return _sweep_paper(params, grid, preset)
-    return _sweep_default(params, grid, preset)
+    traced = _sweep_paper(params, grid, preset) if preset.protocol == "paper" else _sweep_default(params, grid, preset)
+    assign_outcomes([rec for rec, _ in traced], _plain_end(params, traced))
+    return traced
+
+
+def _plain_end(params: MembraneParams, traced: list[tuple[dict, ShapeResult | None]]) -> TraceEnd:
+    """How a sweep without fold passing ended (budmap.outcomes): it stops at its first failure."""
+    primary = [(rec, res) for rec, res in traced if rec["primary"]]
+    if all(rec["converged"] for rec, _ in primary):
+        return TraceEnd.GRID
+    if not any(rec["converged"] for rec, _ in primary):
+        return TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
+    failed = next(res for rec, res in primary if not rec["converged"])
+    return TraceEnd.SELF_CONTACT if failed is not None and failed.status is Status.SELF_CROSSING else TraceEnd.OTHER
 
 
 def _sweep_default(params: MembraneParams, grid: np.ndarray, preset: SolverPreset) -> list[tuple[dict, ShapeResult | None]]:

@@ -66,6 +66,7 @@ SCHEMA = pa.schema(
         pa.field("converged", pa.bool_(), nullable=False),
         pa.field("label", pa.string()),
         pa.field("omega", pa.bool_()),
+        pa.field("outcome", pa.string(), nullable=False),
         pa.field("max_psi_deg", pa.float64()),
         pa.field("neck_radius_nm", pa.float64()),
         pa.field("height_nm", pa.float64()),

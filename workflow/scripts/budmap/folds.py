@@ -29,6 +29,7 @@ from scipy.integrate import solve_bvp, trapezoid
 from . import helfrich
 from .dataset import primary_mask
 from .helfrich import PSI, X, Y, Problem
+from .outcomes import TraceEnd, assign_outcomes
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
@@ -52,6 +53,17 @@ arclength continuation: near a fold, further halvings and a grown mesh only fail
 
 GRID_TOL = 1e-9
 """Relative to the grid's span: c0 values closer than this to a grid point are that grid point."""
+
+RESOLVE_FOLDS = 6
+"""Past a snap-through whose fate is not yet known (the trace would stop after max_folds folds or
+with its work budget spent, no branch back above the fold), the trace may pass this many more
+folds ..."""
+
+RESOLVE_BUDGET = 50.0
+"""... and spend this many more times the plain sweep's work, to follow the branch until its neck
+closes (self-contact or a pinch) or it comes back above the fold (budmap.outcomes). Counted work,
+so the extension is as deterministic as the budget it extends; spent only on combinations whose
+grid points above the fold would otherwise be unresolved."""
 
 ARC_WORK_WEIGHT = (7 / 6) ** 3
 """An arclength step's LU works on 7x7 blocks, a plain solve's on 6x6: dense block elimination
@@ -80,6 +92,8 @@ class BranchTrace:
     work_sweep: int = 0  # solver work (ShapeResult.work) up to the first failure: the plain sweep's
     work_folds: int = 0  # ... and after it, passing folds
     budget_reached: bool = False
+    end: TraceEnd = TraceEnd.GRID  # how the trace ended (budmap.outcomes decides the grid points' fate)
+    resolved_past_snap: bool = False  # the RESOLVE_* extension was used
 
 
 class _Budget:
@@ -224,7 +238,7 @@ def _label(res: ShapeResult) -> str:
 
 def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
                    max_folds: int = 2, max_arc_steps: int = 40, label_policy: str = "first",
-                   work_budget: float = 3.0) -> BranchTrace:
+                   work_budget: float = 3.0, resolve: bool = True) -> BranchTrace:
     """Sweep the grid in c0, passing folds by pseudo-arclength. One record per solution found at a
     grid point (branch_id counts folds passed), one failure record where none was found.
 
@@ -237,6 +251,11 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     there (ShapeResult.work, which tracks CPU time; benchmarks/folds.py), so the trace costs at
     most about 1 + work_budget times the plain sweep. Work is counted, not timed: the same inputs
     give the same branches on any machine and under any load.
+
+    resolve: past a snap-through whose fate is still unknown when max_folds or the budget would
+    end the trace, follow the branch on (RESOLVE_FOLDS more folds, RESOLVE_BUDGET more work) until
+    the neck closes or a branch comes back above the fold. Every record gets its `outcome`
+    (budmap.outcomes.grid_outcomes, from BranchTrace.end).
     """
     if not work_budget > 0:
         raise ValueError(f"work_budget must be > 0, got {work_budget!r}")
@@ -254,14 +273,39 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     first = initial_shape(params, preset, cpu_deadline(preset.time_limit_s))
     budget.add(first.result.work)
     reason = no_initial_shape(params, first.result)
-    if first.result.converged:
+    limits = {"max_folds": max_folds}
+
+    def snapped() -> bool:
+        """The highest shape found sits at an upper fold and grid points above it have none."""
+        with_shape = [grid[s] for s, sols in found.items() if any(r.converged for _, r in sols)]
+        if not with_shape or max(with_shape) >= grid[-1]:
+            return False
+        top = max(with_shape)
+        return any(f.kind == "upper" and f.c0_per_nm >= top - 1e-12 for f in out.folds)
+
+    def extend() -> bool:
+        """Raise the limits once, past an unresolved snap-through (RESOLVE_FOLDS, RESOLVE_BUDGET)."""
+        if not resolve or out.resolved_past_snap or budget.limit is None or not snapped():
+            return False
+        out.resolved_past_snap = True
+        limits["max_folds"] += RESOLVE_FOLDS
+        budget.limit += RESOLVE_BUDGET * max(out.work_sweep, 1)
+        return True
+
+    def budget_left() -> bool:
+        return not budget.exhausted or extend()
+
+    if not first.result.converged:
+        out.end = TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
+    else:
         node_cap = PINCH_GROWTH * first.result.n_nodes
         history, branch, direction, k = [first], 0, 1, 0  # k: next grid index to reach
         step = None
         if grid[0] == 0.0:
             record(0, 0.0, first.result, 0, first.result.seconds)
             k = 1
-        while 0 <= k < grid.size and not budget.exhausted:
+        out.end = TraceEnd.OTHER  # unless the loop below runs off the top of the grid or the neck closes
+        while 0 <= k < grid.size and budget_left():
             # natural continuation in c0 (in the branch's direction) while it works
             t_step = time.perf_counter()
             adv = advance(params, preset, history, grid[k], cpu_deadline(preset.time_limit_s),
@@ -282,21 +326,29 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
                 out.work_sweep = budget.spent
                 budget.limit = budget.spent * (1.0 + work_budget)
             if res.status is Status.SELF_CROSSING:
+                out.end = TraceEnd.SELF_CONTACT
                 break  # the neck has closed: the branch goes on only through unphysical shapes
-            if len(out.folds) >= max_folds:
-                reason += f"; max_folds = {max_folds} passed"
+            if len(out.folds) >= limits["max_folds"] and not extend():
+                reason += f"; max_folds = {limits['max_folds']} passed"
                 break
             if history[-1].result.n_nodes > node_cap:
                 reason += f"; mesh grown past {PINCH_GROWTH}x: a pinching neck"
+                out.end = TraceEnd.PINCH
                 break  # which no fold passing helps
             passed = _pass_fold(params, preset, history, grid, direction, branch, record, out, budget,
-                                max_arc_steps, node_cap)
-            if isinstance(passed, str):
+                                max_arc_steps, node_cap, budget_left)
+            if isinstance(passed, _Stop):
+                out.end = passed.end
                 if not budget.exhausted:  # (which the reason says below)
-                    reason += f"; arclength continuation ended: {passed}"
+                    reason += f"; arclength continuation ended: {passed.why}"
                 break
             history, branch, direction, k = passed
             step = None
+        else:
+            if k >= grid.size:
+                out.end = TraceEnd.GRID
+        if out.resolved_past_snap:
+            reason += f"; followed past the snap-through ({RESOLVE_FOLDS} more folds, {RESOLVE_BUDGET:g} x more work allowed)"
         if budget.exhausted:
             out.budget_reached = True
             reason += f"; fold-passing work budget ({work_budget:g} x the plain sweep) spent"
@@ -316,20 +368,33 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
             out.records.append(rec)
             out.results.append(res)
     choose_primary_records(out.records, label_policy)
+    assign_outcomes(out.records, out.end)
     return out
 
 
+@dataclass(frozen=True)
+class _Stop:
+    """Why arclength continuation ended the branch, and what that says of its fate."""
+
+    why: str
+    end: TraceEnd = TraceEnd.OTHER
+
+
 def _pass_fold(params, preset, history: list[Point], grid, direction: int, branch: int, record, out: BranchTrace,
-               budget: _Budget, max_steps: int, node_cap: int):
+               budget: _Budget, max_steps: int, node_cap: int, budget_left=None):
     """Pseudo-arclength continuation from the end of `history` (which ran in c0's `direction`)
     round the fold where natural continuation failed, until the branch has made two steps in the
     new direction; then hand back to c0 control. Grid points crossed on the way are solved at
     exactly their c0. Returns (history, branch id, direction, next grid index), also when no fold
     turns up within FOLD_SEARCH_STEPS accepted steps (direction unchanged), or why the branch
-    ends (a str: the contour crosses itself, the neck pinches, steps shrink, the budget is spent).
+    ends (a _Stop: the contour crosses itself, the neck pinches, steps shrink, the budget is spent).
+    budget_left() says whether work is left (and may extend the budget past a snap-through).
     """
+    if budget_left is None:
+        def budget_left():
+            return not budget.exhausted
     if len(history) < 2:
-        return "no two shapes to start the arc from"
+        return _Stop("no two shapes to start the arc from")
     prob = problem_at(params, 0.0, preset)
     pts = [ArcPoint(-R0_NM * p.c0_per_nm, p.result) for p in history[-2:]]
     a1 = pts[-1].result.a
@@ -339,19 +404,19 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     ds_max, ds_min = 8.0 * ds, ds / 16.0
     accepted, folds_here, moved = 0, 0, 0  # moved: consecutive steps in `direction` since the last fold
     for _ in range(max_steps):
-        if budget.exhausted:
-            return "fold-passing work budget spent"
+        if not budget_left():
+            return _Stop("fold-passing work budget spent")
         res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, cpu_deadline(preset.time_limit_s))
         budget.add(res.work)
         if res.status is Status.SELF_CROSSING:
-            return "the contour crosses itself"  # the branch goes on only through shapes a membrane cannot take
+            return _Stop("the contour crosses itself", TraceEnd.SELF_CONTACT)  # the branch goes on only through shapes a membrane cannot take
         if not res.converged:
             ds *= 0.5
             if ds < ds_min:
-                return "arclength steps shrank without converging"
+                return _Stop("arclength steps shrank without converging")
             continue
         if res.n_nodes > node_cap:
-            return f"mesh grown past {PINCH_GROWTH}x: a pinching neck"
+            return _Stop(f"mesh grown past {PINCH_GROWTH}x: a pinching neck", TraceEnd.PINCH)
         accepted += 1
         new = ArcPoint(C0, res)
         last, prev = pts[-1], pts[-2]
@@ -384,12 +449,12 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
         pts = [last, new]
         ds = min(ds * 1.3, ds_max)
         if not grid[0] <= new.c0_per_nm <= grid[-1]:
-            return "the branch leaves the c0 grid"
+            return _Stop("the branch leaves the c0 grid")
         if (folds_here and moved >= 2) or (folds_here == 0 and accepted >= FOLD_SEARCH_STEPS):
             c = new.c0_per_nm
             k = int(np.searchsorted(grid, c, side="right")) if direction > 0 else int(np.searchsorted(grid, c, side="left")) - 1
             return [Point(p.c0_per_nm, p.result) for p in pts], branch, direction, k
-    return f"{max_steps} arclength steps without handing back"
+    return _Stop(f"{max_steps} arclength steps without handing back")
 
 
 def choose_primary_records(records: list[dict], policy: str = "first") -> list[dict]:

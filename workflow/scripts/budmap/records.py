@@ -36,6 +36,7 @@ def shape_record(
         bvp_converged=res.bvp_converged,
         label=s.label if res.converged else None,
         omega=s.omega if res.converged else None,
+        outcome=s.label if res.converged else "unresolved",  # the sweep sets the final one (budmap.outcomes)
         max_psi_deg=s.max_psi_deg,
         neck_radius_nm=s.neck_radius_nm,
         height_nm=s.height_nm,
@@ -63,6 +64,7 @@ def failure_record(
         bvp_converged=bool(res.bvp_converged) if res is not None else False,
         label=None,
         omega=None,
+        outcome="unresolved",  # the sweep sets the final one (budmap.outcomes)
         max_psi_deg=math.nan,
         neck_radius_nm=math.nan,
         height_nm=math.nan,
@@ -79,7 +81,7 @@ def failure_record(
 RECORD_COLUMNS = tuple(
     list(MembraneParams.__dataclass_fields__)
     + ["step", "branch_id", "primary", "status", "message", "converged", "bvp_converged", "label", "omega",
-       "max_psi_deg", "neck_radius_nm", "height_nm", "energy_pN_nm", "r_nm", "z_nm", "n_nodes", "residual", "seconds"]
+       "outcome", "max_psi_deg", "neck_radius_nm", "height_nm", "energy_pN_nm", "r_nm", "z_nm", "n_nodes", "residual", "seconds"]
 )
 """Columns every record carries (the dataset adds scene, combo_id, paper_index, shard, split)."""
 
