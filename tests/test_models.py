@@ -20,7 +20,7 @@ from synthetic_dataset import write_synthetic_dataset  # noqa: E402
 from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models import metrics, train  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
-from budmap.models.io import load_classifier, load_regressor, sidecar_path  # noqa: E402
+from budmap.models.io import load_classifier, load_regressor, outcome_probabilities, sidecar_path  # noqa: E402
 from budmap.cli import build_parser  # noqa: E402
 from budmap.cli import main as predict_main  # noqa: E402 (`budmap predict` goes through the CLI)
 from budmap.models.predict import run_predict  # noqa: E402
@@ -41,7 +41,7 @@ def training():
     """The shipped config's training section, with the default preset cut short to run in seconds."""
     cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
     default = cfg["presets"]["default"]
-    default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 300, 20  # stops early
+    default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 1000, 20  # stops early (~310)
     default["nn_classifier"]["max_epochs"], default["nn_classifier"]["patience"] = 150, 40
     for settings in default["regressors"].values():
         settings["max_epochs"], settings["patience"] = 40, 10
@@ -66,11 +66,60 @@ def trained(frame, training, tmp_path_factory):
 
 @pytest.mark.parametrize("kind", ["xgb", "nn_classifier"])
 def test_classifier_beats_no_skill(trained, kind):
+    """On the paper's binary problem (hill against omega, rows with a shape) and per outcome."""
     _, scores, _ = trained[kind]
-    test, no_skill = scores["test"], scores["reference"]["no_skill"]["test"]
+    test, no_skill = scores["test"]["binary_hill_omega"], scores["reference"]["no_skill"]["test"]["binary_hill_omega"]
     assert test["positives"] > 0 and test["negatives"] > 0
     assert test["average_precision"] > no_skill["average_precision"] + 0.3
     assert test["auprc"] > no_skill["auprc"]
+    for name, cls in scores["test"]["per_class"].items():
+        if cls["n"]:
+            ref = scores["reference"]["no_skill"]["test"]["per_class"][name]
+            assert cls["average_precision"] > ref["average_precision"], name
+
+
+@pytest.mark.parametrize("kind", ["xgb", "nn_classifier"])
+def test_classifier_predicts_every_physical_outcome(trained, frame, kind):
+    """Trained on every labelled grid point (unresolved never), the model's classes are the
+    synthetic dataset's four physical outcomes; probabilities sum to 1 and P(omega) is the
+    binary interface; the most probable outcome recalls some of each class of the test split, and
+    XGBoost more than half (the synthetic omega band is two c0 steps wide; the torch model is
+    trained for 150 epochs only here)."""
+    model, scores, path = trained[kind]
+    loaded = load_classifier(path)
+    assert loaded.classes == model.classes == ("hill", "omega", "closed_neck", "no_equilibrium")
+    rows = frame[frame["outcome"] != "unresolved"]
+    proba = loaded.predict_outcome_proba(rows)
+    assert proba.shape == (len(rows), 4)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(loaded.predict_proba(rows), proba[:, 1])
+    table = outcome_probabilities(loaded, rows)
+    assert list(table.columns) == list(loaded.classes) and (table.index == rows.index).all()
+    assert sum(scores["rows"].values()) == len(rows)  # every labelled grid point, no unresolved one
+    for name, cls in scores["test"]["per_class"].items():
+        assert cls["n"] > 0 and cls["recall"] > (0.5 if kind == "xgb" else 0.0), (name, cls)
+    cm = np.array(scores["test"]["confusion_matrix"])
+    assert cm.shape == (4, 4) and cm.sum() == scores["test"]["n"]
+
+
+def test_outcome_probabilities_of_a_binary_model():
+    """A model without .classes (an omega classifier of before) is read as hill/omega, (1 - p, p)."""
+    import pandas as pd
+
+    class Binary:
+        def predict_proba(self, frame):
+            return np.array([0.25, 1.0])
+
+    table = outcome_probabilities(Binary(), pd.DataFrame({"c0_per_nm": [0.0, 0.1]}))
+    assert list(table.columns) == ["hill", "omega"]
+    np.testing.assert_allclose(table.to_numpy(), [[0.75, 0.25], [0.0, 1.0]])
+
+
+def test_regressors_train_on_shapes_only(trained, frame):
+    """Only hill and omega rows have a profile to fit."""
+    _, scores, _ = trained["scaled"]
+    shapes = frame[frame["primary"] & frame["outcome"].isin(["hill", "omega"])]
+    assert sum(scores["rows"].values()) == len(shapes)
 
 
 @pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")
@@ -80,7 +129,7 @@ def test_classifier_reloads_and_predicts_identically(trained, frame, kind):
     loaded = load_classifier(path)
     assert loaded.name == kind and loaded.features == FEATURES
     if kind == "xgb":  # the reloaded booster predicts with the early-stopped best iteration too
-        assert model.model.best_iteration < 299 and loaded.model.best_iteration == model.model.best_iteration
+        assert model.model.best_iteration < 999 and loaded.model.best_iteration == model.model.best_iteration
     rows = frame[frame["converged"]]
     np.testing.assert_array_equal(loaded.predict_proba(rows), model.predict_proba(rows))
     assert loaded.training_ranges["radius_nm"] == model.training_ranges["radius_nm"]
@@ -141,9 +190,14 @@ def test_metrics_json_has_the_keys(trained):
     for kind in ("xgb", "nn_classifier"):
         scores = json.loads(json.dumps(trained[kind][1]))  # plain JSON types only
         for split in ("validation", "test"):
-            assert set(metrics.CLASSIFIER_KEYS) <= set(scores[split])
-            assert set(metrics.CLASSIFIER_KEYS) <= set(scores["reference"]["knn_5"][split])
-        assert np.array(scores["test"]["confusion_matrix_at_0.5"]).sum() == scores["test"]["n"]
+            assert set(metrics.OUTCOME_KEYS) <= set(scores[split])
+            assert set(metrics.OUTCOME_KEYS) <= set(scores["reference"]["knn_5"][split])
+            for cls in scores[split]["per_class"].values():
+                assert {"n", "precision", "recall", "auprc", "average_precision"} <= set(cls)
+            binary = scores[split]["binary_hill_omega"]
+            assert set(metrics.CLASSIFIER_KEYS) <= set(binary)
+        binary = scores["test"]["binary_hill_omega"]
+        assert np.array(binary["confusion_matrix_at_0.5"]).sum() == binary["n"]
     for variant in ("paper", "scaled"):
         scores = json.loads(json.dumps(trained[variant][1]))
         for split in ("validation", "test"):
@@ -203,10 +257,15 @@ def test_predict_cli_prints_probabilities_and_writes_profiles(trained, tmp_path,
 
 @pytest.mark.filterwarnings("ignore:.*only positive or negative samples:UserWarning")
 def test_one_class_train_split_trains_and_says_so(frame, training):
-    hills = frame[~frame["omega"].fillna(False).astype(bool)]
-    model, scores = train.train_classifier(hills, FEATURES, "xgb", training, threads=1)
+    """Without omega rows the model still separates the other outcomes, says that the paper's
+    binary problem has one class, and P(omega) is 0; one outcome alone is refused, naming it."""
+    no_omega = frame[frame["outcome"] != "omega"]
+    model, scores = train.train_classifier(no_omega, FEATURES, "xgb", training, threads=1)
     assert any("one class" in w for w in scores["warnings"])
-    assert scores["test"]["auprc"] is None  # undefined without positives, not a made-up number
+    assert "omega" not in model.classes and not model.predict_proba(no_omega).any()
+    assert scores["test"]["binary_hill_omega"] is None  # undefined without omega, not a made-up number
+    with pytest.raises(ValueError, match="one outcome only .'hill'"):
+        train.train_classifier(frame[frame["outcome"] == "hill"], FEATURES, "xgb", training, threads=1)
 
 
 def test_paper_preset_is_the_papers_settings():

@@ -55,6 +55,39 @@ def converged_rows(
     return rows
 
 
+def outcome_rows(frame: pd.DataFrame, features: Sequence[str]) -> pd.DataFrame:
+    """Every labelled grid point: the primary row of each (combination, c0 step) whose outcome is
+    physical (budmap.outcomes.PHYSICAL_OUTCOMES; unresolved points are never trained on)."""
+    from budmap.outcomes import PHYSICAL_OUTCOMES
+
+    required = [*features, "outcome", "split", "combo_id"]
+    missing = [name for name in required if name not in frame.columns]
+    if missing:
+        raise ValueError(f"dataset lacks the column(s) {missing}; it has {list(frame.columns)}")
+    keep = frame["outcome"].isin(PHYSICAL_OUTCOMES)
+    if "primary" in frame.columns:
+        keep &= frame["primary"].astype(bool)
+    rows = frame[keep].reset_index(drop=True)
+    if rows.empty:
+        raise ValueError("dataset has no grid points with a physical outcome to train on")
+    bad_split = sorted(set(rows["split"].astype(str)) - set(SPLITS))
+    if bad_split:
+        raise ValueError(f"split column holds {bad_split}; expected only {list(SPLITS)}")
+    if (rows["split"] == "train").sum() == 0:
+        raise ValueError("dataset has no labelled train rows")
+    values = rows[list(features)].to_numpy(dtype=float)
+    if not np.isfinite(values).all():
+        bad = [f for f in features if not np.isfinite(rows[f].to_numpy(dtype=float)).all()]
+        raise ValueError(f"feature column(s) {bad} hold non-finite values in labelled rows")
+    return rows
+
+
+def outcome_codes(rows: pd.DataFrame, classes: Sequence[str]) -> np.ndarray:
+    """Each row's outcome as its index in `classes`."""
+    index = {c: i for i, c in enumerate(classes)}
+    return rows["outcome"].map(index).to_numpy(dtype=np.int64)
+
+
 def labels(rows: pd.DataFrame) -> np.ndarray:
     """1 for omega, 0 for anything else (converged rows only)."""
     return rows["omega"].astype(bool).to_numpy().astype(np.int64)

@@ -7,6 +7,9 @@ the preset and the fit report. Nothing is unpickled.
 
     clf = load_classifier("results/pressure/models/xgb.ubj")
     p = clf.predict_proba(frame)          # omega probability, frame in physical units
+    clf.classes                           # outcome names (budmap.outcomes), in column order
+    P = clf.predict_outcome_proba(frame)  # (n, len(classes)) outcome probabilities
+    outcome_probabilities(clf, frame)     # the same as a DataFrame; (1 - p, p) for a binary model
     reg = load_regressor("results/pressure/models/regressor_paper.pt")
     r_nm, z_nm = reg.predict_profiles(frame)   # (n, 50) each
 """
@@ -67,19 +70,49 @@ class _ScaledModel:
         sidecar_path(path).write_text(json.dumps(self._sidecar() | dict(extra or {}), indent=2) + "\n")
 
 
-class XGBoostClassifier(_ScaledModel):
+BINARY_CLASSES = ("hill", "omega")
+"""The classes of a model trained before outcomes existed (sidecar without `classes`)."""
+
+
+class _OutcomeClassifier(_ScaledModel):
+    """Outcome probabilities over `classes` (meta["classes"]); P(omega) for the binary interface."""
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        return tuple(self.meta.get("classes", BINARY_CLASSES))
+
+    @property
+    def multiclass(self) -> bool:
+        return "classes" in self.meta
+
+    def predict_outcome_scaled(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
+        """P(omega) of each scaled row (0 where the model never saw an omega)."""
+        if "omega" not in self.classes:
+            return np.zeros(len(x))
+        return self.predict_outcome_scaled(x)[:, self.classes.index("omega")]
+
+    def predict_outcome_proba(self, frame: pd.DataFrame) -> np.ndarray:
+        """(n, len(classes)) outcome probabilities of each row (physical-unit columns)."""
+        return self.predict_outcome_scaled(self.scaler.transform(frame))
+
+    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
+        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
+        return self.predict_scaled(self.scaler.transform(frame))
+
+
+class XGBoostClassifier(_OutcomeClassifier):
     kind = "xgb"
 
     def __init__(self, name: str, scaler: FeatureScaler, model: xgb.XGBClassifier, meta: Mapping):
         super().__init__(name, scaler, meta)
         self.model = model
 
-    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
-        return self.model.predict_proba(x)[:, 1].astype(float)
-
-    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
-        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
-        return self.predict_scaled(self.scaler.transform(frame))
+    def predict_outcome_scaled(self, x: np.ndarray) -> np.ndarray:
+        proba = self.model.predict_proba(x).astype(float)
+        return proba if proba.ndim == 2 else np.column_stack([1.0 - proba, proba])
 
     def save(self, path: str | Path) -> None:
         path = Path(path)
@@ -89,20 +122,19 @@ class XGBoostClassifier(_ScaledModel):
         self._write_sidecar(path)
 
 
-class TorchClassifier(_ScaledModel):
+class TorchClassifier(_OutcomeClassifier):
     kind = "nn_classifier"
 
     def __init__(self, name: str, scaler: FeatureScaler, net: torch.nn.Module, meta: Mapping):
         super().__init__(name, scaler, meta)
         self.net = net
 
-    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
-        logits = predict(self.net, x)[:, 0]
-        return torch.sigmoid(torch.as_tensor(logits)).numpy().astype(float)
-
-    def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
-        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
-        return self.predict_scaled(self.scaler.transform(frame))
+    def predict_outcome_scaled(self, x: np.ndarray) -> np.ndarray:
+        logits = torch.as_tensor(predict(self.net, x))
+        if not self.multiclass:  # one logit: the binary omega classifier
+            p = torch.sigmoid(logits[:, 0]).numpy().astype(float)
+            return np.column_stack([1.0 - p, p])
+        return torch.softmax(logits, dim=1).numpy().astype(float)
 
     def save(self, path: str | Path) -> None:
         path = Path(path)
@@ -175,7 +207,17 @@ def load_classifier(path: str | Path) -> XGBoostClassifier | TorchClassifier:
         model = xgb.XGBClassifier()
         model.load_model(path)
         return XGBoostClassifier(meta["name"], scaler, model, _meta_rest(meta))
-    return TorchClassifier(meta["name"], scaler, _net(meta, 1, path), _meta_rest(meta))
+    n_out = len(meta["classes"]) if "classes" in meta else 1
+    return TorchClassifier(meta["name"], scaler, _net(meta, n_out, path), _meta_rest(meta))
+
+
+def outcome_probabilities(model, frame: pd.DataFrame) -> pd.DataFrame:
+    """Outcome probabilities of each row as a DataFrame, one column per outcome name (frame's
+    index). A model without `.classes` is binary: columns hill and omega, (1 - p, p)."""
+    if hasattr(model, "classes") and hasattr(model, "predict_outcome_proba"):
+        return pd.DataFrame(model.predict_outcome_proba(frame), columns=list(model.classes), index=frame.index)
+    p = np.asarray(model.predict_proba(frame), dtype=float)
+    return pd.DataFrame({"hill": 1.0 - p, "omega": p}, index=frame.index)
 
 
 def load_regressor(path: str | Path) -> TorchRegressor:

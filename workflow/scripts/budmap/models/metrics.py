@@ -8,16 +8,20 @@ prevalence in average precision.)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.spatial.distance import cdist
 from sklearn.linear_model import LinearRegression
 from sklearn.metrics import (
+    accuracy_score,
     auc,
     average_precision_score,
     confusion_matrix,
     f1_score,
     mean_absolute_error,
     precision_recall_curve,
+    precision_recall_fscore_support,
     roc_auc_score,
 )
 from sklearn.neighbors import NearestNeighbors
@@ -139,4 +143,52 @@ def regressor_metrics_by_class(
     for cls in ("omega", "hill"):
         keep = label == cls
         out[cls] = regressor_metrics(true[keep], pred[keep], distance[keep], flat_height_nm, (mae[keep], norm[keep]))
+    return out
+
+
+OUTCOME_KEYS = ("n", "classes", "accuracy", "per_class", "confusion_matrix", "binary_hill_omega")
+
+
+def outcome_metrics(y_true: np.ndarray, proba: np.ndarray, classes: Sequence[str]) -> dict:
+    """Multi-class scores of outcome probabilities (n, len(classes)); y_true: class indices.
+
+    Per class: precision and recall of the most probable class, one-vs-rest AUPRC (the paper's
+    trapezoid) and average precision (null where the split lacks the class or has only it); the
+    confusion matrix (rows true, columns predicted, in `classes` order). binary_hill_omega: the
+    paper's binary scores on the rows whose truth is hill or omega, scored by
+    P(omega) / (P(hill) + P(omega)), the omega probability given an open shape.
+    """
+    y_true = np.asarray(y_true, dtype=int)
+    proba = np.asarray(proba, dtype=float)
+    k = len(classes)
+    predicted = proba.argmax(axis=1) if len(proba) else np.zeros(0, dtype=int)
+    precision, recall, _, support = precision_recall_fscore_support(
+        y_true, predicted, labels=list(range(k)), zero_division=0.0
+    )
+    per_class = {}
+    for i, name in enumerate(classes):
+        positive = y_true == i
+        both = 0 < positive.sum() < len(y_true)
+        per_class[name] = {
+            "n": int(support[i]),
+            "precision": float(precision[i]),
+            "recall": float(recall[i]) if support[i] else None,
+            "auprc": auprc(positive, proba[:, i]) if both else None,
+            "average_precision": float(average_precision_score(positive, proba[:, i])) if both else None,
+        }
+    out = {
+        "n": int(len(y_true)),
+        "classes": list(classes),
+        "accuracy": float(accuracy_score(y_true, predicted)) if len(y_true) else None,
+        "per_class": per_class,
+        "confusion_matrix": confusion_matrix(y_true, predicted, labels=list(range(k))).tolist(),
+    }
+    if "hill" in classes and "omega" in classes:
+        h, o = list(classes).index("hill"), list(classes).index("omega")
+        shape = (y_true == h) | (y_true == o)
+        p_shape = proba[shape, h] + proba[shape, o]
+        p_omega = np.divide(proba[shape, o], p_shape, out=np.full(int(shape.sum()), 0.5), where=p_shape > 0)
+        out["binary_hill_omega"] = classifier_metrics(y_true[shape] == o, p_omega) if shape.any() else None
+    else:
+        out["binary_hill_omega"] = None
     return out

@@ -144,7 +144,9 @@ def fit(
     started = time.perf_counter()
     model.to(device)
     x = torch.as_tensor(x_train, dtype=torch.float32, device=device)
-    y = torch.as_tensor(y_train, dtype=torch.float32, device=device)
+    # class indices for a cross-entropy, values for every other loss
+    y = torch.as_tensor(y_train, dtype=torch.long if isinstance(loss_fn, nn.CrossEntropyLoss) else torch.float32,
+                        device=device)
     n = len(x)
     batch = int(settings["batch_size"])
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])

@@ -17,11 +17,13 @@ import pandas as pd
 import torch
 import xgboost
 from sklearn.neighbors import KNeighborsClassifier, KNeighborsRegressor
+from sklearn.utils.class_weight import compute_sample_weight
 
 from budmap.models import metrics, nets
-from budmap.models.features import SPLITS, FeatureScaler, converged_rows, labels, profiles
+from budmap.models.features import SPLITS, FeatureScaler, converged_rows, outcome_codes, outcome_rows, profiles
 from budmap.models.io import TorchClassifier, TorchRegressor, XGBoostClassifier
 from budmap.models.xgb import check_xgb_settings, fit_xgb
+from budmap.outcomes import PHYSICAL_OUTCOMES
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +56,15 @@ def _header(model: str, features: Sequence[str], training: Mapping, preset: Mapp
 def train_classifier(
     frame: pd.DataFrame, features: Sequence[str], kind: str, training: Mapping, threads: int, preset: str | None = None
 ) -> tuple[XGBoostClassifier | TorchClassifier, dict]:
-    """Fit the xgb or nn_classifier of the preset on the train split; score validation and test."""
+    """Fit the xgb or nn_classifier of the preset on the train split's labelled grid points (every
+    physical outcome, budmap.outcomes); score validation and test per class and, as the paper
+    does, hill against omega.
+
+    The classes are the physical outcomes the train split holds, in budmap.outcomes order. Each
+    class is weighted by the inverse of its train share (the paper's omega re-weighting,
+    generalised), so the rare outcomes count: sample weights for XGBoost, class weights in the
+    torch cross-entropy (which replace the minority resampling).
+    """
     if kind not in ("xgb", "nn_classifier"):
         raise ValueError(f"classifier kind must be xgb or nn_classifier, got {kind!r}")
     settings = preset_settings(training, preset)
@@ -64,85 +74,110 @@ def train_classifier(
     else:
         check_xgb_settings(model_settings)
     seed = int(training["seed"])
-    rows = converged_rows(frame, features)
+    rows = outcome_rows(frame, features)
     idx = _split(rows)
+    present = set(rows["outcome"].iloc[idx["train"]])
+    classes = tuple(c for c in PHYSICAL_OUTCOMES if c in present)
+    if len(classes) < 2:
+        raise ValueError(f"the train split holds one outcome only ({classes[0]!r}): nothing to classify")
     scaler = FeatureScaler.fit(rows.iloc[idx["train"]], features)
     x = scaler.transform(rows, warn=False)
-    y = labels(rows)
-    xt, yt, xv, yv = x[idx["train"]], y[idx["train"]], x[idx["validation"]], y[idx["validation"]]
+    # validation/test rows of an outcome the train split lacks cannot be predicted: scored as missed
+    y = outcome_codes(rows, classes)
+    unseen = rows["outcome"].map({c: i for i, c in enumerate(classes)}).isna().to_numpy()
+    warnings_ = _class_warnings(classes, rows, unseen)
+    keep = {s: i[~unseen[i]] for s, i in idx.items()}
+    xt, yt, xv, yv = x[keep["train"]], y[keep["train"]], x[keep["validation"]], y[keep["validation"]]
+    weights = compute_sample_weight("balanced", yt)
     started = time.perf_counter()
-    meta = {"preset": settings["name"], "settings": model_settings, "seed": seed}
-    warnings_ = _class_warnings(yt, yv)
+    meta = {"preset": settings["name"], "settings": model_settings, "seed": seed, "classes": list(classes)}
     if kind == "xgb":
-        booster = fit_xgb(xt, yt, xv, yv, model_settings, seed, threads)
+        if model_settings.get("monotone_increasing_in_c0") and classes != ("hill", "omega"):
+            warnings_.append("monotone_increasing_in_c0 not applied: the outcome is not monotone in c0 "
+                             "(omega gives way to closed_neck as c0 grows)")
+            model_settings = model_settings | {"monotone_increasing_in_c0": False}
+        booster = fit_xgb(xt, yt, xv, yv, model_settings, seed, threads, sample_weight=weights)
         best = getattr(booster, "best_iteration", None) if model_settings.get("early_stopping_rounds") else None
         fit_report = {"best_iteration": best, "threads": int(threads)}
         model = XGBoostClassifier("xgb", scaler, booster, meta | {"fit": fit_report})
     else:
         device = nets.pick_device(training.get("device", "auto"))
         torch.manual_seed(seed)
-        net = nets.build_mlp(len(features), model_settings["layers"], 1, model_settings.get("activation", "relu"))
-        xr, yr = nets.resample_minority(xt, yt, model_settings.get("resample_ratio"), seed)
-        bce = torch.nn.BCEWithLogitsLoss()  # sigmoid + binary cross-entropy, fused for stability
-        # Monitor validation AUPRC (the paper) or validation loss (monitor: loss; it does not
-        # saturate at 1 on a small validation split, so it keeps ranking epochs); the loss where
-        # AUPRC is undefined (one class); with no validation rows at all, the train loss.
-        xm, ym = (xv, yv) if len(yv) else (xr, yr)
+        net = nets.build_mlp(len(features), model_settings["layers"], len(classes), model_settings.get("activation", "relu"))
+        class_weight = torch.as_tensor(
+            len(yt) / (len(classes) * np.bincount(yt, minlength=len(classes))), dtype=torch.float32, device=device)
+        loss = torch.nn.CrossEntropyLoss(weight=class_weight)  # softmax + cross-entropy, fused for stability
+        # Monitor the validation macro AUPRC (one-vs-rest, the paper's AUPRC per class) or the
+        # validation loss (monitor: loss); the loss where the validation split has one class or
+        # none (then the train loss).
+        xm, ym = (xv, yv) if len(yv) else (xt, yt)
         xm_t = torch.as_tensor(xm, device=device)
-        ym_t = torch.as_tensor(ym, dtype=torch.float32, device=device)
-        use_auprc = len(np.unique(yv)) == 2 and model_settings.get("monitor", "auprc") == "auprc"
+        ym_t = torch.as_tensor(ym, dtype=torch.long, device=device)
+        use_auprc = len(np.unique(yv)) >= 2 and model_settings.get("monitor", "auprc") == "auprc"
 
         def score(m: torch.nn.Module) -> float:
-            logits = m(xm_t)[:, 0]
+            logits = m(xm_t)
             if use_auprc:
-                return metrics.auprc(ym, torch.sigmoid(logits).cpu().numpy())
-            return float(bce(logits, ym_t))
+                proba = torch.softmax(logits, dim=1).cpu().numpy()
+                return float(np.mean([metrics.auprc(ym == i, proba[:, i]) for i in np.unique(ym)]))
+            return float(loss(logits, ym_t))
 
-        report = nets.fit(net, xr, yr, score, model_settings, seed, threads, device, bce, higher_is_better=use_auprc)
-        monitor = "validation_auprc" if use_auprc else ("validation_bce" if len(yv) else "train_bce")
+        report = nets.fit(net, xt, yt, score, model_settings, seed, threads, device, loss, higher_is_better=use_auprc)
+        monitor = "validation_macro_auprc" if use_auprc else ("validation_cross_entropy" if len(yv) else "train_cross_entropy")
         if model_settings.get("monitor", "auprc") == "auprc" and not use_auprc:
             warnings_.append(f"early stopping monitored {monitor}: validation AUPRC is undefined here")
-        fit_report = report.to_json() | {"monitor": monitor, "train_rows_after_resampling": int(len(yr))}
+        if model_settings.get("resample_ratio") is not None:
+            warnings_.append("resample_ratio not applied: class weights in the cross-entropy balance the outcomes")
+        fit_report = report.to_json() | {"monitor": monitor}
         model = TorchClassifier("nn_classifier", scaler, net, meta | {"fit": fit_report})
     seconds = time.perf_counter() - started
     model.meta["train_seconds"] = seconds
     out = _header(kind, features, training, settings, rows, idx, threads)
-    out |= {"train_seconds": seconds, "fit": fit_report, "warnings": warnings_}
+    out |= {"classes": list(classes), "train_seconds": seconds, "fit": fit_report, "warnings": warnings_}
+    out["outcome_counts"] = {s: rows["outcome"].iloc[i].value_counts().to_dict() for s, i in idx.items()}
     for w in warnings_:
         log.warning(w)
     knn = KNeighborsClassifier(n_neighbors=min(int(training["knn_neighbors"]), len(yt))).fit(xt, yt)
-    prevalence = float(yt.mean())
+    prior = np.bincount(yt, minlength=len(classes)) / len(yt)
     for split in ("validation", "test"):
-        xs, ys = x[idx[split]], y[idx[split]]
-        out[split] = metrics.classifier_metrics(ys, model.predict_scaled(xs)) if len(ys) else None
+        out[split] = _scores(y, unseen, idx[split], model.predict_outcome_scaled(x[idx[split]]), classes)
     out["reference"] = {
-        "no_skill": {s: _cls_or_none(y[idx[s]], np.full(len(idx[s]), prevalence)) for s in ("validation", "test")},
+        "no_skill": {s: _scores(y, unseen, idx[s], np.tile(prior, (len(idx[s]), 1)), classes) for s in ("validation", "test")},
         f"knn_{int(training['knn_neighbors'])}": {
-            s: _cls_or_none(y[idx[s]], _omega_proba(knn, x[idx[s]])) for s in ("validation", "test")
+            s: _scores(y, unseen, idx[s], _knn_proba(knn, x[idx[s]], len(classes)), classes) for s in ("validation", "test")
         },
     }
-    out["no_skill_prevalence"] = prevalence
+    out["no_skill_prior"] = dict(zip(classes, map(float, prior)))
     return model, out
 
 
-def _class_warnings(y_train: np.ndarray, y_val: np.ndarray) -> list[str]:
+def _scores(y: np.ndarray, unseen: np.ndarray, i: np.ndarray, proba: np.ndarray, classes) -> dict | None:
+    """Outcome metrics of one split (rows of an outcome the model does not know are left out
+    and counted: no class of the model can be right there)."""
+    if not len(i):
+        return None
+    known = ~unseen[i]
+    return metrics.outcome_metrics(y[i][known], proba[known], classes) | {"n_unknown_outcome": int((~known).sum())}
+
+
+def _class_warnings(classes: Sequence[str], rows: pd.DataFrame, unseen: np.ndarray) -> list[str]:
     """Why the scores of this run may mean little (tiny datasets such as the smoke run's)."""
     out = []
-    if y_train.sum() == 0 or y_train.sum() == len(y_train):
-        out.append(f"the train split holds one class only ({len(y_train)} rows): the classifier learns a constant")
+    missing = [c for c in PHYSICAL_OUTCOMES if c not in classes]
+    if "omega" in missing or "hill" in missing:
+        out.append(f"the train split holds no {' or '.join(c for c in ('hill', 'omega') if c in missing)} rows "
+                   f"(one class of the paper's hill/omega problem only): classes {list(classes)}")
+    if unseen.any():
+        out.append(f"{int(unseen.sum())} validation/test rows have an outcome the train split lacks "
+                   f"({sorted(set(rows['outcome'][unseen]))}): scored as unknown")
     return out
 
 
-def _omega_proba(knn: KNeighborsClassifier, x: np.ndarray) -> np.ndarray:
-    if len(x) == 0:
-        return np.zeros(0)
-    if 1 not in knn.classes_:  # fitted on hills only
-        return np.zeros(len(x))
-    return knn.predict_proba(x)[:, list(knn.classes_).index(1)]
-
-
-def _cls_or_none(y, score):
-    return metrics.classifier_metrics(y, np.asarray(score)) if len(y) else None
+def _knn_proba(knn: KNeighborsClassifier, x: np.ndarray, k: int) -> np.ndarray:
+    out = np.zeros((len(x), k))
+    if len(x):
+        out[:, knn.classes_] = knn.predict_proba(x)
+    return out
 
 
 def train_regressor(

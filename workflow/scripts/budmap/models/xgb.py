@@ -47,8 +47,11 @@ def fit_xgb(
     settings: Mapping,
     seed: int,
     threads: int,
+    sample_weight: np.ndarray | None = None,
 ) -> xgb.XGBClassifier:
-    """Fit on the scaled train split; validation AUPRC drives early stopping when it is configured."""
+    """Fit on the scaled train split; validation AUPRC (two classes) or log loss (more) drives early
+    stopping when it is configured. y: class indices 0..k-1. sample_weight (multi-class) replaces
+    the binary scale_pos_weight."""
     check_xgb_settings(settings)
     params = dict(settings)
     early = params.pop("early_stopping_rounds", None)
@@ -56,16 +59,19 @@ def fit_xgb(
         # c0 is the first feature (Scene.features): omega never turns back into a hill as c0 grows
         # along a combination's sweep, so the model may not either.
         params["monotone_constraints"] = tuple([1] + [0] * (x_train.shape[1] - 1))
-    if early is not None and len(np.unique(y_val)) < 2:
+    multiclass = len(np.unique(y_train)) > 2
+    if early is not None and len(np.unique(y_val)) < 2 and not multiclass:
         # AUPRC is undefined on a one-class validation split: train the full n_estimators instead.
         early = None
+    if sample_weight is None:  # (with class weights given, it would count the minority twice)
+        params["scale_pos_weight"] = scale_pos_weight(y_train)
     model = xgb.XGBClassifier(
         **params,
-        scale_pos_weight=scale_pos_weight(y_train),
         random_state=seed,
         n_jobs=threads,
-        eval_metric="aucpr",
-        early_stopping_rounds=early,
+        eval_metric="mlogloss" if multiclass else "aucpr",
+        early_stopping_rounds=early if len(y_val) else None,
     )
-    model.fit(x_train, y_train, eval_set=[(x_val, y_val)] if len(y_val) else None, verbose=False)
+    model.fit(x_train, y_train, sample_weight=sample_weight, eval_set=[(x_val, y_val)] if len(y_val) else None,
+              verbose=False)
     return model
