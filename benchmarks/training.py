@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                     score |= {"test_normalised_omega": s["test"]["omega"]["normalised_error"]}
                 else:
                     _, s = train_classifier(frame, features, model, cfg, threads, preset)
-                    score = {"test_auprc": (s["test"] or {}).get("auprc"), "test_ap": (s["test"] or {}).get("average_precision")}
+                    binary = (s["test"] or {}).get("binary_hill_omega") or {}
+                    score = {"test_auprc": binary.get("auprc"), "test_ap": binary.get("average_precision")}
                 fit = s["fit"]
                 epochs = fit.get("epochs")
                 rows.append(

@@ -156,7 +156,9 @@ def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame, tmp_pat
     combo = frame["combo_id"].iloc[0]
     rows = frame["combo_id"] == combo
     n = int(rows.sum())
-    for factor, expected in ((3.0, n), (0.5, 0)):
+    # the synthetic dataset's own no_equilibrium combinations (pressure > 2.7e-4 pN/nm^2, above the bound)
+    others = int(((frame["outcome"] == "no_equilibrium") & ~rows).sum())
+    for factor, expected in ((3.0, n + others), (0.5, others)):
         shapeless = frame.copy()
         shapeless.loc[rows, "converged"] = False
         shapeless.loc[rows, ["omega", "label"]] = [False, None]

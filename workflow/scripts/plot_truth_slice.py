@@ -1,10 +1,10 @@
-"""Draw each classifier's boundary over the solver's labels on the truth slice."""
+"""Draw each classifier's predicted outcome regions over the solver's outcomes on the truth slice."""
 
 import json
 import logging
 import sys
 
-from budmap.models.io import load_classifier
+from budmap.models.io import load_classifier, outcome_probabilities
 from budmap.plots.common import save
 from budmap.plots.truth_slice import plot_truth_slice
 from budmap.truth import read_slice
@@ -18,7 +18,7 @@ def main(smk) -> None:
     probabilities = {}
     for path in (p for p in smk.input.models if not p.endswith(".meta.json")):
         classifier = load_classifier(path)
-        probabilities[classifier.name] = classifier.predict_proba(frame)
+        probabilities[classifier.name] = outcome_probabilities(classifier, frame)
     fig = plot_truth_slice(
         frame, probabilities, summary["classifiers"], summary["at"], smk.wildcards.scene,
         smk.params.threshold, smk.params.band_steps, summary["slice"]["preset"],

@@ -1,4 +1,4 @@
-"""Train the scene's XGBoost omega classifier; write the model, its sidecar and its metrics."""
+"""Train the scene's XGBoost outcome classifier; write the model, its sidecar and its metrics."""
 
 import logging
 
@@ -13,7 +13,11 @@ def main(smk) -> None:
     )
     model.save(smk.output.model)
     write_metrics(scores, smk.output.metrics, smk.wildcards.scene)
-    logging.info("xgb: %.1f s, test AUPRC %s -> %s", scores["train_seconds"], (scores["test"] or {}).get("auprc"), smk.output.model)
+    test = scores["test"] or {}
+    recall = {c: v["recall"] for c, v in test.get("per_class", {}).items()}
+    binary = (test.get("binary_hill_omega") or {}).get("auprc")
+    logging.info("xgb: %.1f s, classes %s, test recall %s, hill/omega AUPRC %s -> %s",
+                 scores["train_seconds"], scores["classes"], recall, binary, smk.output.model)
 
 
 main(snakemake)  # noqa: F821 (injected by Snakemake)

@@ -1,12 +1,13 @@
-"""Agreement of each classifier with the solver's own labels on the truth slice -> metrics JSON."""
+"""Agreement of each classifier with the solver's own outcomes on the truth slice -> metrics JSON:
+over every slice point with a physical outcome (the target), and on hill/omega points alone."""
 
 import json
 import logging
 import sys
 from pathlib import Path
 
-from budmap.models.io import load_classifier
-from budmap.truth import agreement, read_slice
+from budmap.models.io import load_classifier, outcome_probabilities
+from budmap.truth import agreement, omega_given_shape, outcome_agreement, read_slice
 
 
 def main(smk) -> None:
@@ -17,11 +18,12 @@ def main(smk) -> None:
     scores = {}
     for path in models:
         classifier = load_classifier(path)
-        scores[classifier.name] = agreement(
-            frame, classifier.predict_proba(frame), smk.params.threshold, smk.params.band_steps
-        ) | {"model": path}
+        table = outcome_probabilities(classifier, frame)
+        # hill/omega points alone, as before outcomes: P(omega | open shape) at the threshold
+        binary = agreement(frame, omega_given_shape(table), smk.params.threshold, smk.params.band_steps)
+        scores[classifier.name] = binary | outcome_agreement(frame, table) | {"model": path}
         logging.info("%s: %s", classifier.name, scores[classifier.name])
-    rated = {name: s["overall"] for name, s in scores.items() if s["overall"] is not None}
+    rated = {name: s["overall_outcome"] for name, s in scores.items() if s["overall_outcome"] is not None}
     best = max(rated, key=rated.get) if rated else None
     out = {
         "scene": smk.wildcards.scene,
@@ -35,7 +37,7 @@ def main(smk) -> None:
         "band_steps": smk.params.band_steps,
         "classifiers": scores,
         "best": best,
-        "target_overall": smk.params.target,
+        "target_overall": smk.params.target,  # on overall_outcome: every point with a physical outcome
         "meets_target": None if best is None else bool(rated[best] >= smk.params.target),
     }
     Path(smk.output[0]).write_text(json.dumps(out, indent=2) + "\n")

@@ -140,3 +140,37 @@ def agreement(frame: pd.DataFrame, proba: np.ndarray, threshold: float, band_ste
     out["n_band"] = int(band.sum())
     out["band"] = float(accuracy_score(omega[band], predicted[band])) if band.any() else None
     return out
+
+
+def omega_given_shape(table: pd.DataFrame) -> np.ndarray:
+    """P(omega) / (P(hill) + P(omega)) from a budmap.models.io.outcome_probabilities table: the
+    omega probability where the point has an open shape, which the hill/omega scores compare
+    with the solver's label (for a binary model, its own P(omega))."""
+    p_shape = (table["hill"] + table["omega"]).to_numpy(dtype=float)
+    omega = table["omega"].to_numpy(dtype=float)
+    return np.divide(omega, p_shape, out=np.full(len(table), 0.5), where=p_shape > 0)
+
+
+def outcome_agreement(frame: pd.DataFrame, table: pd.DataFrame) -> dict:
+    """Agreement of the most probable outcome with the solver's outcome (budmap.outcomes) over
+    every slice point with a physical outcome (unresolved points counted, not scored), and per
+    outcome. table: outcome_probabilities of the slice rows (one column per class)."""
+    from budmap.outcomes import OUTCOMES, PHYSICAL_OUTCOMES
+
+    if "outcome" not in frame.columns:
+        raise ValueError("the truth slice has no outcome column: it was solved before outcomes existed; solve it again")
+    truth = frame["outcome"].to_numpy(dtype=object)
+    predicted = np.asarray(table.columns, dtype=object)[table.to_numpy(dtype=float).argmax(axis=1)]
+    physical = np.isin(truth, PHYSICAL_OUTCOMES)
+    out = {
+        "n_points": int(len(frame)),
+        "n_by_outcome": {o: int((truth == o).sum()) for o in OUTCOMES},
+        "n_physical": int(physical.sum()),
+        "overall_outcome": float(np.mean(predicted[physical] == truth[physical])) if physical.any() else None,
+    }
+    out["by_outcome"] = {
+        o: float(np.mean(predicted[truth == o] == o)) if (truth == o).any() else None for o in PHYSICAL_OUTCOMES
+    }
+    shape = np.isin(truth, ("hill", "omega"))
+    out["shape_points_outcome"] = float(np.mean(predicted[shape] == truth[shape])) if shape.any() else None
+    return out

@@ -1,5 +1,6 @@
-"""A classifier's phase map (paper Fig. 5-8): predicted omega region over c0 x tension at three
-normalised radii, the confusion matrix at the threshold and the precision-recall curve."""
+"""A classifier's phase map (paper Fig. 5-8, by outcome): the most probable outcome over c0 x
+tension at three normalised radii, the confusion matrix over the outcomes and precision-recall
+curves per outcome and for the paper's hill/omega problem."""
 
 from __future__ import annotations
 
@@ -8,11 +9,14 @@ from typing import Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.patches import Rectangle
+from matplotlib.colors import to_rgba
+from matplotlib.patches import Patch, Rectangle
 from sklearn.metrics import ConfusionMatrixDisplay, PrecisionRecallDisplay
 
 from budmap.config import Scene
-from budmap.models.features import converged_rows, labels
+from budmap.models.features import converged_rows, outcome_rows
+from budmap.models.io import outcome_probabilities
+from budmap.outcomes import OUTCOMES
 from budmap.plots.common import (
     axis_label,
     denormalise,
@@ -22,6 +26,8 @@ from budmap.plots.common import (
     scene_point,
     value_range,
 )
+from budmap.plots.truth_slice import OUTCOME_COLOURS
+from budmap.truth import omega_given_shape
 
 
 def plane_frame(scene: Scene, radius_nm: float, fourth_value: float | None, points: int) -> pd.DataFrame:
@@ -44,14 +50,16 @@ def plane_frame(scene: Scene, radius_nm: float, fourth_value: float | None, poin
     return frame
 
 
-def test_scores(classifier, dataset) -> tuple[np.ndarray, np.ndarray]:
-    """(true omega, predicted omega probability) on the converged rows of the test split
-    (both empty when the split has none, as in the smoke run)."""
-    rows = converged_rows(dataset, classifier.features)
+def test_scores(classifier, dataset) -> tuple[np.ndarray, pd.DataFrame]:
+    """(true outcome, predicted outcome probabilities) on the test split's labelled grid points
+    (both empty when the split has none, as in the smoke run). A binary model's table is
+    (hill, omega); the dataset's other outcomes are then outcomes it cannot name."""
+    rows = outcome_rows(dataset, classifier.features) if "outcome" in dataset.columns else converged_rows(dataset, classifier.features)
     test = rows[rows["split"] == "test"]
     if test.empty:
-        return np.zeros(0, dtype=bool), np.zeros(0)
-    return labels(test).astype(bool), np.asarray(classifier.predict_proba(test), dtype=float)
+        return np.zeros(0, dtype=object), pd.DataFrame()
+    truth = test["outcome"] if "outcome" in test.columns else test["label"]
+    return truth.to_numpy(dtype=object), outcome_probabilities(classifier, test)
 
 
 def plot_model_phase_map(
@@ -64,75 +72,86 @@ def plot_model_phase_map(
     threshold: float = 0.5,
     points: int = 80,
 ):
-    """Top row: omega probability (colour) and predicted omega region (p >= threshold, hatched with
-    its boundary) at each normalised radius. Bottom row: test-split confusion matrix, PR curve."""
+    """Top row: the most probable outcome (colour, shaded by its probability) at each normalised
+    radius, the omega boundary P(omega) = threshold outlined. Bottom row, test split: the
+    confusion matrix over the outcomes, one-vs-rest precision-recall per outcome, and the paper's
+    hill/omega precision-recall (P(omega) given an open shape)."""
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"threshold must lie in (0, 1), got {threshold!r}")
     fourth = fourth_parameter(scene)
     fig, axes = plt.subplots(2, 3, figsize=(15, 9.5), layout="constrained")
-    cmap = plt.get_cmap("RdYlBu_r")
-    mesh = None
+    seen: set[str] = set()
     for ax, fraction, letter in zip(axes[0], normalised_radii, "ABC"):
         radius = denormalise(fraction, scene, "radius_nm")
         frame = plane_frame(scene, radius, fourth_value, points)
-        proba = np.asarray(classifier.predict_proba(frame), dtype=float).reshape(points, points)
+        table = outcome_probabilities(classifier, frame)
+        names = np.asarray(table.columns, dtype=object)
+        top = table.to_numpy(dtype=float)
+        best = top.argmax(axis=1)
+        seen |= set(names[best])
+        rgba = np.array([to_rgba(OUTCOME_COLOURS[names[b]]) for b in best])
+        # paler where the model is less sure: alpha from the winning probability (1/k .. 1)
+        k = len(names)
+        rgba[:, 3] = 0.25 + 0.75 * (top.max(axis=1) - 1.0 / k) / (1.0 - 1.0 / k)
         tension = frame["tension_pN_per_nm"].to_numpy().reshape(points, points)
         c0 = frame["c0_per_nm"].to_numpy().reshape(points, points)
-        mesh = ax.pcolormesh(tension, c0, proba, cmap=cmap, vmin=0.0, vmax=1.0, shading="auto", rasterized=True)
-        if proba.min() < threshold <= proba.max():
-            ax.contourf(tension, c0, proba, levels=[threshold, 1.0], colors="none", hatches=["//"])
-            ax.contour(tension, c0, proba, levels=[threshold], colors="k", linewidths=1.5)
+        ax.imshow(rgba.reshape(points, points, 4), origin="lower", aspect="auto", interpolation="nearest",
+                  extent=(tension.min(), tension.max(), c0.min(), c0.max()))
+        p_omega = table["omega"].to_numpy(dtype=float).reshape(points, points) if "omega" in table else None
+        if p_omega is not None and p_omega.min() < threshold <= p_omega.max():
+            ax.contour(tension, c0, p_omega, levels=[threshold], colors="k", linewidths=1.5)
         _training_box(ax, classifier, radius, fourth, fourth_value)
-        ax.plot([], [], color="k", label=f"boundary p = {threshold:g}")
-        ax.fill([], [], facecolor="none", hatch="//", edgecolor="k", label="predicted omega")
+        ax.plot([], [], color="k", label=f"P(omega) = {threshold:g}")
         ax.legend(loc="upper left", fontsize=8)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
         ax.set_ylabel(axis_label("c0_per_nm"))
         fixed = f", {format_value(fourth, fourth_value)}" if fourth else ""
         ax.set_title(f"{letter}) normalised radius {fraction:g}: r = {radius:.0f} nm{fixed}", fontsize=9)
-    bar = fig.colorbar(mesh, ax=axes[0].tolist(), shrink=0.9)
-    bar.set_label("predicted omega probability")
+    fig.legend(handles=[Patch(facecolor=OUTCOME_COLOURS[o], label=o.replace("_", " ")) for o in OUTCOMES if o in seen],
+               loc="outside upper right", fontsize=8, title="most probable outcome\n(paler: less sure)")
 
-    y_true, y_score = test_scores(classifier, dataset)
-    if len(y_true) == 0:
+    truth, table = test_scores(classifier, dataset)
+    if len(truth) == 0:
         for ax, letter in zip(axes[1], "DEF"):
-            note(ax, f"{letter}) no converged rows in the test split")
-        fig.suptitle(f"Classifier '{classifier.name}', scene '{scene_name}': predicted omega region (no test rows)")
+            note(ax, f"{letter}) no labelled rows in the test split")
+        fig.suptitle(f"Classifier '{classifier.name}', scene '{scene_name}': predicted outcomes (no test rows)")
         return fig
+    classes = list(table.columns)
+    predicted = np.asarray(classes, dtype=object)[table.to_numpy(dtype=float).argmax(axis=1)]
+    labels = classes + sorted(set(truth) - set(classes))  # outcomes the model cannot name: rows only
     ConfusionMatrixDisplay.from_predictions(
-        y_true, y_score >= threshold, labels=[False, True], display_labels=["hill", "omega"],
+        truth, predicted, labels=labels, display_labels=[lab.replace("_", "\n") for lab in labels],
         ax=axes[1, 0], colorbar=True, cmap="Blues",
     )
-    axes[1, 0].set_title(f"D) confusion matrix, test split, threshold {threshold:g} (n = {len(y_true)})", fontsize=10)
+    axes[1, 0].set_title(f"D) confusion matrix, test split, most probable outcome (n = {len(truth)})", fontsize=10)
     ax = axes[1, 1]
-    if y_true.any():
+    for name in classes:
+        positive = truth == name
+        if 0 < positive.sum() < len(truth):
+            PrecisionRecallDisplay.from_predictions(
+                positive, table[name].to_numpy(), ax=ax, name=f"{name} (n = {positive.sum()})",
+                color=OUTCOME_COLOURS[name] if name != "hill" else "tab:blue",
+            )
+    ax.set_title("E) precision-recall per outcome (one vs rest), test split; AP in legend", fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax = axes[1, 2]
+    shape = np.isin(truth, ("hill", "omega"))
+    if "hill" in classes and "omega" in classes and 0 < (truth[shape] == "omega").sum() < shape.sum():
         display = PrecisionRecallDisplay.from_predictions(
-            y_true, y_score, ax=ax, name=classifier.name, plot_chance_level=True
+            truth[shape] == "omega", omega_given_shape(table[shape]), ax=ax, name=classifier.name, plot_chance_level=True
         )
-        ax.set_title(f"E) precision-recall, test split: area (AP) = {display.average_precision:.3f}", fontsize=10)
+        ax.set_title(f"F) hill/omega (the paper's), test points with a shape: AP = {display.average_precision:.3f}", fontsize=10)
         ax.set_xlabel("recall (omega)")
         ax.set_ylabel("precision (omega)")
     else:
-        note(ax, "no omega in the test split:\nprecision-recall undefined")
-        ax.set_title("E) precision-recall, test split", fontsize=10)
+        note(ax, "hill/omega precision-recall undefined:\nthe test split or the model lacks one of them")
+        ax.set_title("F) hill/omega precision-recall, test split", fontsize=10)
     ax.set_xlim(0, 1.02)
     ax.set_ylim(0, 1.02)
-    _score_histogram(axes[1, 2], y_true, y_score, threshold)
-    fig.suptitle(f"Classifier '{classifier.name}', scene '{scene_name}': predicted omega region and test performance")
+    fig.suptitle(f"Classifier '{classifier.name}', scene '{scene_name}': predicted outcomes and test performance")
     return fig
-
-
-def _score_histogram(ax, y_true, y_score, threshold):
-    # how separated the classes are: the threshold's neighbourhood is where D changes
-    bins = np.linspace(0, 1, 26)
-    ax.hist(y_score[~y_true], bins=bins, alpha=0.6, label=f"hill (n = {(~y_true).sum()})", color="tab:blue")
-    ax.hist(y_score[y_true], bins=bins, alpha=0.6, label=f"omega (n = {y_true.sum()})", color="tab:red")
-    ax.axvline(threshold, color="k", linestyle="--", label=f"threshold {threshold:g}")
-    ax.set_yscale("log")
-    ax.set_xlabel("predicted omega probability")
-    ax.set_ylabel("test rows")
-    ax.set_title("F) predicted probability by true class, test split", fontsize=10)
-    ax.legend(fontsize=8)
 
 
 def _training_box(ax, classifier, radius_nm, fourth, fourth_value):

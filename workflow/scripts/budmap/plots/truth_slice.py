@@ -1,4 +1,4 @@
-"""Each classifier's predicted boundary over the solver's own labels on the dense slice."""
+"""Each classifier's predicted outcome regions over the solver's own outcomes on the dense slice."""
 
 from __future__ import annotations
 
@@ -6,20 +6,48 @@ from typing import Mapping
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
+from budmap.outcomes import OUTCOMES
 from budmap.plots.common import axis_label, format_value
 from budmap.truth import boundary_band, label_grid, to_grid
 
-LABEL_COLOURS = ("0.85", "#9ecae1", "#de2d26")  # failed, hill, omega
+OUTCOME_COLOURS = {
+    "hill": "#9ecae1",
+    "omega": "#de2d26",
+    "closed_neck": "#756bb1",
+    "no_equilibrium": "#fdae6b",
+    "unresolved": "0.85",
+}
+"""One colour per outcome (budmap.outcomes), shared by the model phase maps."""
+LABEL_COLOURS = (OUTCOME_COLOURS["unresolved"], OUTCOME_COLOURS["hill"], OUTCOME_COLOURS["omega"])  # failed, hill, omega
 LINE_STYLES = ("-", "--", "-.", ":")
 LINE_COLOURS = ("k", "tab:purple", "tab:green", "tab:orange")
 
 
+def outcome_table(proba) -> pd.DataFrame:
+    """A classifier's slice prediction as an outcome table: as given (a DataFrame, one column per
+    outcome), or a binary model's P(omega) array read as (hill, omega) = (1 - p, p)."""
+    if isinstance(proba, pd.DataFrame):
+        return proba
+    p = np.asarray(proba, dtype=float)
+    return pd.DataFrame({"hill": 1.0 - p, "omega": p})
+
+
+def solver_outcomes(slice_frame) -> np.ndarray:
+    """The solver's outcome of each slice row (old slices without the column: hill, omega or unresolved)."""
+    if "outcome" in slice_frame.columns:
+        return slice_frame["outcome"].to_numpy(dtype=object)
+    converged = slice_frame["converged"].to_numpy(dtype=bool)
+    label = slice_frame["label"].fillna("unresolved").to_numpy(dtype=object)
+    return np.where(converged, label, "unresolved")
+
+
 def plot_truth_slice(
     slice_frame,
-    probabilities: Mapping[str, np.ndarray],
+    probabilities: Mapping[str, object],
     agreements: Mapping[str, Mapping],
     fixed: Mapping[str, float],
     scene_name: str,
@@ -27,33 +55,44 @@ def plot_truth_slice(
     band_steps: int,
     preset: str,
 ):
-    """Solver labels as coloured cells (failed grey), the boundary band outlined, each
-    classifier's p = threshold contour on top; agreement (overall / band) in the legend."""
+    """Solver outcomes as coloured cells, the hill/omega boundary band dotted, each classifier's
+    predicted outcome regions outlined on top (the most probable outcome; a binary model's at
+    p = threshold); agreement over the physical outcomes and on hill/omega points in the legend."""
     tensions, c0, converged, omega = label_grid(slice_frame)
-    codes = np.where(converged, np.where(omega, 2, 1), 0)
+    truth = solver_outcomes(slice_frame)
+    codes = to_grid(slice_frame, np.array([OUTCOMES.index(o) for o in truth]))
     fig, ax = plt.subplots(figsize=(10, 7.5), layout="constrained")
+    cmap = ListedColormap([OUTCOME_COLOURS[o] for o in OUTCOMES])
     # cells: x = tension, y = c0 (grids are (tension, c0), so transpose)
-    ax.pcolormesh(tensions, c0, codes.T, cmap=ListedColormap(LABEL_COLOURS), vmin=-0.5, vmax=2.5, shading="nearest")
+    ax.pcolormesh(tensions, c0, codes.T, cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5, shading="nearest")
     band = boundary_band(converged, omega, band_steps)
     ti, ci = np.nonzero(band)
     ax.scatter(tensions[ti], c0[ci], marker=".", s=8, color="0.25", zorder=2)
-    handles = [
-        Patch(facecolor=LABEL_COLOURS[2], label=f"solver: omega ({omega.sum()})"),
-        Patch(facecolor=LABEL_COLOURS[1], label=f"solver: hill ({(converged & ~omega).sum()})"),
-        Patch(facecolor=LABEL_COLOURS[0], label=f"solver: failed ({(~converged).sum()})"),
-        plt.Line2D([], [], color="0.25", marker=".", ls="none", label=f"band: within {band_steps} c0 step(s) of the boundary ({band.sum()} points)"),
-    ]
+    handles = [Patch(facecolor=OUTCOME_COLOURS[o], label=f"solver: {o.replace('_', ' ')} ({int((truth == o).sum())})")
+               for o in OUTCOMES if (truth == o).any()]
+    handles.append(plt.Line2D([], [], color="0.25", marker=".", ls="none",
+                              label=f"band: within {band_steps} c0 step(s) of the hill/omega boundary ({band.sum()} points)"))
     for k, (name, proba) in enumerate(probabilities.items()):
-        grid = to_grid(slice_frame, np.asarray(proba, dtype=float))
+        table = outcome_table(proba)
         style = dict(colors=LINE_COLOURS[k % 4], linestyles=LINE_STYLES[k % 4], linewidths=2)
-        if grid.min() < threshold <= grid.max():
-            ax.contour(tensions, c0, grid.T, levels=[threshold], **style)
+        if list(table.columns) == ["hill", "omega"]:
+            predicted = to_grid(slice_frame, table["omega"].to_numpy() >= threshold)
+        else:
+            names = np.asarray(table.columns, dtype=object)[table.to_numpy(dtype=float).argmax(axis=1)]
+            predicted = to_grid(slice_frame, np.array([OUTCOMES.index(o) for o in names]))
+        # the boundary of every predicted region: where the predicted outcome changes
+        for value in np.unique(predicted)[1:]:
+            region = (predicted >= value).astype(float)
+            ax.contour(tensions, c0, region.T, levels=[0.5], **style)
         a = agreements[name]
-        band_text = "n/a" if a["band"] is None else f"{100 * a['band']:.1f}%"
-        handles.append(
-            plt.Line2D([], [], color=LINE_COLOURS[k % 4], ls=LINE_STYLES[k % 4], lw=2,
-                       label=f"{name}: p = {threshold:g}; agrees {100 * a['overall']:.1f}% overall, {band_text} in band")
-        )
+        parts = []
+        if a.get("overall_outcome") is not None:
+            parts.append(f"{100 * a['overall_outcome']:.1f}% of {a['n_physical']} physical-outcome points")
+        if a.get("overall") is not None:
+            parts.append(f"{100 * a['overall']:.1f}% on hill/omega")
+        parts.append("band n/a" if a.get("band") is None else f"{100 * a['band']:.1f}% in band")
+        handles.append(plt.Line2D([], [], color=LINE_COLOURS[k % 4], ls=LINE_STYLES[k % 4], lw=2,
+                                  label=f"{name}: predicted regions; agrees " + ", ".join(parts)))
     ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
     ax.set_xlabel(axis_label("tension_pN_per_nm"))
     ax.set_ylabel(axis_label("c0_per_nm"))
