@@ -51,6 +51,9 @@ def test_smoke_dataset(smoke_j2: Path, scene: str):
     # failed solves are rows with their status, never a failed job
     assert data.loc[~data["converged"], "status"].ne("converged").all()
     assert data.loc[data["converged"], "label"].isin(["omega", "hill"]).all()
+    # every grid point has an outcome; a shape's is its label (budmap.outcomes)
+    assert primary["outcome"].isin(["hill", "omega", "closed_neck", "no_equilibrium", "unresolved"]).all()
+    assert (data.loc[data["converged"], "outcome"] == data.loc[data["converged"], "label"]).all()
     # n_solutions: the checked shapes at each grid point, on every row of it
     counted = data.groupby(["combo_id", "step"])["converged"].transform("sum")
     assert (data["n_solutions"] == counted).all()
