@@ -125,6 +125,7 @@ def plot_model_phase_map(
     )
     axes[1, 0].set_title(f"D) confusion matrix, test split, most probable outcome (n = {len(truth)})", fontsize=10)
     ax = axes[1, 1]
+    drawn = 0
     for name in classes:
         positive = truth == name
         if 0 < positive.sum() < len(truth):
@@ -132,8 +133,12 @@ def plot_model_phase_map(
                 positive, table[name].to_numpy(), ax=ax, name=f"{name} (n = {positive.sum()})",
                 color=OUTCOME_COLOURS[name] if name != "hill" else "tab:blue",
             )
+            drawn += 1
     ax.set_title("E) precision-recall per outcome (one vs rest), test split; AP in legend", fontsize=10)
-    ax.legend(fontsize=7, loc="lower left")
+    if drawn:
+        ax.legend(fontsize=7, loc="lower left")
+    else:
+        note(ax, "the test split holds one outcome only:\nprecision-recall undefined")
     ax.set_xlim(0, 1.02)
     ax.set_ylim(0, 1.02)
     ax = axes[1, 2]
