@@ -2,7 +2,7 @@
 without following the branch past a snap-through (budmap.folds RESOLVE_*), and what it costs.
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/outcomes.py --combos 40 --seed 3 \
-        --jobs 1 --out benchmarks/out/outcomes40.csv
+        --jobs 1 --out resources/outcomes_benchmark40.csv
 
 One row per (combination, protocol): the outcome counts of its 100 grid points, the CPU seconds,
 how the trace ended, and the narrowest neck radius (nm) on each traced branch (branch order),
