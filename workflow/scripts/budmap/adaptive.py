@@ -35,7 +35,7 @@ tension; the Gaussian damping spreads them over several, tests/test_adaptive.py.
 (seed, round), minus the grid points already solved: the same config, seed and models give the
 same picks.
 
-The classifiers are used through omega_probability() only (CONTRACTS: predict_proba is P(omega)
+The classifiers are used through omega_probability() only (their predict_proba is P(omega)
 for binary and multi-class models alike).
 """
 

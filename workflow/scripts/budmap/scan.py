@@ -23,9 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-SHAPE_OUTCOMES = frozenset({"hill", "omega"})
-"""Outcomes with an open membrane shape (CONTRACTS: of "hill", "omega", "closed_neck",
-"no_equilibrium", "unresolved"): a profile is predicted only there."""
+from budmap.outcomes import SHAPE_OUTCOMES  # a profile is predicted only there
+
 UNSURE = (0.1, 0.9)
 """Probabilities between these are 'unsure': they bound an onset's uncertainty."""
 FAR_SPANS = 2.0
