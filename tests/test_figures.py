@@ -398,7 +398,8 @@ def test_bad_figure_settings_stop_the_workflow_before_any_job(tmp_path):
     output = done.stdout + done.stderr
     assert done.returncode != 0
     assert "radius_nm = 900.0 lies outside" in output
-    assert "figures.at.rigidity: missing; give radius_nm and rigidity_ratio" in output
+    # a scene without figures.at gets budmap.truth.default_slice, inside its ranges: no error
+    assert "figures.at.rigidity" not in output
     assert not (repo / "results").exists()
 
 
