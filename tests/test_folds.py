@@ -167,20 +167,21 @@ def test_a_branch_ends_where_its_contour_crosses_itself():
 
 
 def test_cli_writes_the_folds(tmp_path, capsys):
-    """`budmap sweep --follow-folds --folds-out`: the 45 nm, 0.02 pN/nm patch's two folds, upper
-    then lower, as Parquet rows; --folds-out without --follow-folds is refused, naming the flag."""
+    """`budmap sweep ... --folds-out` as the README gives it (fold passing is the default): the
+    45 nm, 0.02 pN/nm patch's two folds, upper then lower, as Parquet rows; --folds-out with
+    --no-follow-folds is refused, naming the flag."""
     import pyarrow.parquet as pq
 
     from budmap.cli import main
 
     args = ["sweep", "--radius-nm", "45", "--tension-pN-per-nm", "0.02", "--out", str(tmp_path / "rows.parquet")]
-    assert main([*args, "--follow-folds", "--folds-out", str(tmp_path / "folds.parquet")]) == 0
+    assert main([*args, "--folds-out", str(tmp_path / "folds.parquet")]) == 0
     folds = pq.read_table(tmp_path / "folds.parquet").to_pandas()
     assert folds["kind"].tolist()[:2] == ["upper", "lower"]
     assert 0.0180 < folds["c0_per_nm"].iloc[0] < 0.0185 and 0.0150 < folds["c0_per_nm"].iloc[1] < 0.0157
     assert (folds["radius_nm"] == 45.0).all()
     assert "upper at c0 = 0.018" in capsys.readouterr().out
-    assert main([*args, "--folds-out", str(tmp_path / "f.parquet")]) == 2
+    assert main([*args, "--no-follow-folds", "--folds-out", str(tmp_path / "f.parquet")]) == 2
     assert "--folds-out" in capsys.readouterr().err
 
 
