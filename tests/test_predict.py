@@ -217,7 +217,10 @@ def test_summary_is_short_and_profiles_go_to_out(scene_dir, capsys, tmp_path):
     assert "xgb" in out and "nn_classifier" in out and "unsure over" in out and "domain radius 1200 nm" in out
     csv = tmp_path / "p.csv"
     probs = tmp_path / "probs.csv"
-    rc, out, _ = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0", "--out", str(csv), "--probabilities-out", str(probs))
+    # the tiny fixture regressor (30 epochs) need not beat its kNN reference; the metrics gate has
+    # its own test below, this one is about what --out holds
+    rc, out, _ = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0", "--out", str(csv), "--probabilities-out", str(probs),
+                     "--include-failing-models")
     table = pd.read_csv(csv)
     assert set(table.columns) == {"model", "c0_per_nm", "point", "r_nm", "z_nm"}
     assert (table.groupby(["model", "c0_per_nm"]).size() == 50).all()
