@@ -217,7 +217,8 @@ def test_readme_new_scene_runs_alone(tmp_path: Path):
     (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     done = snakemake(repo, *args, timeout=900)
     assert done.returncode == 0, done.stderr[-5000:]
-    assert sorted(p.name for p in (repo / "results").iterdir() if p.is_dir()) == ["figures", "gaussian"]
+    # the scene's folder only (results/figures and results/logs hold the scene-independent speed/accuracy figure)
+    assert sorted(p.name for p in (repo / "results").iterdir() if p.is_dir()) == ["figures", "gaussian", "logs"]
     frame = read_dataset(repo / "results" / "gaussian" / "dataset.parquet")
     assert frame["combo_id"].nunique() == 5 and frame["step"].nunique() == 8
     assert (repo / "results" / "gaussian" / "figures" / "truth_slice.png").stat().st_size > 0
