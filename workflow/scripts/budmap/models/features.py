@@ -34,24 +34,34 @@ def converged_rows(
     required = [*features, "converged", "omega", "label", "split", "combo_id"]
     if need_profiles:
         required += ["r_nm", "z_nm"]
-    missing = [name for name in required if name not in frame.columns]
-    if missing:
-        raise ValueError(f"dataset lacks the column(s) {missing}; it has {list(frame.columns)}")
+    _require_columns(frame, required)
     keep = frame["converged"].astype(bool)
     if primary_only and "primary" in frame.columns:
         keep &= frame["primary"].astype(bool)
-    rows = frame[keep].reset_index(drop=True)
+    return _checked_rows(frame[keep], features, "converged rows", "converged")
+
+
+def _require_columns(frame: pd.DataFrame, required: Sequence[str]) -> None:
+    missing = [name for name in required if name not in frame.columns]
+    if missing:
+        raise ValueError(f"dataset lacks the column(s) {missing}; it has {list(frame.columns)}")
+
+
+def _checked_rows(rows: pd.DataFrame, features: Sequence[str], what: str, kind: str) -> pd.DataFrame:
+    """The selected rows, re-indexed, once they have train rows, known splits and finite features.
+    what: the rows in the messages ("converged rows"); kind: their adjective ("converged")."""
+    rows = rows.reset_index(drop=True)
     if rows.empty:
-        raise ValueError("dataset has no converged rows to train on")
+        raise ValueError(f"dataset has no {what} to train on")
     bad_split = sorted(set(rows["split"].astype(str)) - set(SPLITS))
     if bad_split:
         raise ValueError(f"split column holds {bad_split}; expected only {list(SPLITS)}")
     if (rows["split"] == "train").sum() == 0:
-        raise ValueError("dataset has no converged train rows")
+        raise ValueError(f"dataset has no {kind} train rows")
     values = rows[list(features)].to_numpy(dtype=float)
     if not np.isfinite(values).all():
         bad = [f for f in features if not np.isfinite(rows[f].to_numpy(dtype=float)).all()]
-        raise ValueError(f"feature column(s) {bad} hold non-finite values in converged rows")
+        raise ValueError(f"feature column(s) {bad} hold non-finite values in {kind} rows")
     return rows
 
 
@@ -60,26 +70,11 @@ def outcome_rows(frame: pd.DataFrame, features: Sequence[str]) -> pd.DataFrame:
     physical (budmap.outcomes.PHYSICAL_OUTCOMES; unresolved points are never trained on)."""
     from budmap.outcomes import PHYSICAL_OUTCOMES
 
-    required = [*features, "outcome", "split", "combo_id"]
-    missing = [name for name in required if name not in frame.columns]
-    if missing:
-        raise ValueError(f"dataset lacks the column(s) {missing}; it has {list(frame.columns)}")
+    _require_columns(frame, [*features, "outcome", "split", "combo_id"])
     keep = frame["outcome"].isin(PHYSICAL_OUTCOMES)
     if "primary" in frame.columns:
         keep &= frame["primary"].astype(bool)
-    rows = frame[keep].reset_index(drop=True)
-    if rows.empty:
-        raise ValueError("dataset has no grid points with a physical outcome to train on")
-    bad_split = sorted(set(rows["split"].astype(str)) - set(SPLITS))
-    if bad_split:
-        raise ValueError(f"split column holds {bad_split}; expected only {list(SPLITS)}")
-    if (rows["split"] == "train").sum() == 0:
-        raise ValueError("dataset has no labelled train rows")
-    values = rows[list(features)].to_numpy(dtype=float)
-    if not np.isfinite(values).all():
-        bad = [f for f in features if not np.isfinite(rows[f].to_numpy(dtype=float)).all()]
-        raise ValueError(f"feature column(s) {bad} hold non-finite values in labelled rows")
-    return rows
+    return _checked_rows(frame[keep], features, "grid points with a physical outcome", "labelled")
 
 
 def outcome_codes(rows: pd.DataFrame, classes: Sequence[str]) -> np.ndarray:
