@@ -99,6 +99,24 @@ def test_without_following_the_branch_the_fate_is_unknown(snaking):
     assert _outcome_at(plain.records, 0.06)["outcome"] == "unresolved"
 
 
+def test_a_branch_back_above_the_fold_is_followed_on_to_its_fate():
+    """Rigidity scene, r = 25 nm, tension 0.0182 pN/nm, rigidity ratio 0.474 (paper index
+    3699): the omega branch comes back above the upper fold and its natural continuation fails a
+    few grid points higher, after two folds. Its fate above is not yet known there, so the
+    trace is followed on until the neck pinches: no grid point is left unresolved."""
+    params = MembraneParams(radius_nm=25.0, tension_pN_per_nm=0.01820689655172413, rigidity_ratio=0.4741379310344828)
+    traced = trace_branches(params, GRID, "balanced")
+    upper = traced.folds[0]
+    assert upper.kind == "upper"
+    omega_above = [r for r in traced.records if r["converged"] and r["label"] == "omega" and r["c0_per_nm"] > upper.c0_per_nm]
+    assert omega_above, "the omega branch comes back above the fold"
+    assert traced.resolved_past_snap and traced.end is TraceEnd.PINCH
+    outcomes = [r["outcome"] for r in traced.records if r["primary"]]
+    assert "unresolved" not in outcomes
+    top = max(r["c0_per_nm"] for r in omega_above)
+    assert {r["outcome"] for r in traced.records if r["primary"] and r["c0_per_nm"] > top} == {"closed_neck"}
+
+
 def test_self_contact_is_a_closed_neck_above_the_fold():
     """Rigidity scene, r = 416.875 nm, tension 0.0385 pN/nm, rigidity ratio 0.513 (paper index
     9610): past the upper fold the middle branch winds up until its contour crosses itself. Every

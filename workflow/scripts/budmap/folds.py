@@ -56,8 +56,9 @@ GRID_TOL = 1e-9
 
 RESOLVE_FOLDS = 6
 """Past a snap-through whose fate is not yet known (the trace would stop after max_folds folds or
-with its work budget spent, no branch back above the fold), the trace may pass this many more
-folds ..."""
+with its work budget spent while grid points above the highest shape found have none: no branch
+back above the fold, or one that comes back and fails a little higher), the trace may pass this
+many more folds ..."""
 
 RESOLVE_BUDGET = 50.0
 """... and spend this many more times the plain sweep's work, to follow the branch until its neck
@@ -276,12 +277,12 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     limits = {"max_folds": max_folds}
 
     def snapped() -> bool:
-        """The highest shape found sits at an upper fold and grid points above it have none."""
+        """The trace has turned at an upper fold and grid points above the highest shape found
+        have none: their fate (a branch coming back, or a closing neck) is not yet known."""
         with_shape = [grid[s] for s, sols in found.items() if any(r.converged for _, r in sols)]
         if not with_shape or max(with_shape) >= grid[-1]:
             return False
-        top = max(with_shape)
-        return any(f.kind == "upper" and f.c0_per_nm >= top - 1e-12 for f in out.folds)
+        return any(f.kind == "upper" for f in out.folds)
 
     def extend() -> bool:
         """Raise the limits once, past an unresolved snap-through (RESOLVE_FOLDS, RESOLVE_BUDGET)."""
@@ -347,6 +348,8 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         else:
             if k >= grid.size:
                 out.end = TraceEnd.GRID
+            elif k < 0:
+                reason += "; the branch past the last fold runs down below the grid's lowest c0 without turning back"
         if out.resolved_past_snap:
             reason += f"; followed past the snap-through ({RESOLVE_FOLDS} more folds, {RESOLVE_BUDGET:g} x more work allowed)"
         if budget.exhausted:
