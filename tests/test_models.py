@@ -20,7 +20,8 @@ from synthetic_dataset import write_synthetic_dataset  # noqa: E402
 from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models import metrics, train  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
-from budmap.models.io import load_classifier, load_regressor, outcome_probabilities, sidecar_path  # noqa: E402
+from budmap.models.io import load_classifier, load_regressor  # noqa: E402
+from budmap.models.portable import outcome_probabilities, sidecar_path  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
 
@@ -144,6 +145,61 @@ def test_regressor_reloads_and_predicts_identically(trained, frame, variant):
     r0, z0 = model.predict_profiles(rows)
     np.testing.assert_array_equal(r, r0)
     np.testing.assert_array_equal(z, z0)
+
+
+@pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")
+@pytest.mark.parametrize("name", ["xgb", "nn_classifier", "paper", "scaled"])
+def test_portable_copy_predicts_as_the_original(trained, frame, name):
+    """The numpy-only copy (budmap.models.portable) of each saved model gives the original's outputs:
+    outcome probabilities within 1e-5 (XGBoost: the same trees, summed in another order; networks:
+    the same float32 layers, softmax in float64), profiles within 1e-3 nm (float32 matrix products
+    in another order, times radii of hundreds of nm). The XGBoost copy keeps only the trees of the
+    early-stopped best iteration, which is what XGBoost predicts with."""
+    from budmap.models.portable import load_portable, portable_path
+
+    model, _, path = trained[name]
+    assert portable_path(path).exists()
+    copy_ = load_portable(path)
+    rows = frame[frame["converged"]]
+    assert copy_.features == model.features and copy_.training_ranges == model.training_ranges
+    if name in ("xgb", "nn_classifier"):
+        assert copy_.classes == model.classes
+        np.testing.assert_allclose(copy_.predict_outcome_proba(rows), model.predict_outcome_proba(rows), atol=1e-5)
+    else:
+        for a, b in zip(copy_.predict_profiles(rows), model.predict_profiles(rows)):
+            np.testing.assert_allclose(a, b, atol=1e-3)
+
+
+@pytest.mark.parametrize("activation", ["relu", "silu", "gelu", "tanh"])
+def test_portable_network_is_the_torch_network(activation):
+    """mlp_forward runs budmap.models.nets.build_mlp's network (dropout included, the identity in
+    eval mode) with every activation the settings allow, to float32 rounding."""
+    import torch
+
+    from budmap.models.io import _linear_layers
+    from budmap.models.nets import ACTIVATIONS, build_mlp, predict
+    from budmap.models.portable import _ACTIVATIONS, mlp_forward
+
+    assert set(_ACTIVATIONS) == set(ACTIVATIONS)
+    torch.manual_seed(0)
+    net = build_mlp(4, [{"dense": 16}, {"dropout": 0.2}, {"dense": 8}], 3, activation).eval()
+    x = np.random.default_rng(0).random((64, 4)).astype(np.float32) * 3 - 1
+    np.testing.assert_allclose(mlp_forward(_linear_layers(net), activation, x), predict(net, x), atol=1e-5)
+
+
+def test_feature_scaling_is_sklearns_minmax():
+    """FeatureScaler.transform writes out MinMaxScaler's transform (a constant column scales by 1)."""
+    import pandas as pd
+    from sklearn.preprocessing import MinMaxScaler
+
+    from budmap.models.features import FeatureScaler
+
+    rng = np.random.default_rng(1)
+    train_rows = pd.DataFrame({"a": rng.normal(3.0, 2.0, 50), "b": np.full(50, 0.02), "c": rng.random(50) * 1e-4})
+    scaler = FeatureScaler.fit(train_rows, ["a", "b", "c"])
+    new = pd.DataFrame({"a": rng.normal(3.0, 4.0, 20), "b": rng.random(20), "c": rng.random(20) * 2e-4})
+    expected = MinMaxScaler().fit(train_rows.to_numpy()).transform(new.to_numpy()).astype(np.float32)
+    np.testing.assert_array_equal(scaler.transform(new, warn=False), expected)
 
 
 @pytest.mark.filterwarnings("ignore::budmap.models.features.OutsideTrainingRange")

@@ -27,7 +27,7 @@ from budmap import scan  # noqa: E402
 from budmap.cli import main  # noqa: E402
 from budmap.dataset import METADATA_KEY, SCHEMA  # noqa: E402
 from budmap.models import train  # noqa: E402
-from budmap.models.io import outcome_probabilities  # noqa: E402
+from budmap.models.portable import outcome_probabilities  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
 FIXED = {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0}
@@ -289,3 +289,22 @@ def test_a_missing_feature_and_a_bad_c0_are_named(scene_dir, capsys):
     assert rc == 2 and "needs ['--pressure-pN-per-nm2']" in err
     rc, _, err = run(scene_dir, capsys, c0="-1")
     assert rc == 2 and "--c0-per-nm '-1'" in err
+
+
+def test_models_only_predict_loads_no_torch_xgboost_or_sklearn(scene_dir, tmp_path):
+    """From the models' portable copies, a fresh interpreter answers without importing torch,
+    XGBoost or scikit-learn (7 s of imports on the 2-core machine), with both classifiers' onsets.
+    (That the copies predict what the originals do: tests/test_models.py.)"""
+    import os
+    import subprocess
+
+    argv = ["predict", "--models-dir", str(scene_dir / "models"), "--c0-per-nm", "0:0.07:40", "--radius-nm", "200",
+            "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"]
+    code = ("import sys; from budmap.cli import main; rc = main(sys.argv[1:]); "
+            "print('HEAVY', [m for m in ('torch', 'xgboost', 'sklearn') if m in sys.modules]); sys.exit(rc)")
+    env = os.environ | {"PYTHONPATH": str(ROOT / "workflow" / "scripts")}
+    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "HEAVY []" in done.stdout
+    onset_lines = [line for line in done.stdout.splitlines() if line.strip().startswith(("xgb", "nn_classifier"))]
+    assert len(onset_lines) == 2

@@ -59,6 +59,7 @@ rule adaptive_train_xgb:
     output:
         model="results/{scene}/rounds/{round}/models/xgb.ubj",
         sidecar="results/{scene}/rounds/{round}/models/xgb.meta.json",
+        portable="results/{scene}/rounds/{round}/models/xgb.npz",
         metrics="results/{scene}/rounds/{round}/metrics/xgb.json",
     log:
         "results/{scene}/logs/adaptive/train_xgb_{round}.log",
@@ -85,6 +86,7 @@ rule adaptive_train_nn:
     output:
         model="results/{scene}/rounds/{round}/models/nn_classifier.pt",
         sidecar="results/{scene}/rounds/{round}/models/nn_classifier.meta.json",
+        portable="results/{scene}/rounds/{round}/models/nn_classifier.npz",
         metrics="results/{scene}/rounds/{round}/metrics/nn_classifier.json",
     log:
         "results/{scene}/logs/adaptive/train_nn_{round}.log",

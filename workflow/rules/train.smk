@@ -11,6 +11,7 @@ rule train_xgb:
     output:
         model="results/{scene}/models/xgb.ubj",
         sidecar="results/{scene}/models/xgb.meta.json",
+        portable="results/{scene}/models/xgb.npz",
         metrics="results/{scene}/metrics/xgb.json",
     log:
         "results/{scene}/logs/train_xgb.log",
@@ -35,6 +36,7 @@ rule train_nn:
     output:
         model="results/{scene}/models/nn_classifier.pt",
         sidecar="results/{scene}/models/nn_classifier.meta.json",
+        portable="results/{scene}/models/nn_classifier.npz",
         metrics="results/{scene}/metrics/nn_classifier.json",
     log:
         "results/{scene}/logs/train_nn.log",
@@ -59,6 +61,7 @@ rule train_regressor:
     output:
         model="results/{scene}/models/regressor_{variant}.pt",
         sidecar="results/{scene}/models/regressor_{variant}.meta.json",
+        portable="results/{scene}/models/regressor_{variant}.npz",
         metrics="results/{scene}/metrics/regressor_{variant}.json",
     log:
         "results/{scene}/logs/train_regressor_{variant}.log",

@@ -4,7 +4,8 @@ import json
 import logging
 import sys
 
-from budmap.models.io import load_classifier, outcome_probabilities
+from budmap.models.io import load_classifier
+from budmap.models.portable import outcome_probabilities
 from budmap.plots.common import save
 from budmap.plots.truth_slice import plot_truth_slice
 from budmap.truth import read_slice

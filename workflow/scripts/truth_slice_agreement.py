@@ -6,7 +6,8 @@ import logging
 import sys
 from pathlib import Path
 
-from budmap.models.io import load_classifier, outcome_probabilities
+from budmap.models.io import load_classifier
+from budmap.models.portable import outcome_probabilities
 from budmap.truth import agreement, omega_given_shape, outcome_agreement, read_slice
 
 

@@ -132,7 +132,7 @@ def no_shape_margin(proba: pd.DataFrame) -> np.ndarray | None:
 
 
 def classifier_onset(c0, proba: pd.DataFrame) -> Onset:
-    """Omega onset from one classifier's outcome probabilities (budmap.models.io.outcome_probabilities)."""
+    """Omega onset from one classifier's outcome probabilities (budmap.models.portable.outcome_probabilities)."""
     return first_onset(c0, omega_margin(proba), proba["omega"].to_numpy(dtype=float), "omega")
 
 

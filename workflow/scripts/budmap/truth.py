@@ -161,7 +161,7 @@ def agreement(frame: pd.DataFrame, proba: np.ndarray, threshold: float, band_ste
 
 
 def omega_given_shape(table: pd.DataFrame) -> np.ndarray:
-    """P(omega) / (P(hill) + P(omega)) from a budmap.models.io.outcome_probabilities table: the
+    """P(omega) / (P(hill) + P(omega)) from a budmap.models.portable.outcome_probabilities table: the
     omega probability where the point has an open shape, which the hill/omega scores compare
     with the solver's label (for a binary model, its own P(omega))."""
     p_shape = (table["hill"] + table["omega"]).to_numpy(dtype=float)

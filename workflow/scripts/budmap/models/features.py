@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from sklearn.preprocessing import MinMaxScaler
 
 SPLITS = ("train", "validation", "test")
 N_PROFILE_POINTS = 50
@@ -107,12 +106,19 @@ class FeatureScaler:
 
     @classmethod
     def fit(cls, train_rows: pd.DataFrame, features: Sequence[str]) -> "FeatureScaler":
+        from sklearn.preprocessing import MinMaxScaler
+
         sk = MinMaxScaler().fit(train_rows[list(features)].to_numpy(dtype=float))
         return cls(tuple(features), tuple(map(float, sk.data_min_)), tuple(map(float, sk.data_max_)))
 
-    def _sklearn(self) -> MinMaxScaler:
-        # Refitting on the two extreme rows rebuilds exactly the scaler fitted on the train split.
-        return MinMaxScaler().fit(np.array([self.minimum, self.maximum], dtype=float))
+    def _scale_and_offset(self) -> tuple[np.ndarray, np.ndarray]:
+        """MinMaxScaler's scale_ and min_ for this range (a zero span scales by 1), written out so
+        that prediction does not import scikit-learn (3 s here); tests check it against sklearn."""
+        low, high = np.asarray(self.minimum, dtype=float), np.asarray(self.maximum, dtype=float)
+        span = high - low
+        span[span < 10 * np.finfo(float).eps] = 1.0
+        scale = 1.0 / span
+        return scale, -low * scale
 
     def transform(self, frame: pd.DataFrame, warn: bool = True) -> np.ndarray:
         """Scaled (n, n_features) float32 matrix; warns when a row lies outside the training ranges."""
@@ -124,7 +130,8 @@ class FeatureScaler:
             raise ValueError("prediction frame holds non-finite feature values")
         if warn:
             self.warn_outside(values)
-        return self._sklearn().transform(values).astype(np.float32)
+        scale, offset = self._scale_and_offset()
+        return (values * scale + offset).astype(np.float32)
 
     def warn_outside(self, values: np.ndarray) -> None:
         low, high = np.asarray(self.minimum), np.asarray(self.maximum)
@@ -146,3 +153,45 @@ class FeatureScaler:
     @classmethod
     def from_json(cls, data: Mapping) -> "FeatureScaler":
         return cls(tuple(data["features"]), tuple(map(float, data["minimum"])), tuple(map(float, data["maximum"])))
+
+
+@dataclass(frozen=True)
+class TargetTransform:
+    """Regressor targets in network units: optional division by the radius, then standardisation.
+
+    target == "nm": the paper's raw coordinates in nm. target == "radius_standardised": r and z
+    divided by the row's radius_nm (shapes scale with the patch), then z-scored per coordinate
+    with the train split's mean and standard deviation.
+    """
+
+    target: str
+    mean: tuple[float, ...] = ()
+    std: tuple[float, ...] = ()
+
+    @classmethod
+    def fit(cls, target: str, y_nm: np.ndarray, radius_nm: np.ndarray) -> "TargetTransform":
+        if target == "nm":
+            return cls("nm")
+        if target != "radius_standardised":
+            raise ValueError(f"regressor target {target!r} not in ['nm', 'radius_standardised']")
+        scaled = y_nm / radius_nm[:, None]
+        std = scaled.std(axis=0)
+        std[std < 1e-12] = 1.0  # pole r is 0 in every row: leave it unscaled instead of dividing by zero
+        return cls(target, tuple(map(float, scaled.mean(axis=0))), tuple(map(float, std)))
+
+    def forward(self, y_nm: np.ndarray, radius_nm: np.ndarray) -> np.ndarray:
+        if self.target == "nm":
+            return y_nm.astype(np.float32)
+        return ((y_nm / radius_nm[:, None] - np.asarray(self.mean)) / np.asarray(self.std)).astype(np.float32)
+
+    def inverse(self, out: np.ndarray, radius_nm: np.ndarray) -> np.ndarray:
+        if self.target == "nm":
+            return out.astype(float)
+        return (out * np.asarray(self.std) + np.asarray(self.mean)) * radius_nm[:, None]
+
+    def to_json(self) -> dict:
+        return {"target": self.target, "mean": list(self.mean), "std": list(self.std)}
+
+    @classmethod
+    def from_json(cls, data: Mapping) -> "TargetTransform":
+        return cls(data["target"], tuple(data.get("mean", ())), tuple(data.get("std", ())))

@@ -95,6 +95,20 @@ def _metrics(models_dir: Path, name: str) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
+def _load(path: Path):
+    """A model's numpy-only portable copy (no torch, XGBoost or scikit-learn import: 7 s here), or,
+    for models saved before copies existed, the original through budmap.models.io."""
+    from budmap.models import portable
+
+    if portable.portable_path(path).exists():
+        return portable.load_portable(path)
+    _warn(f"{path} has no portable copy {portable.portable_path(path).name} (saved by an older budmap): "
+          "loading it through torch / XGBoost, which takes seconds (snakemake writes the copy on its next run)")
+    from budmap.models import io
+
+    return io.load_regressor(path) if path.suffix == ".pt" and path.stem.startswith("regressor_") else io.load_classifier(path)
+
+
 def run_predict(args: argparse.Namespace) -> int:
     import numpy as np
     import pandas as pd
@@ -127,9 +141,9 @@ def run_predict(args: argparse.Namespace) -> int:
         raise ValueError("; ".join(errors))
     point = {**fixed, **given}
 
-    from budmap.models.io import load_classifier, load_regressor, outcome_probabilities
+    from budmap.models.portable import outcome_probabilities
 
-    models = [(p, load_classifier(p)) for p in classifiers] + [(p, load_regressor(p)) for p in regressors]
+    models = [(p, _load(p)) for p in [*classifiers, *regressors]]
     frame = pd.DataFrame({name: np.full(len(grid), value, dtype=float) for name, value in point.items()})
     frame["c0_per_nm"] = grid
     for path, model in models:

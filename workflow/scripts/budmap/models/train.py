@@ -20,7 +20,7 @@ from sklearn.neighbors import KNeighborsClassifier, KNeighborsRegressor
 from sklearn.utils.class_weight import compute_sample_weight
 
 from budmap.models import metrics, nets
-from budmap.models.features import SPLITS, FeatureScaler, converged_rows, outcome_codes, outcome_rows, profiles
+from budmap.models.features import SPLITS, FeatureScaler, TargetTransform, converged_rows, outcome_codes, outcome_rows, profiles
 from budmap.models.io import TorchClassifier, TorchRegressor, XGBoostClassifier
 from budmap.models.xgb import check_xgb_settings, fit_xgb
 from budmap.outcomes import PHYSICAL_OUTCOMES
@@ -201,7 +201,7 @@ def train_regressor(
     y = profiles(rows)
     radius = rows["radius_nm"].to_numpy(dtype=float)
     tr, va = idx["train"], idx["validation"]
-    transform = nets.TargetTransform.fit(target, y[tr], radius[tr])
+    transform = TargetTransform.fit(target, y[tr], radius[tr])
     y_net = transform.forward(y, radius)
     device = nets.pick_device(training.get("device", "auto"))
     torch.manual_seed(seed)

@@ -15,7 +15,7 @@ from sklearn.metrics import ConfusionMatrixDisplay, PrecisionRecallDisplay
 
 from budmap.config import Scene
 from budmap.models.features import converged_rows, outcome_rows
-from budmap.models.io import outcome_probabilities
+from budmap.models.portable import outcome_probabilities
 from budmap.outcomes import OUTCOMES
 from budmap.plots.common import (
     axis_label,

@@ -10,7 +10,7 @@ from matplotlib.colors import TwoSlopeNorm
 
 from budmap import scan
 from budmap.config import Scene
-from budmap.models.io import outcome_probabilities
+from budmap.models.portable import outcome_probabilities
 from budmap.plots.common import axis_label, format_value, fourth_parameter, note, scene_point, value_range
 
 
