@@ -254,6 +254,21 @@ def test_metrics_rules_by_hand():
     cls["test"]["average_precision"] = 0.9
     assert scan.metrics_problem(cls, classifier=True) is None
     assert scan.metrics_problem(None, classifier=False)[0] == "unchecked"
+    # a multi-class (outcome) model is judged, and ranked, by its hill/omega scores
+    multi = {"test": {"binary_hill_omega": {"average_precision": 0.97}},
+             "reference": {"no_skill": {"test": {"binary_hill_omega": {"average_precision": 0.14}}}}}
+    assert scan.metrics_problem(multi, classifier=True) is None and scan.classifier_score(multi) == 0.97
+    multi["test"]["binary_hill_omega"]["average_precision"] = 0.2
+    assert scan.metrics_problem(multi, classifier=True)[0] == "fails"
+
+
+def test_the_trained_outcome_classifiers_are_checked_against_their_metrics(scene_dir):
+    """The fixture's classifiers are multi-class, as the workflow trains them: their metrics files
+    score them (neither is 'unchecked') and rank them."""
+    for name in ("xgb", "nn_classifier"):
+        metrics = json.loads((scene_dir / "metrics" / f"{name}.json").read_text())
+        assert "classes" in metrics and scan.metrics_problem(metrics, classifier=True) is None, name
+        assert 0.0 < scan.classifier_score(metrics) <= 1.0
 
 
 def test_verify_refuses_where_the_solver_finds_no_shape(scene_dir, capsys, tmp_path):

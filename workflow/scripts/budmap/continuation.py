@@ -27,7 +27,8 @@ from .steps import advance, initial_shape, no_initial_shape, problem_at
 
 
 def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
-          follow_folds: bool | None = None, label_policy: str = "first", work_budget: float = 3.0) -> list[dict]:
+          follow_folds: bool | None = None, label_policy: str = "first", work_budget: float = 3.0,
+          resolve: bool = True) -> list[dict]:
     """Records for the requested c0 grid (ascending, >= 0). Never raises for a failed solve.
 
     follow_folds (default: on, except for the 'paper' protocol, which stops at the first failure
@@ -35,13 +36,15 @@ def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
     through its folds (budmap.folds), each with its branch_id, and `primary` marking the one that
     labels the grid point (label_policy "first" reached from the flat membrane, or
     "lowest_energy"). Without it: one record per grid point, the sweep stopping at the first fold.
+    resolve: with fold passing, follow the branch on past a snap-through until its fate is known
+    (budmap.folds.trace_branches).
     """
-    return sweep_branches(params, c0_grid_per_nm, preset, follow_folds, label_policy, work_budget)[0]
+    return sweep_branches(params, c0_grid_per_nm, preset, follow_folds, label_policy, work_budget, resolve)[0]
 
 
 def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
                    follow_folds: bool | None = None, label_policy: str = "first",
-                   work_budget: float = 3.0) -> tuple[list[dict], list]:
+                   work_budget: float = 3.0, resolve: bool = True) -> tuple[list[dict], list]:
     """sweep's records, and the folds found (budmap.folds.Fold; none without follow_folds)."""
     if follow_folds is None:
         follow_folds = default_follow_folds(preset)
@@ -49,7 +52,7 @@ def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         grid = _check_grid(c0_grid_per_nm)
         if get_preset(preset).protocol == "paper":
             raise ValueError("follow_folds does not apply to the 'paper' protocol, which stops at the first failure")
-        traced = trace_branches(params, grid, preset, label_policy=label_policy, work_budget=work_budget)
+        traced = trace_branches(params, grid, preset, label_policy=label_policy, work_budget=work_budget, resolve=resolve)
         return traced.records, traced.folds
     return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)], []
 

@@ -323,13 +323,12 @@ def metrics_problem(metrics: Mapping | None, classifier: bool) -> tuple[str, str
         return "unchecked", "no metrics file"
     test = metrics.get("test")
     if classifier:
-        ap = (test or {}).get("average_precision")
-        no_skill = ((metrics.get("reference") or {}).get("no_skill") or {}).get("test") or {}
-        if ap is None or no_skill.get("average_precision") is None:
+        ap = _omega_average_precision(test)
+        no_skill = _omega_average_precision(((metrics.get("reference") or {}).get("no_skill") or {}).get("test"))
+        if ap is None or no_skill is None:
             return "unchecked", "its test split cannot score it (one class or no rows)"
-        if ap < no_skill["average_precision"] + SKILL_MARGIN:
-            return "fails", (f"test average precision {ap:.3f} is not {SKILL_MARGIN:g} above no skill "
-                    f"({no_skill['average_precision']:.3f})")
+        if ap < no_skill + SKILL_MARGIN:
+            return "fails", f"test average precision {ap:.3f} is not {SKILL_MARGIN:g} above no skill ({no_skill:.3f})"
         return None
     own = ((test or {}).get("all") or {}).get("normalised_error")
     knn = next(iter((metrics.get("reference") or {}).values()), {}).get("test", {}).get("all", {}).get("normalised_error")
@@ -342,10 +341,19 @@ def metrics_problem(metrics: Mapping | None, classifier: bool) -> tuple[str, str
     return None
 
 
+def _omega_average_precision(scores: Mapping | None) -> float | None:
+    """A split's omega average precision: a binary model's own, a multi-class model's on its rows
+    with a shape (`binary_hill_omega`, the paper's score: the onset is where omega takes over from
+    hill); None when the split could not score it."""
+    scores = scores or {}
+    ap = scores.get("average_precision", (scores.get("binary_hill_omega") or {}).get("average_precision"))
+    return None if ap is None else float(ap)
+
+
 def classifier_score(metrics: Mapping | None) -> float:
-    """Test average precision (the ranking of 'best classifier'); -1 when unknown."""
-    ap = ((metrics or {}).get("test") or {}).get("average_precision")
-    return -1.0 if ap is None else float(ap)
+    """Test omega average precision (the ranking of 'best classifier'); -1 when unknown."""
+    ap = _omega_average_precision((metrics or {}).get("test"))
+    return -1.0 if ap is None else ap
 
 
 def solver_onsets(dataset: pd.DataFrame, parameters) -> pd.DataFrame:

@@ -278,24 +278,25 @@ def tree_margins(data: Mapping, x: np.ndarray) -> np.ndarray:
     """(n, n_margins) raw scores: the base margin plus, per class, the sum of its trees' leaves.
 
     A row goes left where its feature value is below the split value (XGBoost compares in float32)
-    or missing with the default going left."""
+    or missing with the default going left. All trees descend together, one level per pass."""
     x = np.asarray(x, dtype=np.float32)
     base = np.asarray(data["base_margin"], dtype=np.float64)
     left, right, feature, value = data["left"], data["right"], data["feature"], data["value"]
-    default_left = data["default_left"]
-    out = np.tile(base, (len(x), 1))
-    rows = np.arange(len(x))
-    for offset, k in zip(data["offsets"], data["tree_class"]):
-        node = np.full(len(x), offset, dtype=np.int64)
-        inner = left[node] != -1
-        while inner.any():
-            n = node[inner]
-            v = x[rows[inner], feature[n]]
-            go_left = np.where(np.isnan(v), default_left[n], v < value[n])
-            node[inner] = offset + np.where(go_left, left[n], right[n])
-            inner = left[node] != -1
-        out[:, int(k) if out.shape[1] > 1 else 0] += value[node]
-    return out
+    default_left, offsets = data["default_left"], data["offsets"]
+    node = np.broadcast_to(offsets, (len(x), offsets.size)).copy()  # (rows, trees): global node index
+    rows = np.arange(len(x))[:, None]
+    while True:
+        child_left = left[node]
+        inner = child_left != -1
+        if not inner.any():
+            break
+        v = x[rows, feature[node]]
+        go_left = np.where(np.isnan(v), default_left[node], v < value[node])
+        node = np.where(inner, offsets + np.where(go_left, child_left, right[node]), node)
+    n_margins = base.size
+    per_class = np.zeros((offsets.size, n_margins))
+    per_class[np.arange(offsets.size), data["tree_class"] if n_margins > 1 else 0] = 1.0
+    return base + value[node].astype(np.float64) @ per_class
 
 
 def tree_probabilities(data: Mapping, x: np.ndarray) -> np.ndarray:

@@ -226,7 +226,7 @@ def run_predict(args: argparse.Namespace) -> int:
     for w in {str(w.message) for w in caught if issubclass(w.category, OutsideTrainingRange)}:
         _warn(w)
     if solver is not None:
-        print(f"solver (--verify, preset {args.preset}, fold passing on this grid): {solver['onset'].describe()}")
+        print(f"solver (--verify, preset {args.preset}, fold passing on this grid, not followed past the snap-through): {solver['onset'].describe()}")
         if solver.get("refined") is not None:
             print(f"  refined ({args.refine} steps between): {solver['refined'].describe()}")
         for name, (onset, _) in omega_onsets.items():
@@ -275,15 +275,18 @@ def _agreement(onset, solver, grid) -> str:
 
 
 def _verify(params, grid, preset: str, refine: int):
-    """The solver's sweep over the grid (fold passing, the default), its onset, and a second sweep
-    on a finer bracket round the onset. Returns ({onset, refined, has_shape}, profile frames)."""
+    """The solver's sweep over the grid (fold passing, the default, not followed on past the
+    snap-through), its onset, and a second sweep on a finer bracket round the onset. Returns ({onset, refined, has_shape}, profile frames)."""
     import numpy as np
     import pandas as pd
 
     from budmap import scan
     from budmap.continuation import sweep
 
-    records = sweep(params, grid, preset)
+    # The onset and where the shapes end need no resolving of the fate past a snap-through
+    # (budmap.folds RESOLVE_*: the 200 nm, 0.05 pN/nm sweep takes 9.0 CPU s with it, 3.2 without);
+    # grid points above the last shape are "no shape found" either way, and get no profile
+    records = sweep(params, grid, preset, resolve=False)
     rows = scan.primary_rows(records)
     onset = scan.solver_onset(rows)
     has_shape = np.zeros(len(grid), dtype=bool)
