@@ -105,13 +105,12 @@ def test_round_trip_hill(traced):
     assert fit["label"] == "hill" and fit["branch"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known shortcoming, measured: the omega is found on branch 2 and fits (chi2 129.0 against 146.6), "
-    "but the truth (chi2 129.5, consistent) lies outside the reported c0 and tension intervals "
-    "([0.017585, 0.017752] and [0.0182, 0.0189]): the profile walks explore too little of the region"))
 def test_omega_on_fold_branch(traced):
     """An omega that exists only past two folds (branch 2, where the U coexists): the proposer knows only
-    the hill there, the trace finds the omega, and the best shape is located on branch 2."""
+    the hill there, the trace finds the omega, the best shape is located on branch 2, and the truth
+    lies inside the reported intervals. (An expected failure until the trace followed branches on
+    past a snap-through also where one comes back above the fold and fails higher up: the truth
+    then lay outside the c0 and tension intervals.)"""
     params, rec, frame = _observation(traced, 2, 0.0175, seed=2)
     assert rec["label"] == "omega"
     search = Search(check_profile(frame, 1.0), SPACE, "balanced", budget=FAST)
