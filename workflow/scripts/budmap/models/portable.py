@@ -104,7 +104,8 @@ def probabilities(logits: np.ndarray, multiclass: bool) -> np.ndarray:
     sigmoid of a binary network's single logit."""
     logits = np.asarray(logits, dtype=np.float64)
     if not multiclass:
-        p = 1.0 / (1.0 + np.exp(-logits[:, 0]))
+        with np.errstate(over="ignore"):  # a logit far below 0: p = 0
+            p = 1.0 / (1.0 + np.exp(-logits[:, 0]))
         return np.column_stack([1.0 - p, p])
     z = np.exp(logits - logits.max(axis=1, keepdims=True))
     return z / z.sum(axis=1, keepdims=True)
@@ -203,10 +204,11 @@ def mlp_forward(layers: Sequence[tuple[np.ndarray, np.ndarray]], activation: str
     the activation after every Linear layer but the last."""
     act = _ACTIVATIONS[activation]
     h = np.asarray(x, dtype=np.float32)
-    for i, (w, b) in enumerate(layers):
-        h = h @ w.T + b
-        if i < len(layers) - 1:
-            h = act(h)
+    with np.errstate(over="ignore"):  # silu's exp(-v) for v << 0: v / inf = -0, torch's value too
+        for i, (w, b) in enumerate(layers):
+            h = h @ w.T + b
+            if i < len(layers) - 1:
+                h = act(h)
     return h
 
 
