@@ -23,7 +23,7 @@ from .params import MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
 from .solve import ShapeResult, Status, cpu_deadline, solve_shape
-from .steps import advance, initial_shape, no_initial_shape, problem_at
+from .steps import advance, initial_shape, no_initial_shape, no_start_end, problem_at
 
 
 def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
@@ -85,7 +85,7 @@ def _plain_end(params: MembraneParams, traced: list[tuple[dict, ShapeResult | No
     if all(rec["converged"] for rec, _ in primary):
         return TraceEnd.GRID
     if not any(rec["converged"] for rec, _ in primary):
-        return TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
+        return no_start_end(params)
     failed = next(res for rec, res in primary if not rec["converged"])
     return TraceEnd.SELF_CONTACT if failed is not None and failed.status is Status.SELF_CROSSING else TraceEnd.OTHER
 

@@ -35,7 +35,7 @@ from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
 from .shapes import crosses_itself, label_of
 from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
-from .steps import Point, advance, initial_shape, no_initial_shape, problem_at
+from .steps import Point, advance, initial_shape, no_initial_shape, no_start_end, problem_at
 
 
 PINCH_GROWTH = 3
@@ -62,7 +62,7 @@ many more folds ..."""
 
 RESOLVE_BUDGET = 50.0
 """... and spend this many more times the plain sweep's work, to follow the branch until its neck
-closes (self-contact or a pinch) or it comes back above the fold (budmap.outcomes). Counted work,
+closes (self-contact or a pinch) or a branch reaches the top of the grid (budmap.outcomes). Counted work,
 so the extension is as deterministic as the budget it extends; spent only on combinations whose
 grid points above the fold would otherwise be unresolved."""
 
@@ -255,7 +255,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
 
     resolve: past a snap-through whose fate is still unknown when max_folds or the budget would
     end the trace, follow the branch on (RESOLVE_FOLDS more folds, RESOLVE_BUDGET more work) until
-    the neck closes or a branch comes back above the fold. Every record gets its `outcome`
+    the neck closes or a branch reaches the top of the grid. Every record gets its `outcome`
     (budmap.outcomes.grid_outcomes, from BranchTrace.end).
     """
     if not work_budget > 0:
@@ -297,7 +297,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         return not budget.exhausted or extend()
 
     if not first.result.converged:
-        out.end = TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
+        out.end = no_start_end(params)
     else:
         node_cap = PINCH_GROWTH * first.result.n_nodes
         history, branch, direction, k = [first], 0, 1, 0  # k: next grid index to reach
@@ -384,7 +384,7 @@ class _Stop:
 
 
 def _pass_fold(params, preset, history: list[Point], grid, direction: int, branch: int, record, out: BranchTrace,
-               budget: _Budget, max_steps: int, node_cap: int, budget_left=None):
+               budget: _Budget, max_steps: int, node_cap: int, budget_left):
     """Pseudo-arclength continuation from the end of `history` (which ran in c0's `direction`)
     round the fold where natural continuation failed, until the branch has made two steps in the
     new direction; then hand back to c0 control. Grid points crossed on the way are solved at
@@ -393,9 +393,6 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     ends (a _Stop: the contour crosses itself, the neck pinches, steps shrink, the budget is spent).
     budget_left() says whether work is left (and may extend the budget past a snap-through).
     """
-    if budget_left is None:
-        def budget_left():
-            return not budget.exhausted
     if len(history) < 2:
         return _Stop("no two shapes to start the arc from")
     prob = problem_at(params, 0.0, preset)

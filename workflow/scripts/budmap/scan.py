@@ -163,6 +163,16 @@ class SolverOnset:
     no_shape_per_nm: float | None  # first c0 without one (past it the solver finds none)
     no_shape_reason: str = ""
 
+    @property
+    def onset_per_nm(self) -> float | None:
+        """The onset: midway between the last hill and the first omega (the first omega alone
+        without a hill before it); None without an omega."""
+        if self.first_omega_per_nm is None:
+            return None
+        if self.last_hill_per_nm is None:
+            return self.first_omega_per_nm
+        return 0.5 * (self.last_hill_per_nm + self.first_omega_per_nm)
+
     def describe(self) -> str:
         if self.first_omega_per_nm is None:
             text = "no omega"
@@ -193,7 +203,8 @@ def solver_onset(records) -> SolverOnset:
     c0 = rows["c0_per_nm"].to_numpy(dtype=float)
     omega = np.flatnonzero(ok & (label == "omega"))
     first = int(omega[0]) if omega.size else None
-    before = np.flatnonzero(ok[: first if first is not None else len(ok)] & (label[: first if first is not None else len(ok)] == "hill"))
+    end = len(ok) if first is None else first
+    before = np.flatnonzero(ok[:end] & (label[:end] == "hill"))
     last_hill = float(c0[before[-1]]) if before.size else None
     shapes = np.flatnonzero(ok)
     last_shape = float(c0[shapes[-1]]) if shapes.size else None
@@ -363,11 +374,11 @@ def solver_onsets(dataset: pd.DataFrame, parameters) -> pd.DataFrame:
     out = []
     for combo, rows in dataset.groupby("combo_id", sort=True):
         got = solver_onset(rows)
-        first, hill = got.first_omega_per_nm, got.last_hill_per_nm
-        onset = np.nan if first is None else (first if hill is None else 0.5 * (first + hill))
+        first, hill, onset = got.first_omega_per_nm, got.last_hill_per_nm, got.onset_per_nm
         out.append({"combo_id": combo, **{p: float(rows[p].iloc[0]) for p in parameters},
                     "last_hill_per_nm": np.nan if hill is None else hill,
-                    "first_omega_per_nm": np.nan if first is None else first, "onset_per_nm": onset,
+                    "first_omega_per_nm": np.nan if first is None else first,
+                    "onset_per_nm": np.nan if onset is None else onset,
                     "last_shape_per_nm": np.nan if got.last_shape_per_nm is None else got.last_shape_per_nm,
                     "no_shape_per_nm": np.nan if got.no_shape_per_nm is None else got.no_shape_per_nm})
     return pd.DataFrame(out)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .helfrich import Problem, flat_state
 from .mesh import graded_mesh
+from .outcomes import TraceEnd
 from .params import MembraneParams
 from .presets import SolverPreset
 from .solve import ShapeResult, Status, solve_shape
@@ -77,6 +78,11 @@ def no_initial_shape(params: MembraneParams, result: ShapeResult) -> str:
         reason += (f"; pressure_pN_per_nm2 = {params.pressure_pN_per_nm2:.4g} exceeds 2 tension / radius = "
                    f"{bound:.4g}, the most a patch closed into a sphere can hold (Laplace): no equilibrium expected")
     return reason
+
+
+def no_start_end(params: MembraneParams) -> TraceEnd:
+    """How a sweep with no shape at c0 = 0 ended: at the Laplace bound, or for another reason."""
+    return TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
 
 
 @dataclass

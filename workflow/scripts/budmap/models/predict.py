@@ -7,7 +7,7 @@ Prints a summary: each classifier's omega onset c0 with its uncertainty (budmap.
 no-open-shape onset where the classifier knows outcomes without a shape, the shape a regressor
 predicts at the onset (pole height and neck radius in nm) and, with --verify, the solver's own
 last hill and first omega (budmap.continuation.sweep on the same grid with the default fold
-passing, then on a finer bracket). --out writes the profiles (columns model, c0_per_nm, point,
+passing, not followed past the snap-through, then on a finer bracket). --out writes the profiles (columns model, c0_per_nm, point,
 r_nm, z_nm; the solver's own with --verify), --probabilities-out one row per c0 and classifier.
 
 It refuses rather than guesses: no profile where a classifier's most probable outcome has no
@@ -16,8 +16,8 @@ shape or (with --verify) the solver finds none, none that is not a plausible mem
 --include-failing-models; a parameter the scene fixes at another value, or a value far outside
 the trained range (unless --extrapolate), is an error. Flags are physical units.
 
-Importing this module loads argparse only (the CLI's --help stays fast): run_predict imports the
-models (torch, xgboost) when it runs.
+Importing this module loads argparse only (the CLI's --help stays fast); run_predict loads the
+models' numpy-only portable copies (budmap.models.portable), so it imports no torch or XGBoost.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def _metrics(models_dir: Path, name: str) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _load(path: Path):
+def _load(path: Path, regressor: bool):
     """A model's numpy-only portable copy (no torch, XGBoost or scikit-learn import: 7 s here), or,
     for models saved before copies existed, the original through budmap.models.io."""
     from budmap.models import portable
@@ -106,7 +106,7 @@ def _load(path: Path):
           "loading it through torch / XGBoost, which takes seconds (snakemake writes the copy on its next run)")
     from budmap.models import io
 
-    return io.load_regressor(path) if path.suffix == ".pt" and path.stem.startswith("regressor_") else io.load_classifier(path)
+    return io.load_regressor(path) if regressor else io.load_classifier(path)
 
 
 def run_predict(args: argparse.Namespace) -> int:
@@ -143,7 +143,7 @@ def run_predict(args: argparse.Namespace) -> int:
 
     from budmap.models.portable import outcome_probabilities
 
-    models = [(p, _load(p)) for p in [*classifiers, *regressors]]
+    models = [(p, _load(p, regressor=False)) for p in classifiers] + [(p, _load(p, regressor=True)) for p in regressors]
     frame = pd.DataFrame({name: np.full(len(grid), value, dtype=float) for name, value in point.items()})
     frame["c0_per_nm"] = grid
     for path, model in models:
@@ -172,12 +172,13 @@ def run_predict(args: argparse.Namespace) -> int:
             print("omega onset (where omega becomes the most probable outcome; unsure where 0.1 < P(omega) < 0.9):")
         for path, model in cls_models:
             proba = outcome_probabilities(model, frame)
-            problem = scan.metrics_problem(_metrics(models_dir, model.name), classifier=True)
+            metrics = _metrics(models_dir, model.name)
+            problem = scan.metrics_problem(metrics, classifier=True)
             onset = scan.classifier_onset(grid, proba)
-            omega_onsets[model.name] = (onset, _metrics(models_dir, model.name))
+            omega_onsets[model.name] = (onset, metrics)
             print(f"  {model.name:<16} {onset.describe()}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
             if len(grid) <= SHORT_GRID:
-                print(f"  {'':<16} " + ", ".join(f"P({c}) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"]) for c in ["omega"]))
+                print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
             gone = scan.no_shape_onset(grid, proba)
             if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
                 print(f"  {'':<16} no open shape: {gone.describe()}")
@@ -263,9 +264,9 @@ def _report_refused(refused) -> None:
 def _agreement(onset, solver, grid) -> str:
     import numpy as np
 
-    if onset.c0_per_nm is None or solver.first_omega_per_nm is None:
+    truth = solver.onset_per_nm
+    if onset.c0_per_nm is None or truth is None:
         return "no comparison (an onset is missing)"
-    truth = solver.first_omega_per_nm if solver.last_hill_per_nm is None else 0.5 * (solver.last_hill_per_nm + solver.first_omega_per_nm)
     # in units of the grid's step where the solver's onset lies
     j = int(np.clip(np.searchsorted(grid, truth), 1, len(grid) - 1)) if len(grid) > 1 else 0
     off = onset.c0_per_nm - truth
@@ -276,7 +277,8 @@ def _agreement(onset, solver, grid) -> str:
 
 def _verify(params, grid, preset: str, refine: int):
     """The solver's sweep over the grid (fold passing, the default, not followed on past the
-    snap-through), its onset, and a second sweep on a finer bracket round the onset. Returns ({onset, refined, has_shape}, profile frames)."""
+    snap-through), its onset, and a second sweep on a finer bracket round the onset.
+    Returns ({onset, refined, has_shape}, profile frames)."""
     import numpy as np
     import pandas as pd
 
