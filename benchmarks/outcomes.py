@@ -40,7 +40,7 @@ def one(args):
     counts = df[df["primary"]]["outcome"].value_counts()
     necks = df[df["converged"]].groupby("branch_id")["neck_radius_nm"].min()
     row = {"scene": scene, "paper_index": index, **values, "resolve": resolve, "cpu_s": cpu,
-           "end": tr.end.value, "folds": len(tr.folds), "extended": tr.resolved_past_snap,
+           "end": tr.end.value, "folds": len(tr.folds), "extended": tr.followed_on,
            "neck_min_by_branch_nm": json.dumps([None if np.isnan(v) else round(float(v), 2) for v in necks])}
     row |= {o: int(counts.get(o, 0)) for o in OUTCOMES}
     return row

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from budmap.continuation import sweep
-from budmap.folds import trace_branches
+from budmap.folds import NECK_CLOSING_FRACTION, NECK_SAFETY, NECK_WINDOW, neck_closing, trace_branches
 from budmap.outcomes import OUTCOMES, TraceEnd, assign_outcomes, grid_outcomes
 from budmap.params import MembraneParams
 
@@ -79,7 +79,7 @@ def test_past_the_snap_through_the_neck_closes(snaking):
     known outcome: closed_neck. The neck narrows from branch to branch (nm, narrowest on each)."""
     traced, _ = snaking
     assert traced.folds[0].kind == "upper" and 0.0140 < traced.folds[0].c0_per_nm < 0.0143
-    assert traced.resolved_past_snap and traced.end is TraceEnd.PINCH
+    assert traced.followed_on and traced.end is TraceEnd.PINCH
     assert _outcome_at(traced.records, 0.06)["outcome"] == "closed_neck"
     necks = [min(r["neck_radius_nm"] for r in traced.records if r["converged"] and r["branch_id"] == b
                  and r["label"] == "omega") for b in (1, 2)]
@@ -91,11 +91,60 @@ def test_past_the_snap_through_the_neck_closes(snaking):
     assert above and {r["outcome"] for r in above} == {"closed_neck"}
 
 
+@pytest.mark.parametrize(
+    "c0, neck, target, closing",
+    [
+        # the neck halves at every step while c0 creeps: the secant reaches zero neck within
+        # |0.0002 - 0| / (4 - 1) * 1 = 6.7e-5 1/nm of the last c0; ten times that, 6.7e-4,
+        # is short of the target grid point 0.001 1/nm higher up
+        ([0.0, 0.0001, 0.0002], [4.0, 2.0, 1.0], 0.0012, True),
+        # ... but not of one 5e-4 higher up
+        ([0.0, 0.0001, 0.0002], [4.0, 2.0, 1.0], 0.0007, False),
+        # the neck narrows while c0 runs on: 0.004 / 2 * 8 = 0.016 1/nm still to go
+        ([0.010, 0.012, 0.014], [10.0, 9.0, 8.0], 0.03, False),
+        # the neck widens at one step (a fold or a turn of the snake): not a closing neck
+        ([0.0, 0.0001, 0.0002], [4.0, 4.5, 1.0], 0.01, False),
+        # no neck (a hill) in the window, or too few shapes
+        ([0.0, 0.0001, 0.0002], [np.nan, 2.0, 1.0], 0.01, False),
+        ([0.0, 0.0001], [2.0, 1.0], 0.01, False),
+        # only the last NECK_WINDOW shapes count: the widening long before is forgotten
+        ([0.0, 0.0, 0.0, 0.0001, 0.0002], [1.0, 9.0, 4.0, 2.0, 1.0], 0.01, True),
+        # c0 stands still (as at a fold), the neck is of the bud's size (20 nm of a 50 nm patch)
+        ([0.0, 0.00001, 0.00001], [30.0, 25.0, 20.0], 0.01, False),
+        # the same below a fifth of the patch radius (9 nm of 50 nm)
+        ([0.0, 0.00001, 0.00001], [11.0, 10.0, 9.0], 0.01, True),
+        # ... unless the branch is next to the target already
+        ([0.0, 0.00001, 0.00001], [11.0, 10.0, 9.0], 0.00001, False),
+    ],
+)
+def test_neck_closing_criterion(c0, neck, target, closing):
+    assert (NECK_WINDOW, NECK_CLOSING_FRACTION, NECK_SAFETY) == (3, 0.2, 10.0)
+    assert neck_closing(c0, neck, target, radius_nm=50.0) is closing
+
+
+def test_a_neck_closing_at_standing_c0_ends_the_trace():
+    """r = 179.375 nm, 0.038483 pN/nm, 6.2e-5 pN/nm^2 (issue 17's combination): past two upper
+    folds the branch runs down to a lower fold near c0 = 0.0069 1/nm, where the neck narrows from
+    19 nm to 14 nm while c0 moves by 3e-4 1/nm and less at each step. The trace ends there as a
+    closing neck (instead of following the creeping branch until the mesh grows 3x, twice the CPU
+    time): every grid point above the highest shape is closed_neck, none unresolved."""
+    params = MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.038483, pressure_pN_per_nm2=6.2e-05)
+    traced = trace_branches(params, GRID, "balanced")
+    assert traced.end is TraceEnd.PINCH
+    failed = [r for r in traced.records if not r["converged"]]
+    assert failed and all("the neck closes" in r["message"] for r in failed)
+    outcomes = [r["outcome"] for r in traced.records if r["primary"]]
+    assert "unresolved" not in outcomes and "closed_neck" in outcomes
+    assert traced.folds[0].kind == "upper"
+    top = max(r["c0_per_nm"] for r in traced.records if r["converged"])
+    assert {r["outcome"] for r in traced.records if r["primary"] and r["c0_per_nm"] > top} == {"closed_neck"}
+
+
 def test_without_following_the_branch_the_fate_is_unknown(snaking):
     """The same trace under the plain fold-passing limits stops with its work budget spent: the
     points above the fold are unresolved, not guessed."""
     _, plain = snaking
-    assert not plain.resolved_past_snap and plain.end is TraceEnd.OTHER
+    assert not plain.followed_on and plain.end is TraceEnd.OTHER
     assert _outcome_at(plain.records, 0.06)["outcome"] == "unresolved"
 
 
@@ -110,7 +159,7 @@ def test_a_branch_back_above_the_fold_is_followed_on_to_its_fate():
     assert upper.kind == "upper"
     omega_above = [r for r in traced.records if r["converged"] and r["label"] == "omega" and r["c0_per_nm"] > upper.c0_per_nm]
     assert omega_above, "the omega branch comes back above the fold"
-    assert traced.resolved_past_snap and traced.end is TraceEnd.PINCH
+    assert traced.followed_on and traced.end is TraceEnd.PINCH
     outcomes = [r["outcome"] for r in traced.records if r["primary"]]
     assert "unresolved" not in outcomes
     top = max(r["c0_per_nm"] for r in omega_above)

@@ -33,7 +33,7 @@ from .outcomes import TraceEnd, assign_outcomes
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
-from .shapes import crosses_itself, label_of
+from .shapes import crosses_itself, label_of, neck_radius
 from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
 from .steps import Point, advance, initial_shape, no_initial_shape, no_start_end, problem_at
 
@@ -41,6 +41,19 @@ from .steps import Point, advance, initial_shape, no_initial_shape, no_start_end
 PINCH_GROWTH = 3
 """Folds of the U-to-omega snap-through happen on smooth shapes that need about the initial mesh;
 a mesh grown past this factor means a pinching neck (a singular limit, not a fold)."""
+
+NECK_WINDOW = 3
+"""Latest accepted arclength shapes on one branch from which a closing neck is recognised
+(neck_closing): the neck narrows at each of them ..."""
+
+NECK_CLOSING_FRACTION = 0.2
+"""... to below this fraction of the patch radius (traces that end in a pinch narrow their necks
+to 5-12% of it on the branch that closes; at an ordinary fold the neck is of the bud's size) ..."""
+
+NECK_SAFETY = 10.0
+"""... and c0, moving this many times faster than the secant says, would still not reach the
+first grid point above every shape found before the neck closes. The margin is measured: on pressure combination 384
+c0 moved 4 times faster than the secant at 12 nm foretold as the neck narrowed to 4.9 nm."""
 
 FOLD_SEARCH_STEPS = 8
 """Arclength steps after a failed c0 step within which c0 must turn back; if it does not, the
@@ -55,16 +68,16 @@ GRID_TOL = 1e-9
 """Relative to the grid's span: c0 values closer than this to a grid point are that grid point."""
 
 RESOLVE_FOLDS = 6
-"""Past a snap-through whose fate is not yet known (the trace would stop after max_folds folds or
-with its work budget spent while grid points above the highest shape found have none: no branch
-back above the fold, or one that comes back and fails a little higher), the trace may pass this
-many more folds ..."""
+"""Where the fate of the grid points above the highest shape found is not yet known when the
+trace would stop (after max_folds folds or with its work budget spent: past a snap-through with
+no branch back above the fold, or one that comes back and fails a little higher; or a neck
+narrowing with no fold at all), the trace may pass this many more folds ..."""
 
 RESOLVE_BUDGET = 50.0
 """... and spend this many more times the plain sweep's work, to follow the branch until its neck
 closes (self-contact or a pinch) or a branch reaches the top of the grid (budmap.outcomes). Counted work,
 so the extension is as deterministic as the budget it extends; spent only on combinations whose
-grid points above the fold would otherwise be unresolved."""
+grid points above the highest shape would otherwise be unresolved."""
 
 ARC_WORK_WEIGHT = (7 / 6) ** 3
 """An arclength step's LU works on 7x7 blocks, a plain solve's on 6x6: dense block elimination
@@ -94,7 +107,7 @@ class BranchTrace:
     work_folds: int = 0  # ... and after it, passing folds
     budget_reached: bool = False
     end: TraceEnd = TraceEnd.GRID  # how the trace ended (budmap.outcomes decides the grid points' fate)
-    resolved_past_snap: bool = False  # the RESOLVE_* extension was used
+    followed_on: bool = False  # the RESOLVE_* extension was used (the fate above the top was unknown)
 
 
 class _Budget:
@@ -233,6 +246,31 @@ class _Sub:
         return self._sol(x, nu)[:6]
 
 
+def neck_closing(c0_per_nm, neck_nm, target_c0_per_nm: float, radius_nm: float) -> bool:
+    """Whether a branch closes its neck before it can reach target_c0_per_nm, the lowest grid c0
+    above every shape found: the snaking approach to a pinch, the neck narrowing towards zero
+    while c0 creeps.
+
+    c0_per_nm, neck_nm: the latest accepted shapes of one branch, oldest first (no fold between
+    them). True when the last NECK_WINDOW of them all have a neck, it narrows at every step to
+    below NECK_CLOSING_FRACTION of the patch radius, and the secant through the first and last,
+    extrapolated to zero neck radius with NECK_SAFETY times its slope, stays below the target:
+    NECK_SAFETY * |c_last - c_first| / (n_first - n_last) * n_last < target - c_last. No branch
+    then reaches a grid point above the top with an open neck (budmap.outcomes: closed_neck there).
+    """
+    c = np.asarray(c0_per_nm, dtype=float)[-NECK_WINDOW:]
+    n = np.asarray(neck_nm, dtype=float)[-NECK_WINDOW:]
+    if n.size < NECK_WINDOW or not np.all(np.isfinite(n)) or not np.all(np.diff(n) < 0):
+        return False
+    if n[-1] >= NECK_CLOSING_FRACTION * radius_nm:
+        return False
+    return bool(NECK_SAFETY * abs(c[-1] - c[0]) / (n[0] - n[-1]) * n[-1] < target_c0_per_nm - c[-1])
+
+
+def _neck_nm(res: ShapeResult) -> float:
+    return neck_radius(res.u[X], res.u[PSI]) * R0_NM
+
+
 def _label(res: ShapeResult) -> str:
     return label_of(float(np.degrees(np.max(np.abs(res.u[PSI])))))
 
@@ -253,8 +291,9 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     most about 1 + work_budget times the plain sweep. Work is counted, not timed: the same inputs
     give the same branches on any machine and under any load.
 
-    resolve: past a snap-through whose fate is still unknown when max_folds or the budget would
-    end the trace, follow the branch on (RESOLVE_FOLDS more folds, RESOLVE_BUDGET more work) until
+    resolve: where the fate of the grid points above the highest shape is still unknown when
+    max_folds or the budget would end the trace (past a snap-through, or a neck narrowing without
+    a fold), follow the branch on (RESOLVE_FOLDS more folds, RESOLVE_BUDGET more work) until
     the neck closes or a branch reaches the top of the grid. Every record gets its `outcome`
     (budmap.outcomes.grid_outcomes, from BranchTrace.end).
     """
@@ -276,19 +315,25 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     reason = no_initial_shape(params, first.result)
     limits = {"max_folds": max_folds}
 
-    def snapped() -> bool:
-        """The trace has turned at an upper fold and grid points above the highest shape found
-        have none: their fate (a branch coming back, or a closing neck) is not yet known."""
-        with_shape = [grid[s] for s, sols in found.items() if any(r.converged for _, r in sols)]
-        if not with_shape or max(with_shape) >= grid[-1]:
-            return False
-        return any(f.kind == "upper" for f in out.folds)
+    def top_c0() -> float:
+        """The highest grid c0 with a shape on any branch (-inf before the first)."""
+        return max((grid[s] for s, sols in found.items() if any(r.converged for _, r in sols)), default=-np.inf)
+
+    def fate_unknown() -> bool:
+        """Grid points above the highest shape found have none, and the trace has not ended: their
+        fate (a branch coming back up, or a closing neck) is not yet known."""
+        return -np.inf < top_c0() < grid[-1]
+
+    def target_c0() -> float:
+        """The lowest grid c0 above every shape found: the one a branch must reach (neck_closing)."""
+        above = grid[grid > top_c0()]
+        return float(above[0]) if above.size else np.inf
 
     def extend() -> bool:
-        """Raise the limits once, past an unresolved snap-through (RESOLVE_FOLDS, RESOLVE_BUDGET)."""
-        if not resolve or out.resolved_past_snap or budget.limit is None or not snapped():
+        """Raise the limits once, where the fate above the top is unknown (RESOLVE_FOLDS, RESOLVE_BUDGET)."""
+        if not resolve or out.followed_on or budget.limit is None or not fate_unknown():
             return False
-        out.resolved_past_snap = True
+        out.followed_on = True
         limits["max_folds"] += RESOLVE_FOLDS
         budget.limit += RESOLVE_BUDGET * max(out.work_sweep, 1)
         return True
@@ -337,7 +382,7 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
                 out.end = TraceEnd.PINCH
                 break  # which no fold passing helps
             passed = _pass_fold(params, preset, history, grid, direction, branch, record, out, budget,
-                                max_arc_steps, node_cap, budget_left)
+                                max_arc_steps, node_cap, budget_left, target_c0)
             if isinstance(passed, _Stop):
                 out.end = passed.end
                 if not budget.exhausted:  # (which the reason says below)
@@ -350,8 +395,8 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
                 out.end = TraceEnd.GRID
             elif k < 0:
                 reason += "; the branch past the last fold runs down below the grid's lowest c0 without turning back"
-        if out.resolved_past_snap:
-            reason += f"; followed past the snap-through ({RESOLVE_FOLDS} more folds, {RESOLVE_BUDGET:g} x more work allowed)"
+        if out.followed_on:
+            reason += f"; followed on to its fate ({RESOLVE_FOLDS} more folds, {RESOLVE_BUDGET:g} x more work allowed)"
         if budget.exhausted:
             out.budget_reached = True
             reason += f"; fold-passing work budget ({work_budget:g} x the plain sweep) spent"
@@ -384,14 +429,15 @@ class _Stop:
 
 
 def _pass_fold(params, preset, history: list[Point], grid, direction: int, branch: int, record, out: BranchTrace,
-               budget: _Budget, max_steps: int, node_cap: int, budget_left):
+               budget: _Budget, max_steps: int, node_cap: int, budget_left, target_c0):
     """Pseudo-arclength continuation from the end of `history` (which ran in c0's `direction`)
     round the fold where natural continuation failed, until the branch has made two steps in the
     new direction; then hand back to c0 control. Grid points crossed on the way are solved at
     exactly their c0. Returns (history, branch id, direction, next grid index), also when no fold
     turns up within FOLD_SEARCH_STEPS accepted steps (direction unchanged), or why the branch
     ends (a _Stop: the contour crosses itself, the neck pinches, steps shrink, the budget is spent).
-    budget_left() says whether work is left (and may extend the budget past a snap-through).
+    budget_left() says whether work is left (and may extend the budget where the fate above the
+    top is unknown); target_c0() is the lowest grid c0 above every shape so far (neck_closing).
     """
     if len(history) < 2:
         return _Stop("no two shapes to start the arc from")
@@ -403,6 +449,7 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     ds = 0.5 * float(np.sqrt(_inner(a1, du, du, prob.d.a_max) + dC * dC))
     ds_max, ds_min = 8.0 * ds, ds / 16.0
     accepted, folds_here, moved = 0, 0, 0  # moved: consecutive steps in `direction` since the last fold
+    branch_c0, branch_neck = [], []  # accepted shapes on this branch since the last fold (neck_closing)
     for _ in range(max_steps):
         if not budget_left():
             return _Stop("fold-passing work budget spent")
@@ -431,6 +478,7 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
             folds_here += 1
             direction = -direction
             moved = 0
+            branch_c0, branch_neck = [], []
         else:
             moved += 1
         # every requested grid point this piece of branch crosses, solved at exactly that c0
@@ -447,6 +495,11 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
             if sol_g.converged:
                 record(int(s), g, sol_g, branch, time.perf_counter() - t_g)
         pts = [last, new]
+        branch_c0.append(new.c0_per_nm)
+        branch_neck.append(_neck_nm(res))
+        if neck_closing(branch_c0, branch_neck, target_c0(), params.radius_nm):
+            return _Stop(f"the neck closes: it narrows to {branch_neck[-1]:.3g} nm at c0 = {new.c0_per_nm:.6g} "
+                         f"1/nm, too slowly in c0 to reach {target_c0():.6g} 1/nm", TraceEnd.PINCH)
         ds = min(ds * 1.3, ds_max)
         if not grid[0] <= new.c0_per_nm <= grid[-1]:
             return _Stop("the branch leaves the c0 grid")
