@@ -140,6 +140,18 @@ def test_a_neck_closing_at_standing_c0_ends_the_trace():
     assert {r["outcome"] for r in traced.records if r["primary"] and r["c0_per_nm"] > top} == {"closed_neck"}
 
 
+def test_a_neck_narrowing_without_a_fold_is_followed_on():
+    """Pressure scene, r = 120 nm, tension 0.003 pN/nm, 4.14e-5 pN/nm^2: natural continuation fails
+    after c0 = 0.00707 1/nm and arclength steps find no turning point: the neck narrows from 99 nm
+    at nearly standing c0. That used to end with the work budget spent and 89 grid points
+    unresolved; followed on, the neck closes and the points above the last shape are closed_neck."""
+    params = MembraneParams(radius_nm=120.0, tension_pN_per_nm=0.003, pressure_pN_per_nm2=4.137931034482758e-05)
+    traced = trace_branches(params, GRID, "balanced")
+    assert traced.followed_on and not traced.folds and traced.end is TraceEnd.PINCH
+    outcomes = [r["outcome"] for r in traced.records if r["primary"]]
+    assert "unresolved" not in outcomes and outcomes.count("closed_neck") > 80
+
+
 def test_without_following_the_branch_the_fate_is_unknown(snaking):
     """The same trace under the plain fold-passing limits stops with its work budget spent: the
     points above the fold are unresolved, not guessed."""

@@ -52,8 +52,9 @@ to 5-12% of it on the branch that closes; at an ordinary fold the neck is of the
 
 NECK_SAFETY = 10.0
 """... and c0, moving this many times faster than the secant says, would still not reach the
-first grid point above every shape found before the neck closes. The margin is measured: on pressure combination 384
-c0 moved 4 times faster than the secant at 12 nm foretold as the neck narrowed to 4.9 nm."""
+first grid point above every shape found before the neck closes. The margin is measured: on
+pressure combination 384, c0 moved 4 times faster than the secant at 12 nm foretold as the neck
+narrowed to 4.9 nm."""
 
 FOLD_SEARCH_STEPS = 8
 """Arclength steps after a failed c0 step within which c0 must turn back; if it does not, the
@@ -161,17 +162,30 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         return ShapeResult(Status.SINGULAR, "degenerate tangent", False), np.nan
     tau_C = dC / norm
     sol1, sol0 = p1.result.sol, p0.result.sol
+    seen: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def along(x):
+        """u1(x) and the tangent tau_u(x): solve_bvp asks for them on the same few point sets (nodes,
+        midpoints, residual points) at every Newton iteration, so each set is interpolated once."""
+        key = x.tobytes()
+        if key not in seen:
+            if len(seen) >= 8:
+                seen.clear()
+            u1 = sol1(x)
+            seen[key] = (u1, (u1 - sol0(x)) / norm)
+        return seen[key]
 
     def tau_u(x):
-        return (sol1(x) - sol0(x)) / norm
+        return along(x)[1]
 
     def fun(x, y, p):
         if time.process_time() > deadline:
             raise TimeoutError
         pr = helfrich.with_C0(prob, p[0])
+        u1, tau = along(x)
         f = np.empty_like(y)
         f[:6] = helfrich.rhs(pr, x, y[:6])
-        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - sol1(x)) * tau_u(x), axis=0) / a_max
+        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - u1) * tau, axis=0) / a_max
         return f
 
     work = 0
