@@ -109,7 +109,6 @@ def main(argv=None) -> int:
     ap.add_argument("--first-step", action="store_true", help="pick cases as the first run did (lowest grid point per combination)")
     ap.add_argument("--walk-solves", type=int, default=None, help="override Budget.walk_solves (exploration)")
     ap.add_argument("--refine-evals", type=int, default=None, help="override Budget.refine_evals (least squares)")
-    ap.add_argument("--no-stretch", action="store_true", help="Budget(stretch=False): without Search.stretch")
     ap.add_argument("--only", nargs="*", default=None, help="only these cases, as scene:combo_id:step:branch_id")
     ap.add_argument("--table", type=Path, nargs="*", default=None, help="only summarise these earlier --out tables")
     ap.add_argument("--scenes", nargs="*", default=["pressure", "rigidity"])
@@ -150,8 +149,6 @@ def main(argv=None) -> int:
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
             overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals)) if v is not None}
-            if args.no_stretch:
-                overrides["stretch"] = False
             budget = Budget(**overrides)
             fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
             seconds, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -15,18 +15,17 @@ How the set is found (the surrogate proposes, the solver decides):
    the solver shapes the models were trained on (every branch; dataset.parquet beside models/,
    without its test split), ranked the same way: the regressor learns one shape per parameter
    point, so it cannot propose the omega of a fold branch where a U is the primary shape;
-2. seeds: the best few proposals with distinct (tension, radius, fourth parameter) are solved by
-   budmap.folds.trace_branches over the scene's c0 grid, which gives every branch's shapes
-   (the U and omega that coexist between two folds included); each is scored;
+2. seeds: the best few proposals with distinct (tension, radius, fourth parameter), every one
+   of them (a profile may fit in separate regions), are solved by budmap.folds.trace_branches
+   over the scene's c0 grid, which gives every branch's shapes (the U and omega that coexist
+   between two folds included); each is scored;
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
    nearest solved shape of the same branch (rescaled to the new radius);
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
    floor (its step from the linearised region, the others following its regression slope, a
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
-   the region or the box ends, and the linearised region is sampled; then each interval end is
-   pushed out from the proposal beyond it that fits best (Search.stretch: the walks follow the
-   linearised valley and stop short where it bends) and walked on; every point solved and checked;
+   the region or the box ends, and the linearised region is sampled; every point solved and checked;
 5. the best shape's branch is located by a trace at its own (tension, radius, ...).
 Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
 success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
@@ -61,14 +60,6 @@ CONFIDENCE = 0.95
 LAPLACE_SLACK = 1.35
 """Proposals with pressure above this times 2 tension / radius are dropped: the largest ratio at
 which the solver found any shape on the paper's combinations is 1.31 (README, Laplace bound)."""
-LOOSE_SCREEN = 2.0
-"""A proposal may stretch the set (Search.stretch) when its surrogate misfit (mean squared distance
-over sigma^2) is within this factor of the consistency bound chi2_95 / dof: the regressor's own
-error (0.85 nm test MAE on pressure, near sigma) inflates its misfits, the solver then decides."""
-
-STRETCH_MIN_STEP = 0.01
-"""How far (unit box) past the consistent set's present end a proposal must lie to stretch it."""
-
 MAX_JUMP_FRACTION = 0.4
 """A step between consecutive observed points longer than this fraction of the profile's extent
 means the points are not in order along the contour."""
@@ -250,7 +241,6 @@ class Budget:
     refine_evals: int = 50
     walk_solves: int = 6  # per parameter and direction
     samples: int = 10
-    stretch: bool = True  # push each interval end out from the proposals (Search.stretch)
 
 
 class Search:
@@ -490,46 +480,6 @@ class Search:
             if s is not None and s.chi2 <= self.threshold:
                 inside.append(s)
 
-    def stretch(self, table: pd.DataFrame, jac: np.ndarray | None) -> None:
-        """Push each end of each interval out where the proposals say the set goes on: per parameter
-        and side, the proposal beyond the consistent set's present end (by STRETCH_MIN_STEP) with
-        the smallest screen misfit, if within LOOSE_SCREEN of the bound, is solved from the nearest
-        consistent shape and, where it lands outside the region, corrected once by a Gauss-Newton
-        step in the other parameters; from a consistent one the walk goes on outwards. The walks
-        from the optimum follow the linearised valley and stop short where it bends; the proposals
-        (regressor and training shapes) see the whole box."""
-        sp, d = self.space, len(self.space.names)
-        pool = table[table["screen"] <= LOOSE_SCREEN * self.threshold / self.dof]
-        if pool.empty or not self.consistent:
-            return
-        if jac is None or not np.all(np.isfinite(jac)):
-            jac = np.eye(self.obs.n, d) * 100.0
-        cu = (pool[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
-        screen = pool["screen"].to_numpy()
-        for k in range(d):
-            others = [i for i in range(d) if i != k]
-            for sign in (1.0, -1.0):
-                members = self.consistent
-                end = max(sign * m.u[k] for m in members)
-                beyond = np.flatnonzero(sign * cu[:, k] > end + STRETCH_MIN_STEP)
-                if beyond.size == 0:
-                    continue
-                u = np.clip(cu[beyond[np.argmin(screen[beyond])]], 0.0, 1.0)
-                anchor = self.nearest(u, pool=members)
-                q = self.solve_near(u, anchor, "stretch")
-                if q is None:
-                    continue
-                jac = _broyden(jac, anchor, q)
-                if q.chi2 > self.threshold:
-                    u2 = q.u.copy()
-                    u2[others] += np.linalg.lstsq(jac[:, others], -q.signed, rcond=None)[0]
-                    q2 = self.solve_near(u2, q, "stretch")
-                    if q2 is None or q2.chi2 > self.threshold:
-                        continue
-                    jac = _broyden(jac, q, q2)
-                    q = q2
-                self._walk(q, k, sign, jac.copy())
-
     def _walk(self, centre: Solved, k: int, sign: float, jac: np.ndarray) -> None:
         """Move parameter k away from the optimum (the others following the linearised valley),
         each step solved from the last; a step that leaves the region is corrected once by a
@@ -585,18 +535,17 @@ class Search:
             lap("trace")
             if not shapes:
                 continue
+            # every seed, also after a consistent optimum: a profile may fit within the noise in
+            # separate regions (pressure case 16 of benchmarks/inverse.py: the truth's region is
+            # reached only from the second and third seeds; warm starts from the first land on
+            # another solution there)
             optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
             lap("refine")
-            if optima[-1][0].chi2 <= self.threshold:
-                break  # a trace holds every branch at its parameters; further seeds are for misses
         rng = np.random.default_rng(self.seed)
         for best, jac in optima:
             if best.chi2 <= self.threshold:
                 self.explore(best, jac, rng)
         lap("explore")
-        if self.budget.stretch and optima:
-            self.stretch(table, min(optima, key=lambda o: o[0].chi2)[1])
-            lap("stretch")
         best = self.best()
         if best is not None:
             self.branch_info = self.locate_branch(best)
