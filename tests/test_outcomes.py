@@ -124,10 +124,10 @@ def test_neck_closing_criterion(c0, neck, target, closing):
 
 def test_a_neck_closing_at_standing_c0_ends_the_trace():
     """r = 179.375 nm, 0.038483 pN/nm, 6.2e-5 pN/nm^2 (issue 17's combination): past two upper
-    folds the branch runs down to a lower fold near c0 = 0.0069 1/nm, where the neck narrows from
-    19 nm to 14 nm while c0 moves by 3e-4 1/nm and less at each step. The trace ends there as a
-    closing neck (instead of following the creeping branch until the mesh grows 3x, twice the CPU
-    time): every grid point above the highest shape is closed_neck, none unresolved."""
+    folds the branch runs down towards c0 = 0.007 1/nm, 24 grid steps below the highest shape,
+    its neck narrowing from 19 to 17 nm while c0 moves by 1.4e-4 1/nm. The trace ends there as a
+    closing neck (instead of following the creeping branch until the mesh grows 3x: 13.6 against
+    4.1 CPU s): every grid point above the highest shape is closed_neck, none unresolved."""
     params = MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.038483, pressure_pN_per_nm2=6.2e-05)
     traced = trace_branches(params, GRID, "balanced")
     assert traced.end is TraceEnd.PINCH

@@ -36,8 +36,8 @@ def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
     through its folds (budmap.folds), each with its branch_id, and `primary` marking the one that
     labels the grid point (label_policy "first" reached from the flat membrane, or
     "lowest_energy"). Without it: one record per grid point, the sweep stopping at the first fold.
-    resolve: with fold passing, follow the branch on past a snap-through until its fate is known
-    (budmap.folds.trace_branches).
+    resolve: with fold passing, follow the branch on where the fate of the grid points above the
+    highest shape is unknown, until it is known (budmap.folds.trace_branches).
     """
     return sweep_branches(params, c0_grid_per_nm, preset, follow_folds, label_policy, work_budget, resolve)[0]
 

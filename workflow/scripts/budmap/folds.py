@@ -162,30 +162,17 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         return ShapeResult(Status.SINGULAR, "degenerate tangent", False), np.nan
     tau_C = dC / norm
     sol1, sol0 = p1.result.sol, p0.result.sol
-    seen: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-    def along(x):
-        """u1(x) and the tangent tau_u(x): solve_bvp asks for them on the same few point sets (nodes,
-        midpoints, residual points) at every Newton iteration, so each set is interpolated once."""
-        key = x.tobytes()
-        if key not in seen:
-            if len(seen) >= 8:
-                seen.clear()
-            u1 = sol1(x)
-            seen[key] = (u1, (u1 - sol0(x)) / norm)
-        return seen[key]
 
     def tau_u(x):
-        return along(x)[1]
+        return (sol1(x) - sol0(x)) / norm
 
     def fun(x, y, p):
         if time.process_time() > deadline:
             raise TimeoutError
         pr = helfrich.with_C0(prob, p[0])
-        u1, tau = along(x)
         f = np.empty_like(y)
         f[:6] = helfrich.rhs(pr, x, y[:6])
-        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - u1) * tau, axis=0) / a_max
+        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - sol1(x)) * tau_u(x), axis=0) / a_max
         return f
 
     work = 0
@@ -336,7 +323,8 @@ def trace_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
     def fate_unknown() -> bool:
         """Grid points above the highest shape found have none, and the trace has not ended: their
         fate (a branch coming back up, or a closing neck) is not yet known."""
-        return -np.inf < top_c0() < grid[-1]
+        top = top_c0()
+        return -np.inf < top < grid[-1]
 
     def target_c0() -> float:
         """The lowest grid c0 above every shape found: the one a branch must reach (neck_closing)."""
@@ -511,9 +499,10 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
         pts = [last, new]
         branch_c0.append(new.c0_per_nm)
         branch_neck.append(_neck_nm(res))
-        if neck_closing(branch_c0, branch_neck, target_c0(), params.radius_nm):
+        target = target_c0()
+        if neck_closing(branch_c0, branch_neck, target, params.radius_nm):
             return _Stop(f"the neck closes: it narrows to {branch_neck[-1]:.3g} nm at c0 = {new.c0_per_nm:.6g} "
-                         f"1/nm, too slowly in c0 to reach {target_c0():.6g} 1/nm", TraceEnd.PINCH)
+                         f"1/nm, too slowly in c0 to reach {target:.6g} 1/nm", TraceEnd.PINCH)
         ds = min(ds * 1.3, ds_max)
         if not grid[0] <= new.c0_per_nm <= grid[-1]:
             return _Stop("the branch leaves the c0 grid")

@@ -16,8 +16,8 @@ the combination has one, is closed_neck when the trace ended in neck closure, i.
 - a pinching neck: resolving the branch's next shape needs the mesh grown past
   budmap.folds.PINCH_GROWTH times the flat membrane's, while the neck radius along the branch
   narrows (budmap.folds records it per branch); or the neck narrows at each of the branch's
-  latest arclength steps while c0 all but stands still, so that it closes before c0 moves
-  another grid step (budmap.folds.neck_closing);
+  latest arclength steps while c0 creeps, so that it closes before c0 can reach the first grid
+  point above every shape found (budmap.folds.neck_closing);
 
 and no traced branch comes back above that c0. Grid points with no shape below that highest c0
 (a gap), or above it where the trace ended for another reason (max_folds, work budget,
