@@ -24,9 +24,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.integrate import solve_bvp, trapezoid
+from scipy.integrate import trapezoid
 
 from . import helfrich
+from .bvp import solve_bvp
 from .dataset import primary_mask
 from .helfrich import PSI, X, Y, Problem
 from .outcomes import TraceEnd, assign_outcomes

@@ -82,14 +82,12 @@ def crosses_itself(x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> bool:
     if np.ptp(psi) < np.pi:
         return False
     xs, ys = arc_length_profile(x, y, CROSSING_POINTS)
-    p = np.stack([xs, ys], axis=1)
-    i, j = np.triu_indices(len(p) - 1, 2)  # segment pairs that share no end point
-    a, b, c, d = p[i], p[i + 1], p[j], p[j + 1]
-
-    def side(o, q, r):
-        return np.sign((q[:, 0] - o[:, 0]) * (r[:, 1] - o[:, 1]) - (q[:, 1] - o[:, 1]) * (r[:, 0] - o[:, 0]))
-
-    return bool(np.any((side(a, b, c) * side(a, b, d) < 0) & (side(c, d, a) * side(c, d, b) < 0)))
+    ex, ey = np.diff(xs), np.diff(ys)
+    # side[s, t]: on which side of segment s point t lies (sign of the cross product)
+    side = np.sign(ex[:, None] * (ys[None, :] - ys[:-1, None]) - ey[:, None] * (xs[None, :] - xs[:-1, None]))
+    straddles = side[:, :-1] * side[:, 1:] < 0  # [s, t]: segment t's ends on either side of segment s
+    cross = straddles & straddles.T
+    return bool(np.any(np.triu(cross, 2)))  # segment pairs that share no end point
 
 
 def energy(prob: Problem, a: np.ndarray, u: np.ndarray) -> float:

@@ -16,7 +16,7 @@ from enum import Enum
 from functools import partial
 
 import numpy as np
-from scipy.integrate import solve_bvp
+from .bvp import solve_bvp
 
 from . import helfrich
 from .helfrich import PSI, X, Y, Problem

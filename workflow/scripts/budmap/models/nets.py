@@ -150,8 +150,10 @@ def fit(
     n = len(x)
     batch = int(settings["batch_size"])
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
+    # foreach: the multi-tensor update, the same arithmetic (bitwise the same weights) in fewer calls
     optimiser = torch.optim.AdamW(
-        model.parameters(), lr=float(settings["learning_rate"]), weight_decay=float(settings.get("weight_decay", 0.0))
+        model.parameters(), lr=float(settings["learning_rate"]), weight_decay=float(settings.get("weight_decay", 0.0)),
+        foreach=True,
     )
     steps_per_epoch = (n + batch - 1) // batch
     schedule = settings.get("schedule", "none")
