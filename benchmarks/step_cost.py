@@ -29,6 +29,7 @@ the converged ones in the same run. Default: the combination of issue 17, the pl
 from __future__ import annotations
 
 import argparse
+import importlib.machinery
 import importlib.util
 import sys
 import time
@@ -122,10 +123,16 @@ class Ledger:
 def load_version(path: Path, name: str = "budmap_base"):
     """Another copy of the budmap package (a directory) imported under `name`: its continuation
     and folds modules, for an interleaved comparison in one process."""
-    spec = importlib.util.spec_from_file_location(name, Path(path) / "__init__.py", submodule_search_locations=[str(path)])
+    init = Path(path) / "__init__.py"
+    if init.exists():
+        spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[str(path)])
+    else:  # budmap is a namespace package (no __init__.py)
+        spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
+        spec.submodule_search_locations = [str(path)]
     pkg = importlib.util.module_from_spec(spec)
     sys.modules[name] = pkg
-    spec.loader.exec_module(pkg)
+    if spec.loader is not None:
+        spec.loader.exec_module(pkg)
     return importlib.import_module(f"{name}.continuation"), importlib.import_module(f"{name}.folds")
 
 
