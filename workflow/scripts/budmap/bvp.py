@@ -132,7 +132,7 @@ class BandedSystem:
         lu, piv = factors
         rhs = np.zeros(self.size)
         rhs[self.row_of] = res
-        z, info = lapack.dgbtrs(lu, self.kl, self.ku, rhs, piv)
+        z, _ = lapack.dgbtrs(lu, self.kl, self.ku, rhs, piv)
         z = z.reshape(self.m, self.N)
         return np.concatenate([z[:, : self.n].ravel(), z[0, self.n:]])
 
@@ -143,7 +143,7 @@ def _banded_system(n: int, m: int, k: int, at_a: tuple) -> BandedSystem:
     return BandedSystem(n, m, k, np.array(at_a))
 
 
-def _separated(dbc_dya, dbc_dyb, dbc_dp) -> np.ndarray | None:
+def _separated(dbc_dya, dbc_dyb) -> np.ndarray | None:
     """Which condition rows involve y(a) only (True) or y(b) and p only (False); None when a row
     involves both ends (the Jacobian is then not banded)."""
     on_a = np.any(dbc_dya != 0, axis=1)
@@ -171,7 +171,7 @@ def _linear_solver(n, m, k, fun, bc, fun_jac, bc_jac, x, h):
             dbc_dya, dbc_dyb, dbc_dp = estimate_bc_jac(bc, y[:, 0], y[:, -1], p, bc0)
         else:
             dbc_dya, dbc_dyb, dbc_dp = bc_jac(y[:, 0], y[:, -1], p)
-        at_a = _separated(dbc_dya, dbc_dyb, dbc_dp)
+        at_a = _separated(dbc_dya, dbc_dyb)
         if at_a is None:
             J = construct_global_jac(n, m, k, *compute_jac_indices(n, m, k), h, df_dy, df_dy_middle,
                                      df_dp, df_dp_middle, dbc_dya, dbc_dyb, dbc_dp)

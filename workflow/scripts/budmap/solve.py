@@ -16,9 +16,9 @@ from enum import Enum
 from functools import partial
 
 import numpy as np
-from .bvp import solve_bvp
 
 from . import helfrich
+from .bvp import solve_bvp
 from .helfrich import PSI, X, Y, Problem
 from .mesh import check_points
 from .shapes import crosses_itself
