@@ -48,14 +48,15 @@ import pyarrow.parquet as pq
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
-from budmap.adaptive import next_round_samples, omega_probability  # noqa: E402
+from budmap.adaptive import next_round_samples  # noqa: E402
 from budmap.config import load_config, validate_config  # noqa: E402
 from budmap.continuation import sweep_branches  # noqa: E402
 from budmap.dataset import PHYSICAL_COLUMNS, SHARD_SCHEMA, assign_splits, records_to_table, write_parquet_atomic  # noqa: E402
 from budmap.sampling import grid_values, round_table, sample, write_round_samples  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
+from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.sensitivity import scene_sensitivity  # noqa: E402
-from budmap.truth import agreement, boundary_band, read_slice, solve_slice, to_grid  # noqa: E402
+from budmap.truth import agreement, boundary_band, omega_given_shape, outcome_agreement, read_slice, solve_slice, to_grid  # noqa: E402
 
 # The models see c0 only where the solver found shapes; the truth grid runs past it (expected).
 warnings.simplefilter("ignore", OutsideTrainingRange)
@@ -179,16 +180,25 @@ def combos_agreement(truth: pd.DataFrame, proba: np.ndarray, band_steps: int = 2
 
 
 def evaluate(models, truths: dict) -> list[dict]:
+    """Scores as the workflow's truth-slice agreement computes them: hill/omega on the solver's
+    hill and omega points from P(omega) / (P(hill) + P(omega)) (budmap.truth.omega_given_shape),
+    and on the slice the most probable outcome over every point with a physical outcome."""
     out = []
     for model in models:
         for name, (kind, frame) in truths.items():
-            p = omega_probability(model, frame)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", OutsideTrainingRange)
+                table = outcome_probabilities(model, frame)
+            p = omega_given_shape(table)
             if kind == "slice":
                 a = agreement(frame, p, 0.5, 2)
                 a["wrong_band"] = int(round((1 - a["band"]) * a["n_band"])) if a["band"] is not None else None
+                a["outcome"] = outcome_agreement(frame, table)["overall_outcome"]
             else:
                 a = combos_agreement(frame, p)
-            out.append({"model": model.name, "truth": name, **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band")}})
+                a["outcome"] = None
+            out.append({"model": model.name, "truth": name,
+                        **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band", "outcome")}})
     return out
 
 

@@ -6,7 +6,15 @@
 Features are c0 and the varied parameters of the dataset's scene in --config, in config order
 (as the workflow's rules pass them); --features overrides them. --max-epochs caps every network's epochs (to time the paper preset's epochs
 without its hour-long runs): capped rows say so, and their s/epoch is the figure to extrapolate.
-Scores are on the test split. Output: a table on stdout, and --out CSV if given.
+Scores are on the test split; with --truth-slice (the scene's results/{scene}/truth_slice.parquet)
+the classifiers are also scored on it as the workflow scores them (every physical outcome, and
+hill/omega overall and in the band). --monitor sets the network classifier's early stopping
+(none: the whole schedule, its last epoch; loss or auprc with --patience), for example:
+
+    OMP_NUM_THREADS=1 python benchmarks/training.py results/pressure/dataset.parquet --presets default \
+        --models nn_classifier --threads 1 --monitor loss none --truth-slice results/pressure/truth_slice.parquet
+
+Output: a table on stdout, and --out CSV if given.
 """
 
 from __future__ import annotations
@@ -25,7 +33,9 @@ sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
 from budmap.config import ConfigError, validate_config  # noqa: E402
 from budmap.dataset import read_dataset  # noqa: E402
+from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.models.train import preset_settings, train_classifier, train_regressor  # noqa: E402
+from budmap.truth import agreement, omega_given_shape, outcome_agreement, read_slice  # noqa: E402
 
 
 def _features(config: dict, frame: pd.DataFrame, override: list[str] | None) -> list[str]:
@@ -50,6 +60,24 @@ def _capped(training: dict, preset: str, max_epochs: int | None) -> dict:
     return training
 
 
+def _monitored(training: dict, preset: str, monitor: str | None, patience: int) -> dict:
+    training = copy.deepcopy(training)
+    if monitor is not None:
+        net = training["presets"][preset]["nn_classifier"]
+        net["monitor"] = monitor
+        if monitor != "none":
+            net.setdefault("patience", patience)
+    return training
+
+
+def _slice_scores(model, frame: pd.DataFrame) -> dict:
+    """The truth slice's agreement, as the workflow's truth_slice_agreement rule computes it."""
+    table = outcome_probabilities(model, frame)
+    binary = agreement(frame, omega_given_shape(table), 0.5, 2)
+    return {"slice_outcome": outcome_agreement(frame, table)["overall_outcome"],
+            "slice_hill_omega": binary["overall"], "slice_band": binary["band"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("dataset", type=Path)
@@ -59,6 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
     parser.add_argument("--max-epochs", type=int, default=None)
     parser.add_argument("--features", nargs="+", default=None)
+    parser.add_argument("--monitor", nargs="+", default=[None], choices=[None, "none", "loss", "auprc"],
+                        help="the network classifier's early-stopping monitor(s) (default: the preset's)")
+    parser.add_argument("--patience", type=int, default=60, help="with --monitor loss or auprc, if the preset has none")
+    parser.add_argument("--truth-slice", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
     if not args.dataset.exists():
@@ -67,39 +99,46 @@ def main(argv: list[str] | None = None) -> int:
     frame = read_dataset(args.dataset)
     features = _features(config, frame, args.features)
     training = config["training"]
+    truth = read_slice(args.truth_slice) if args.truth_slice else None
     print(f"features: {features}")
     rows = []
     for preset in args.presets:
         settings = preset_settings(training, preset)
         models = args.models or ["xgb", "nn_classifier", *(f"regressor_{v}" for v in settings["regressors"])]
-        cfg = _capped(training, preset, args.max_epochs)
-        for model in models:
-            for threads in args.threads:
-                started = time.perf_counter()
-                if model.startswith("regressor_"):
-                    _, s = train_regressor(frame, features, model.removeprefix("regressor_"), cfg, threads, preset)
-                    test = s["test"]["all"]
-                    score = {"test_mae_nm": test["mae_nm"], "test_normalised_error": test["normalised_error"]}
-                    score |= {"test_normalised_omega": s["test"]["omega"]["normalised_error"]}
-                else:
-                    _, s = train_classifier(frame, features, model, cfg, threads, preset)
-                    binary = (s["test"] or {}).get("binary_hill_omega") or {}
-                    score = {"test_auprc": binary.get("auprc"), "test_ap": binary.get("average_precision")}
-                fit = s["fit"]
-                epochs = fit.get("epochs")
-                rows.append(
-                    {
-                        "preset": preset,
-                        "model": model,
-                        "threads": threads,
-                        "seconds": round(time.perf_counter() - started, 2),
-                        "epochs": epochs,
-                        "capped": bool(args.max_epochs is not None and epochs == args.max_epochs),
-                        "s_per_epoch": round(fit["seconds"] / epochs, 4) if epochs else None,
-                        **score,
-                    }
-                )
-                print(pd.DataFrame(rows[-1:]).to_string(index=False, header=len(rows) == 1), flush=True)
+        runs = [(m, o, t) for m in models for o in (args.monitor if m == "nn_classifier" else [None]) for t in args.threads]
+        for model, monitor, threads in runs:
+            cfg = _monitored(_capped(training, preset, args.max_epochs), preset, monitor, args.patience)
+            started = time.perf_counter()
+            if model.startswith("regressor_"):
+                _, s = train_regressor(frame, features, model.removeprefix("regressor_"), cfg, threads, preset)
+                test = s["test"]["all"]
+                score = {"test_mae_nm": test["mae_nm"], "test_normalised_error": test["normalised_error"]}
+                score |= {"test_normalised_omega": s["test"]["omega"]["normalised_error"]}
+            else:
+                fitted, s = train_classifier(frame, features, model, cfg, threads, preset)
+                binary = (s["test"] or {}).get("binary_hill_omega") or {}
+                score = {"test_auprc": binary.get("auprc"), "test_ap": binary.get("average_precision"),
+                         "test_accuracy": (s["test"] or {}).get("accuracy"),
+                         "test_min_recall": min((c["recall"] for c in (s["test"] or {}).get("per_class", {}).values()
+                                                 if c["n"]), default=None)}
+                if truth is not None:
+                    score |= _slice_scores(fitted, truth)
+            fit = s["fit"]
+            epochs = fit.get("epochs")
+            rows.append(
+                {
+                    "preset": preset,
+                    "model": model,
+                    "monitor": monitor or cfg["presets"][preset].get(model, {}).get("monitor"),
+                    "threads": threads,
+                    "seconds": round(time.perf_counter() - started, 2),
+                    "epochs": epochs,
+                    "capped": bool(args.max_epochs is not None and epochs == args.max_epochs),
+                    "s_per_epoch": round(fit["seconds"] / epochs, 4) if epochs else None,
+                    **score,
+                }
+            )
+            print(pd.DataFrame(rows[-1:]).to_string(index=False, header=len(rows) == 1), flush=True)
     table = pd.DataFrame(rows)
     print()
     print(table.to_string(index=False))

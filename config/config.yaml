@@ -99,8 +99,10 @@ training:
     # Ours: far faster (batch 256, onecycle schedule, <= 300-400 epochs, 1 thread) and as good or
     # better; the numbers behind each choice are in benchmarks/training.py's output (issue 4 notes).
     # xgb: shallower trees with early stopping on validation AUPRC, and omega monotone in c0 (true
-    #   of every sweep in the data). nn_classifier: early stopping on validation loss, since AUPRC
-    #   saturates near 1 on a small validation split and then stops at an arbitrary epoch.
+    #   of every sweep in the data). nn_classifier: the whole one-cycle schedule, its last epoch kept
+    #   (monitor: none): early stopping on the validation loss of a split of a few combinations
+    #   kept epoch 12 of an adaptive run's network (train accuracy 78%); on the default run it
+    #   stopped pressure at epoch 246 (band agreement 85.7% against 98.2% for the full schedule).
     # regressors.scaled: r, z over the radius and standardised (shapes scale with the patch),
     #   r >= 0; regressors.paper keeps the paper's architecture and loss for comparison, on the
     #   same standardised targets: on raw nm (the paper's; r up to 6 r = 3000 nm dominates the
@@ -130,10 +132,9 @@ training:
         weight_decay: 0.0001
         batch_size: 256
         max_epochs: 300
-        patience: 60
         schedule: onecycle
         resample_ratio: 7
-        monitor: loss
+        monitor: none
       regressors:
         paper:
           layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]

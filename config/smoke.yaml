@@ -92,10 +92,9 @@ training:
         weight_decay: 0.0001
         batch_size: 64
         max_epochs: 20
-        patience: 5
         schedule: onecycle
         resample_ratio: 7
-        monitor: loss
+        monitor: none
       regressors:
         paper:
           layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]

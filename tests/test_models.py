@@ -40,7 +40,7 @@ def training():
     cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
     default = cfg["presets"]["default"]
     default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 1000, 20  # stops early (~310)
-    default["nn_classifier"]["max_epochs"], default["nn_classifier"]["patience"] = 300, 60  # the preset's own
+    assert default["nn_classifier"]["monitor"] == "none" and default["nn_classifier"]["max_epochs"] == 300  # the preset's own
     for settings in default["regressors"].values():
         settings["max_epochs"], settings["patience"] = 40, 10
     return cfg
@@ -278,6 +278,11 @@ def test_bad_settings_are_rejected_before_training(frame, training):
     bad["presets"]["default"]["nn_classifier"]["lerning_rate"] = 0.1
     with pytest.raises(ValueError, match="lerning_rate"):
         train.train_classifier(frame, FEATURES, "nn_classifier", bad, threads=1)
+    bad = copy.deepcopy(training)
+    bad["presets"]["default"]["nn_classifier"]["monitor"] = "loss"  # early stopping needs a patience
+    bad["presets"]["default"]["nn_classifier"].pop("patience", None)
+    with pytest.raises(ValueError, match="patience"):
+        train.train_classifier(frame, FEATURES, "nn_classifier", bad, threads=1)
     with pytest.raises(ValueError, match="rigidity_ratio"):
         train.train_classifier(frame.drop(columns=["rigidity_ratio"]), [*FEATURES[:3], "rigidity_ratio"], "xgb", training, 1)
 
@@ -321,3 +326,33 @@ def test_paper_preset_is_the_papers_settings():
     assert [layer.get("dense", layer.get("dropout")) for layer in reg["layers"]] == widths
     assert (reg["learning_rate"], reg["batch_size"], reg["loss"], reg["target"]) == (0.001, 64, "mae", "nm")
     assert (reg["max_epochs"], reg["patience"], reg["schedule"]) == (4000, 200, "none")
+
+
+@pytest.mark.parametrize("select_best", [True, False])
+def test_fit_keeps_the_best_or_the_last_epoch(select_best):
+    """A validation figure that only worsens after epoch 0 (lower is better): early stopping
+    restores epoch 0's weights and stops after `patience` more epochs; select_best False
+    (monitor: none) runs every epoch and keeps the last weights, whatever the figure says."""
+    import torch
+
+    from budmap.models import nets
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(64, 2)).astype(np.float32)
+    y = (x[:, 0] > 0).astype(np.int64)
+    settings = {"layers": [{"dense": 8}], "learning_rate": 0.05, "batch_size": 16, "max_epochs": 12,
+                "patience": 3, "schedule": "onecycle"}
+    net = nets.build_mlp(2, settings["layers"], 2)
+    weights = []
+
+    def score(model):
+        weights.append([p.detach().clone() for p in model.parameters()])
+        return float(len(weights))  # worse every epoch
+
+    report = nets.fit(net, x, y, score, settings, seed=0, threads=1, device=torch.device("cpu"),
+                      loss_fn=torch.nn.CrossEntropyLoss(), higher_is_better=False, select_best=select_best)
+    kept = weights[0] if select_best else weights[-1]
+    assert report.epochs == (1 + settings["patience"] if select_best else settings["max_epochs"])
+    assert report.best_epoch == (0 if select_best else settings["max_epochs"] - 1)
+    assert all(torch.equal(a, b) for a, b in zip(net.parameters(), kept))
+    assert not all(torch.equal(a, b) for a, b in zip(weights[0], weights[-1]))  # training moved them

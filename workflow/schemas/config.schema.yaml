@@ -145,7 +145,7 @@ properties:
         description: A PyTorch MLP and its training (Adam(W), minibatches, early stopping, best weights restored).
         type: object
         additionalProperties: false
-        required: [layers, learning_rate, batch_size, max_epochs, patience]
+        required: [layers, learning_rate, batch_size, max_epochs]
         properties:
           layers:
             description: "Hidden layers in order: {dense: width} (followed by the activation) or {dropout: p}; the output layer is implicit."
@@ -160,11 +160,11 @@ properties:
           weight_decay: {description: AdamW decoupled weight decay (0 is Adam)., type: number, minimum: 0, default: 0.0}
           batch_size: {type: integer, minimum: 1}
           max_epochs: {type: integer, minimum: 1}
-          patience: {description: Epochs without a better validation figure before stopping., type: integer, minimum: 1}
+          patience: {description: "Epochs without a better validation figure before stopping (required unless monitor is none).", type: integer, minimum: 1}
           schedule: {description: "Learning-rate schedule over max_epochs: none, cosine or onecycle.", enum: [none, cosine, onecycle], default: none}
           loss: {description: "Regressor loss: mae (the paper), mse or smooth_l1.", enum: [mae, mse, smooth_l1], default: mae}
           resample_ratio: {description: "Classifier only: oversample omega rows of the train split to this many majority rows per omega row (the paper: 7); null keeps the split as it is.", type: [number, "null"], exclusiveMinimum: 0, default: null}
-          monitor: {description: "Classifier only: the validation figure early stopping watches, auprc (the paper) or loss (binary cross-entropy). Regressors watch their loss.", enum: [auprc, loss], default: auprc}
+          monitor: {description: "Classifier only: the validation figure early stopping watches, auprc (the paper) or loss (cross-entropy); none runs all max_epochs and keeps the last epoch (no patience). Regressors watch their loss.", enum: [auprc, loss, none], default: auprc}
           target: {description: "Regressor only: nm (raw coordinates, the paper) or radius_standardised (r, z over radius_nm, z-scored per coordinate).", enum: [nm, radius_standardised], default: nm}
           clamp_r_nonnegative: {description: "Regressor only: clip predicted r at 0 (r >= 0 on any physical profile).", type: boolean, default: false}
   figures:

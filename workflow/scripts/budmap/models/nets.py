@@ -38,6 +38,11 @@ NET_KEYS = (
 )
 
 
+MONITORS = ("auprc", "loss", "none")
+"""What a classifier's early stopping watches on the validation split; none: no early stopping,
+the whole schedule is run and its last epoch kept (budmap.models.train)."""
+
+
 def check_settings(settings: Mapping, kind: str) -> None:
     """Reject unknown or malformed network settings before any work starts."""
     unknown = sorted(set(settings) - set(NET_KEYS))
@@ -50,8 +55,10 @@ def check_settings(settings: Mapping, kind: str) -> None:
         raise ValueError(f"{kind} activation {settings['activation']!r} not in {list(ACTIVATIONS)}")
     if settings.get("loss", "mae") not in LOSSES:
         raise ValueError(f"{kind} loss {settings['loss']!r} not in {list(LOSSES)}")
-    if settings.get("monitor", "auprc") not in ("auprc", "loss"):
-        raise ValueError(f"{kind} monitor {settings['monitor']!r} not in ['auprc', 'loss']")
+    if settings.get("monitor", "auprc") not in MONITORS:
+        raise ValueError(f"{kind} monitor {settings['monitor']!r} not in {list(MONITORS)}")
+    if settings.get("monitor") != "none" and "patience" not in settings:
+        raise ValueError(f"{kind} needs patience (epochs without improvement) to stop early on its monitor")
     if settings.get("schedule", "none") not in ("none", "cosine", "onecycle"):
         raise ValueError(f"{kind} schedule {settings['schedule']!r} not in ['none', 'cosine', 'onecycle']")
 
@@ -130,11 +137,13 @@ def fit(
     device: torch.device,
     loss_fn: nn.Module,
     higher_is_better: bool,
+    select_best: bool = True,
 ) -> FitReport:
     """Minibatch Adam(W) with early stopping on `score_validation`; restores the best weights.
 
     score_validation(model) returns the monitored validation figure (AUPRC or loss) with the model
-    already in eval mode; it is called once per epoch.
+    already in eval mode; it is called once per epoch. select_best False: no early stopping and
+    no restoring, the last epoch's weights are kept (the figure is still recorded each epoch).
     """
     # Determinism on the CPU comes from the seeds and a fixed thread count: the kernels used
     # here (linear, activations, dropout from the seeded generator, Adam) are deterministic there.
@@ -149,7 +158,8 @@ def fit(
                         device=device)
     n = len(x)
     batch = int(settings["batch_size"])
-    max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
+    max_epochs = int(settings["max_epochs"])
+    patience = int(settings["patience"]) if select_best else max_epochs
     # foreach: the multi-tensor update, the same arithmetic (bitwise the same weights) in fewer calls
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=float(settings["learning_rate"]), weight_decay=float(settings.get("weight_decay", 0.0)),
@@ -186,7 +196,9 @@ def fit(
         report.history.append(value)
         report.epochs = epoch + 1
         improved = value > best if higher_is_better else value < best
-        if improved:
+        if not select_best:
+            best, report.best_epoch, report.best_value = value, epoch, value
+        elif improved:
             best, since_best = value, 0
             report.best_epoch, report.best_value = epoch, value
             best_state = copy.deepcopy(model.state_dict())
@@ -196,7 +208,8 @@ def fit(
             log.info("epoch %d validation %.5f best %.5f (epoch %d)", epoch, value, best, report.best_epoch)
         if since_best >= patience:
             break
-    model.load_state_dict(best_state)
+    if select_best:
+        model.load_state_dict(best_state)
     model.eval()
     report.seconds = time.perf_counter() - started
     log.info("stopped after %d epochs; best epoch %d validation %.5f; %.1f s", report.epochs, report.best_epoch, best, report.seconds)

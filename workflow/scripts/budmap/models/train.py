@@ -109,11 +109,14 @@ def train_classifier(
         loss = torch.nn.CrossEntropyLoss(weight=class_weight)  # softmax + cross-entropy, fused for stability
         # Monitor the validation macro AUPRC (one-vs-rest, the paper's AUPRC per class) or the
         # validation loss (monitor: loss); the loss where the validation split has one class or
-        # none (then the train loss).
+        # none (then the train loss). monitor: none runs the whole schedule and keeps its last
+        # epoch, recording the validation loss: a split of a few combinations can favour an
+        # early, underfit epoch (docs/models.md).
         xm, ym = (xv, yv) if len(yv) else (xt, yt)
         xm_t = torch.as_tensor(xm, device=device)
         ym_t = torch.as_tensor(ym, dtype=torch.long, device=device)
-        use_auprc = len(np.unique(yv)) >= 2 and model_settings.get("monitor", "auprc") == "auprc"
+        wanted = model_settings.get("monitor", "auprc")
+        use_auprc = len(np.unique(yv)) >= 2 and wanted == "auprc"
 
         def score(m: torch.nn.Module) -> float:
             logits = m(xm_t)
@@ -122,9 +125,12 @@ def train_classifier(
                 return float(np.mean([metrics.auprc(ym == i, proba[:, i]) for i in np.unique(ym)]))
             return float(loss(logits, ym_t))
 
-        report = nets.fit(net, xt, yt, score, model_settings, seed, threads, device, loss, higher_is_better=use_auprc)
+        report = nets.fit(net, xt, yt, score, model_settings, seed, threads, device, loss, higher_is_better=use_auprc,
+                          select_best=wanted != "none")
         monitor = "validation_macro_auprc" if use_auprc else ("validation_cross_entropy" if len(yv) else "train_cross_entropy")
-        if model_settings.get("monitor", "auprc") == "auprc" and not use_auprc:
+        if wanted == "none":
+            monitor = f"none (last epoch kept; {monitor} recorded)"
+        if wanted == "auprc" and not use_auprc:
             warnings_.append(f"early stopping monitored {monitor}: validation AUPRC is undefined here")
         if model_settings.get("resample_ratio") is not None:
             warnings_.append("resample_ratio not applied: class weights in the cross-entropy balance the outcomes")
