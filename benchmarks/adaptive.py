@@ -18,7 +18,7 @@ then rounds; its sizes are the rounds). Each combination is swept once and cache
 At every size both classifiers are trained as the workflow trains them (cached under models/)
 and scored against truth the runs never see:
 
-- `slice`: a truth slice (budmap.truth: tensions x c0 at the figures.at radius and fourth value),
+- `slice`: a truth slice (budmap.truth: tensions x c0 at the figures.at values),
   read from --truth-slice or, without one, solved here once (cached);
 - `combos`: every converged primary grid point of --truth-dataset (the default run's dataset on
   the paper's combinations), overall and in the band within 2 c0 steps of a label change along

@@ -69,7 +69,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--models-dir", default=None)
     parser.add_argument("--point", action="append", default=[],
-                        help="extra flag=value for the scene's fourth parameter, e.g. rigidity_ratio=1 or pressure_pN_per_nm2=0")
+                        help="flag=value for a varied parameter besides tension and radius, e.g. rigidity_ratio=1 or pressure_pN_per_nm2=0")
     parser.add_argument("--grid", default=GRID)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--reference-hill", type=float, default=0.024212)

@@ -161,7 +161,7 @@ training:
           clamp_r_nonnegative: true
 
 figures:
-  # radius at normalised 0.15 (the first model phase map panel); fourth parameter mid-range / bare membrane
+  # radius at normalised 0.15 (the first model phase map panel); pressure mid-range / rigidity ratio 1 (bare membrane)
   at:
     pressure: {radius_nm: 96.25, pressure_pN_per_nm2: 1.5e-4}
     rigidity: {radius_nm: 96.25, rigidity_ratio: 1.0}

@@ -210,7 +210,7 @@ def test_a_scene_file_alone_takes_every_other_key_from_the_default_config():
 
 def test_default_slice_is_on_the_grid_inside_the_ranges():
     """Without figures.at a scene's slice sits at the radius grid value nearest normalised 0.15
-    (96.25 nm on the paper's 25-500 nm, 41-step grid) and the fourth parameter mid-range."""
+    (96.25 nm on the paper's 25-500 nm, 41-step grid) and the other parameter mid-range."""
     scenes = validate_config(load_config(ROOT / "config" / "config.yaml"), ROOT)
     at = default_slice(scenes["pressure"])
     assert at == {"radius_nm": 96.25, "pressure_pN_per_nm2": pytest.approx(14 * 3e-4 / 29)}

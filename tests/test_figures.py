@@ -21,7 +21,7 @@ from synthetic_dataset import omega_threshold_per_nm, synthetic_dataset  # noqa:
 from budmap import truth  # noqa: E402
 from budmap.config import Scene  # noqa: E402
 from budmap.models.features import FeatureScaler  # noqa: E402
-from budmap.plots.common import save  # noqa: E402
+from budmap.plots.common import held_parameters, save  # noqa: E402
 from budmap.plots.data_phase_map import plot_data_phase_map  # noqa: E402
 from budmap.plots.example_shapes import NECK_RATIO, neck_index, neck_ratio, pick_examples, plot_example_shapes  # noqa: E402
 from budmap.plots.model_phase_map import plane_frame, plot_model_phase_map  # noqa: E402
@@ -31,6 +31,7 @@ from budmap.plots.truth_slice import plot_truth_slice  # noqa: E402
 
 FEATURES = ["c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"]
 AT = {"radius_nm": 96.25, "pressure_pN_per_nm2": 1.5e-4}
+HELD = {"pressure_pN_per_nm2": AT["pressure_pN_per_nm2"]}
 SCENE = Scene.from_dict(
     {
         "name": "pressure",
@@ -60,6 +61,41 @@ class ThresholdClassifier:
     def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
         thr = omega_threshold_per_nm(frame["tension_pN_per_nm"], frame["radius_nm"], frame["pressure_pN_per_nm2"])
         return 1.0 / (1.0 + np.exp(-2000.0 * (frame["c0_per_nm"].to_numpy() - np.asarray(thr) - self.shift)))
+
+
+FIVE = Scene.from_dict(
+    {
+        "name": "five",
+        "description": "synthetic: the pressure scene's ranges, rigidity ratio and Gaussian-modulus step varied too",
+        "vary": {
+            **{name: r.as_dict() for name, r in SCENE.vary.items()},
+            "rigidity_ratio": {"min": 0.125, "max": 1.25, "steps": 30},
+            "gaussian_modulus_step": {"min": -1.0, "max": 1.0, "steps": 21},
+        },
+        "fixed": {"kappa_pN_nm": 320.0, "edge_steepness": 20.0},
+        "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 25},
+        "sampling": {},
+    }
+)
+FIVE_HELD = {"pressure_pN_per_nm2": 1.5e-4, "rigidity_ratio": 0.6, "gaussian_modulus_step": -0.5}
+"""Where the five-parameter scene's figures hold its parameters besides tension and radius."""
+
+
+class FiveClassifier(ThresholdClassifier):
+    """The threshold classifier on the five-parameter scene's features (it ignores the two new ones)."""
+
+    features = [*FEATURES, "rigidity_ratio", "gaussian_modulus_step"]
+
+
+def five_frame(frame: pd.DataFrame) -> pd.DataFrame:
+    """The synthetic dataset with each combination's rigidity ratio and Gaussian-modulus step drawn
+    from the five-parameter scene's ranges."""
+    rng = np.random.default_rng(5)
+    combos = frame["combo_id"].to_numpy()
+    out = frame.copy()
+    out["rigidity_ratio"] = rng.uniform(0.125, 1.25, combos.max() + 1)[combos]
+    out["gaussian_modulus_step"] = rng.uniform(-1.0, 1.0, combos.max() + 1)[combos]
+    return out
 
 
 class NoisyRegressor:
@@ -198,25 +234,55 @@ def test_data_phase_map_rejects_bad_bins(frame):
 
 
 def test_model_phase_map_renders(frame, tmp_path):
-    fig = plot_model_phase_map(ThresholdClassifier("threshold"), frame, SCENE, "pressure", fourth_value=1.5e-4, points=30)
+    fig = plot_model_phase_map(ThresholdClassifier("threshold"), frame, SCENE, "pressure", held=HELD, points=30)
     render(fig, tmp_path, "model")
 
 
 def test_model_phase_map_without_test_rows_still_renders(frame, tmp_path):
     fig = plot_model_phase_map(
-        ThresholdClassifier("threshold"), frame[frame["split"] != "test"], SCENE, "pressure", fourth_value=1.5e-4, points=20
+        ThresholdClassifier("threshold"), frame[frame["split"] != "test"], SCENE, "pressure", held=HELD, points=20
     )
     render(fig, tmp_path, "model_no_test")
 
 
 def test_plane_frame_holds_the_fixed_values():
-    grid = plane_frame(SCENE, 100.0, 2e-4, points=7)
+    grid = plane_frame(SCENE, 100.0, {"pressure_pN_per_nm2": 2e-4}, points=7)
     assert len(grid) == 49
     assert (grid["radius_nm"] == 100.0).all() and (grid["pressure_pN_per_nm2"] == 2e-4).all()
     assert (grid["rigidity_ratio"] == 1.0).all()
     assert grid["c0_per_nm"].min() == 0.0 and grid["c0_per_nm"].max() == pytest.approx(0.07)
     with pytest.raises(ValueError, match="pressure_pN_per_nm2"):
         plane_frame(SCENE, 100.0, None, points=7)
+
+
+def test_held_parameters_are_the_others_in_config_order_and_need_the_plane():
+    assert held_parameters(SCENE) == ["pressure_pN_per_nm2"]
+    assert held_parameters(FIVE) == ["pressure_pN_per_nm2", "rigidity_ratio", "gaussian_modulus_step"]
+    spec = FIVE.as_dict()
+    del spec["vary"]["radius_nm"]
+    spec["fixed"]["radius_nm"] = 100.0
+    with pytest.raises(ValueError, match=r"to vary \['radius_nm'\]"):
+        held_parameters(Scene.from_dict(spec))
+
+
+def test_five_parameter_scene_holds_every_other_parameter(frame, tmp_path):
+    """Tension x radius x pressure x rigidity ratio x Gaussian-modulus step: the plane frame holds
+    the three besides tension and radius at their values, the model phase map names them in its
+    panels' titles, and the data phase map's 3D panel names the two it projects over."""
+    grid = plane_frame(FIVE, 100.0, FIVE_HELD, points=7)
+    assert len(grid) == 49 and (grid["radius_nm"] == 100.0).all()
+    for name, value in FIVE_HELD.items():
+        assert (grid[name] == value).all(), name
+    with pytest.raises(ValueError, match="gaussian_modulus_step"):
+        plane_frame(FIVE, 100.0, {"pressure_pN_per_nm2": 1.5e-4, "rigidity_ratio": 0.6}, points=7)
+    data = five_frame(frame)
+    fig = plot_model_phase_map(FiveClassifier("threshold"), data, FIVE, "five", held=FIVE_HELD, points=20)
+    title = fig.axes[0].get_title()
+    assert "p = 0.00015 pN/nm²" in title and "δ = 0.6" in title and "Δκ_G = -0.5 κ" in title, title
+    render(fig, tmp_path, "model_five")
+    fig = plot_data_phase_map(data, FIVE, "five")
+    assert "D) tension, c0, p; projected over δ, Δκ_G" in fig.axes[3].get_title()
+    render(fig, tmp_path, "data_five")
 
 
 def test_regression_errors_render(frame, tmp_path):
@@ -403,6 +469,44 @@ def test_bad_figure_settings_stop_the_workflow_before_any_job(tmp_path):
     assert not (repo / "results").exists()
 
 
+FIVE_SCENE_CONFIG = {
+    "description": "Tension x radius x pressure x rigidity ratio x Gaussian-modulus step.",
+    "vary": {
+        "tension_pN_per_nm": {"min": 0.003, "max": 0.15, "steps": 30},
+        "radius_nm": {"min": 25.0, "max": 500.0, "steps": 41},
+        "pressure_pN_per_nm2": {"min": 0.0, "max": 3.0e-4, "steps": 30},
+        "rigidity_ratio": {"min": 0.125, "max": 1.25, "steps": 30},
+        "gaussian_modulus_step": {"min": -1.0, "max": 1.0, "steps": 21},
+    },
+    "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 100},
+    "sampling": {"n_combos": 20, "seed": 1},
+}
+
+
+@pytest.mark.workflow
+def test_figure_settings_accept_any_number_of_parameters_but_need_radius(tmp_path):
+    """A scene varying five parameters passes the figure settings (its figures.at default holds
+    the three besides tension and radius) and plans its figures; one that fixes radius stops the
+    workflow with a message naming radius_nm."""
+    import yaml
+
+    from workflow_helpers import copy_repo, snakemake
+
+    repo = copy_repo(tmp_path / "repo")
+    (repo / "five.yaml").write_text(yaml.safe_dump({"scenes": {"five": FIVE_SCENE_CONFIG}}))
+    done = snakemake(repo, "-n", "--configfile", "five.yaml", "--replace-workflow-config")
+    assert done.returncode == 0, done.stdout + done.stderr
+    for rule in ("truth_slice", "plot_model_phase_map", "plot_onset_map", "plot_data_phase_map"):
+        assert f"rule {rule}:" in done.stdout, rule
+    vary = {name: r for name, r in FIVE_SCENE_CONFIG["vary"].items() if name != "radius_nm"}
+    flat = {**FIVE_SCENE_CONFIG, "vary": vary, "fixed": {"radius_nm": 100.0}}
+    (repo / "flat.yaml").write_text(yaml.safe_dump({"scenes": {"flat": flat}}))
+    done = snakemake(repo, "-n", "--configfile", "flat.yaml", "--replace-workflow-config")
+    assert done.returncode != 0
+    assert "scenes.flat: figures need scene 'flat' to vary ['radius_nm']" in done.stdout + done.stderr
+    assert not (repo / "results").exists()
+
+
 def test_onset_map_reads_the_classifiers_threshold_and_renders(frame, tmp_path):
     """The threshold classifier's P(omega) is a steep logistic in c0 - threshold(t, r, p): its
     onset is the synthetic threshold itself, read on the scene's c0 grid (step 0.07 / 24 = 0.0029)
@@ -412,7 +516,7 @@ def test_onset_map_reads_the_classifiers_threshold_and_renders(frame, tmp_path):
     from budmap.plots.onset_map import classifier_onsets_at, onset_grid, plot_onset_map
     from budmap.scan import solver_onsets
 
-    grid = onset_grid(ThresholdClassifier("exact"), SCENE, AT["pressure_pN_per_nm2"], points=12)
+    grid = onset_grid(ThresholdClassifier("exact"), SCENE, HELD, points=12)
     rr, tt = np.meshgrid(grid["radius"], grid["tension"], indexing="ij")
     truth_c0 = omega_threshold_per_nm(tt, rr, AT["pressure_pN_per_nm2"])
     inside = truth_c0 < 0.07 - 0.003
@@ -426,5 +530,20 @@ def test_onset_map_reads_the_classifiers_threshold_and_renders(frame, tmp_path):
     shifted = classifier_onsets_at(ThresholdClassifier("shifted", 0.005), SCENE, combos.loc[has, params])
     exact = classifier_onsets_at(ThresholdClassifier("exact"), SCENE, combos.loc[has, params])
     np.testing.assert_allclose((shifted - exact)[np.isfinite(shifted)], 0.005, atol=0.5 * step)
-    render(plot_onset_map(ThresholdClassifier("exact"), frame, SCENE, "pressure", AT["pressure_pN_per_nm2"], points=12),
+    render(plot_onset_map(ThresholdClassifier("exact"), frame, SCENE, "pressure", HELD, points=12),
            tmp_path, "onset_map")
+
+
+def test_onset_map_of_a_five_parameter_scene_renders(frame, tmp_path):
+    """The onset map holds pressure, rigidity ratio and Gaussian-modulus step at their values (its
+    title says which); the solver's points are the combinations at their own five parameters."""
+    from budmap.plots.onset_map import onset_grid, plot_onset_map
+
+    grid = onset_grid(FiveClassifier("exact"), FIVE, FIVE_HELD, points=12)
+    rr, tt = np.meshgrid(grid["radius"], grid["tension"], indexing="ij")
+    truth_c0 = omega_threshold_per_nm(tt, rr, FIVE_HELD["pressure_pN_per_nm2"])
+    inside = truth_c0 < 0.07 - 0.003
+    assert np.nanmax(np.abs(grid["omega"][inside] - truth_c0[inside])) < 0.5 * 0.07 / 24
+    fig = plot_onset_map(FiveClassifier("exact"), five_frame(frame), FIVE, "five", FIVE_HELD, points=12)
+    assert "p = 0.00015 pN/nm², δ = 0.6, Δκ_G = -0.5 κ" in fig.axes[0].get_title()
+    render(fig, tmp_path, "onset_five")

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 from budmap.config import ConfigError, fill_defaults, load_config, validate_config
 from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import adaptive, round_sizes, scene_shard_sizes, shard_rounds
-from budmap.plots.common import fourth_parameter
+from budmap.plots.common import held_parameters
 from budmap.presets import get_preset
 from budmap.truth import check_slice, default_slice
 
@@ -202,11 +202,12 @@ CLASSIFIER_FILES = {"xgb": "xgb.ubj", "nn_classifier": "nn_classifier.pt"}
 
 
 def _figure_settings_problems():
-    """Each scene's figures.at (default: budmap.truth.default_slice) inside its ranges."""
+    """Each scene varies tension and radius, and its figures.at (default:
+    budmap.truth.default_slice) lies inside its ranges."""
     problems = []
     for name, scene in SCENES.items():
         try:
-            fourth_parameter(scene)
+            held_parameters(scene)  # raises unless it varies both
             FIGURES["at"].setdefault(name, default_slice(scene))
         except ValueError as err:
             problems.append(f"scenes.{name}: {err}")
@@ -227,10 +228,11 @@ def slice_at(wildcards):
     return dict(FIGURES["at"][wildcards.scene])
 
 
-def fourth_value(wildcards):
-    """The value the model phase maps hold the fourth parameter at (None if the scene has none)."""
-    fourth = fourth_parameter(SCENES[wildcards.scene])
-    return None if fourth is None else FIGURES["at"][wildcards.scene][fourth]
+def held_values(wildcards):
+    """Where the model phase maps and the onset map hold the varied parameters besides
+    tension and radius: the truth slice's figures.at values, by name ({} if none)."""
+    at = FIGURES["at"][wildcards.scene]
+    return {name: at[name] for name in held_parameters(SCENES[wildcards.scene])}
 
 
 def classifier_model(wildcards):

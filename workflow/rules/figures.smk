@@ -174,7 +174,7 @@ rule plot_model_phase_map:
     params:
         scene=scene_dict,
         normalised_radii=FIGURES["normalised_radii"],
-        fourth_value=fourth_value,
+        held_values=held_values,
         threshold=FIGURES["threshold"],
         points=FIGURES["map_points"],
     script:
@@ -204,7 +204,7 @@ rule plot_onset_map:
         runtime=10,
     params:
         scene=scene_dict,
-        fourth_value=fourth_value,
+        held_values=held_values,
         points=FIGURES["map_points"],
     script:
         "../scripts/plot_onset_map.py"

@@ -177,12 +177,12 @@ properties:
     properties:
       at:
         description: >-
-          Per scene, in physical units: the radius_nm and the fourth varied parameter (the one
-          besides tension and radius) of the truth slice; the model phase maps hold the fourth
-          parameter at the same value. Values must lie in the scene's ranges (checked when the
-          workflow starts). A scene without an entry gets the radius grid value nearest
-          normalised radius 0.15 and the fourth parameter's grid value nearest mid-range
-          (budmap.truth.default_slice).
+          Per scene, in physical units: every varied parameter but tension (radius_nm and any
+          number of others) at the truth slice; the model phase maps and the onset map hold each
+          parameter besides tension and radius at the same value. Values must lie in the scene's
+          ranges (checked when the workflow starts). A scene without an entry gets the radius grid
+          value nearest normalised radius 0.15 and each other parameter's grid value nearest
+          mid-range (budmap.truth.default_slice).
         type: object
         default: {}
         additionalProperties:
@@ -215,7 +215,7 @@ properties:
         minimum: 10
         default: 80
       truth_slice:
-        description: The dense slice solved directly (radius and the fourth parameter from figures.at).
+        description: The dense slice solved directly (every varied parameter but tension from figures.at).
         type: object
         additionalProperties: false
         default: {}

@@ -19,7 +19,7 @@ def main(smk) -> None:
     classifier = load_classifier(smk.input.model)
     fig = plot_model_phase_map(
         classifier, read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene), smk.wildcards.scene,
-        smk.params.normalised_radii, smk.params.fourth_value, smk.params.threshold, smk.params.points,
+        smk.params.normalised_radii, smk.params.held_values, smk.params.threshold, smk.params.points,
     )
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)

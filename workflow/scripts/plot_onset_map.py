@@ -23,7 +23,7 @@ def main(smk) -> None:
     best = max(scores, key=scores.get)  # ties: the first listed (xgb)
     logging.info("test average precision: %s; drawing %s", scores, best)
     fig = plot_onset_map(load_classifier(best), read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene),
-                         smk.wildcards.scene, smk.params.fourth_value, smk.params.points)
+                         smk.wildcards.scene, smk.params.held_values, smk.params.points)
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
 

@@ -1,4 +1,4 @@
-"""Solve the scene's dense truth slice directly (radius and fourth parameter fixed, tension x c0)."""
+"""Solve the scene's dense truth slice directly (every varied parameter but tension fixed, tension x c0)."""
 
 import logging
 import sys

@@ -15,7 +15,7 @@ How the set is found (the surrogate proposes, the solver decides):
    the solver shapes the models were trained on (every branch; dataset.parquet beside models/,
    without its test split), ranked the same way: the regressor learns one shape per parameter
    point, so it cannot propose the omega of a fold branch where a U is the primary shape;
-2. seeds: the best few proposals with distinct (tension, radius, fourth parameter), every one
+2. seeds: the best few proposals with distinct (tension, radius, ...), every one
    of them (a profile may fit in separate regions), are solved by budmap.folds.trace_branches
    over the scene's c0 grid, which gives every branch's shapes (the U and omega that coexist
    between two folds included); each is scored;
@@ -337,7 +337,7 @@ class Search:
         return np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
 
     def pick_seeds(self, table: pd.DataFrame) -> list[np.ndarray]:
-        """The best proposals whose (tension, radius, fourth parameter) differ by > 0.1 of the box."""
+        """The best proposals whose parameters besides c0 differ by > 0.1 of the box."""
         sp = self.space
         u = (table[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
         seeds: list[np.ndarray] = []

@@ -1,9 +1,9 @@
 """Phase maps checked against the solver itself: a dense slice solved directly, and agreement.
 
-The slice fixes radius and the scene's fourth varied parameter, and sweeps c0 over the scene's
-grid at `tension_steps` tensions evenly spread over the scene's tension range. Each tension is
-one combination (combo_id = its index), swept with budmap.continuation.sweep like the dataset
-(fold passing and label policy included); the slice keeps each grid point's primary row.
+The slice fixes every varied parameter but tension (radius and any others), and sweeps c0 over
+the scene's grid at `tension_steps` tensions evenly spread over the scene's tension range. Each
+tension is one combination (combo_id = its index), swept with budmap.continuation.sweep like the
+dataset (fold passing and label policy included); the slice keeps each grid point's primary row.
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Mapping
 
 import matplotlib
 
@@ -30,6 +31,7 @@ SHORT_LABELS = {
     "radius_nm": r"$r$ (nm)",
     "pressure_pN_per_nm2": r"$p$ (pN/nm$^2$)",
     "rigidity_ratio": r"$\delta$",
+    "gaussian_modulus_step": r"$\Delta\kappa_G$ ($\kappa$)",
 }
 
 PLANE = ("tension_pN_per_nm", "radius_nm")
@@ -42,15 +44,26 @@ def axis_label(name: str, short: bool = False) -> str:
     return AXIS_LABELS.get(name, name)
 
 
-def fourth_parameter(scene: Scene) -> str | None:
-    """The varied parameter besides tension and radius (pressure or rigidity ratio), if any."""
+def held_parameters(scene: Scene) -> list[str]:
+    """The varied parameters besides tension and radius, in config order. The model phase maps
+    and the onset map hold each at its figures.at value, the truth slice's (budmap.truth)."""
     missing = [name for name in PLANE if name not in scene.vary]
     if missing:
         raise ValueError(f"figures need scene '{scene.name}' to vary {missing}; it varies {list(scene.vary)}")
-    others = [name for name in scene.vary if name not in PLANE]
-    if len(others) > 1:
-        raise ValueError(f"figures draw at most four parameters; scene '{scene.name}' also varies {others}")
-    return others[0] if others else None
+    return [name for name in scene.vary if name not in PLANE]
+
+
+def held_point(scene: Scene, held: Mapping[str, float] | None) -> dict[str, float]:
+    """The scene's fixed values plus each held parameter (held_parameters) at its value in `held`."""
+    names, held = held_parameters(scene), dict(held or {})
+    if sorted(held) != sorted(names):
+        raise ValueError(f"scene '{scene.name}' holds {names}: a value for each is needed, got {held}")
+    return scene_point(scene, **held)
+
+
+def held_text(held: Mapping[str, float]) -> str:
+    """'p = 0.00015 pN/nm², δ = 1' for titles ('' when nothing is held)."""
+    return ", ".join(format_value(name, value) for name, value in held.items())
 
 
 def value_range(scene: Scene, name: str) -> tuple[float, float]:
@@ -80,21 +93,31 @@ def scene_point(scene: Scene, **values: float) -> dict[str, float]:
     return {**scene.fixed, **{name: float(v) for name, v in values.items()}}
 
 
+UNITS = {
+    "c0_per_nm": "1/nm",
+    "tension_pN_per_nm": "pN/nm",
+    "radius_nm": "nm",
+    "pressure_pN_per_nm2": "pN/nm²",
+    "gaussian_modulus_step": "κ",
+}
+
+SYMBOLS = {
+    "c0_per_nm": "c0",
+    "tension_pN_per_nm": "λ",
+    "radius_nm": "r",
+    "pressure_pN_per_nm2": "p",
+    "rigidity_ratio": "δ",
+    "gaussian_modulus_step": "Δκ_G",
+}
+"""Plain-text symbols for titles (any other parameter goes by its name)."""
+
+
+def symbol(name: str) -> str:
+    return SYMBOLS.get(name, name)
+
+
 def format_value(name: str, value: float) -> str:
-    unit = {
-        "c0_per_nm": "1/nm",
-        "tension_pN_per_nm": "pN/nm",
-        "radius_nm": "nm",
-        "pressure_pN_per_nm2": "pN/nm²",
-    }.get(name, "")
-    symbol = {
-        "c0_per_nm": "c0",
-        "tension_pN_per_nm": "λ",
-        "radius_nm": "r",
-        "pressure_pN_per_nm2": "p",
-        "rigidity_ratio": "δ",
-    }.get(name, name)
-    return f"{symbol} = {value:.3g} {unit}".rstrip()
+    return f"{symbol(name)} = {value:.3g} {UNITS.get(name, '')}".rstrip()
 
 
 def save(fig, png: str | Path, pdf: str | Path) -> None:

@@ -11,7 +11,7 @@ from matplotlib.colors import Normalize
 from budmap.config import Scene
 from budmap.dataset import FOLD_SCHEMA, LABEL_POLICIES, above_snap_through, primary_mask
 from budmap.params import laplace_pressure_pN_per_nm2
-from budmap.plots.common import axis_label, fourth_parameter, normalise, value_range
+from budmap.plots.common import axis_label, held_parameters, normalise, symbol, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
 NO_EQUILIBRIUM_STYLE = dict(marker="s", s=6, facecolors="0.88", edgecolors="none")
@@ -45,6 +45,8 @@ def plot_data_phase_map(
     folds=None,
 ):
     """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, plus 3D.
+    Every row is drawn: the panels project over the parameters they have no axis for (the 3D one
+    has one for the first parameter besides tension and radius, and names the rest).
 
     One point per grid point: the solution `policy` picks (budmap.dataset.primary_mask) where the
     trace found several. Red rings mark grid points whose label the other policy would change.
@@ -56,7 +58,7 @@ def plot_data_phase_map(
     """
     if len(radius_bins) != 4 or list(radius_bins) != sorted(radius_bins):
         raise ValueError(f"radius_bins must be 4 increasing edges (three panels), got {radius_bins!r}")
-    fourth = fourth_parameter(scene)
+    others = held_parameters(scene)  # besides tension and radius; this map holds none of them
     everything = dataset.reset_index(drop=True)
     dataset = everything[primary_mask(everything, policy)].reset_index(drop=True)
     other = everything[primary_mask(everything, next(p for p in LABEL_POLICIES if p != policy))]
@@ -109,8 +111,8 @@ def plot_data_phase_map(
         ax.set_title(f"{'ABC'[i]}) normalised radius in [{lo:g}, {hi:g}{closing}")
         ax.legend(loc="upper left", fontsize=8, markerscale=1.5)
 
-    # 3D: tension, c0 and the fourth parameter (radius when there is none); colour stays radius
-    z_name = fourth or "radius_nm"
+    # 3D: tension, c0 and the first of the others (radius when there is none); colour stays radius
+    z_name = others[0] if others else "radius_nm"
     z = dataset[z_name].to_numpy()
     for mask, marker, label, size in ((hill, ".", "hill", 4), (omega, "x", "omega", 14)):
         ax3d.scatter(
@@ -127,7 +129,9 @@ def plot_data_phase_map(
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
     ax3d.set_zlabel(axis_label(z_name, short=True))
-    ax3d.set_title("D) all four parameters (colour: radius)")
+    projected = ", ".join(symbol(name) for name in others[1:])
+    ax3d.set_title(f"D) tension, c0, {symbol(z_name)}; projected over {projected} (colour: radius)" if projected
+                   else "D) all four parameters (colour: radius)")
     ax3d.legend(loc="upper left", fontsize=8)
 
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes + [ax3d], shrink=0.6)

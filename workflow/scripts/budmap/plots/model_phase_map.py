@@ -4,7 +4,7 @@ curves per outcome and for the paper's hill/omega problem."""
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -20,30 +20,25 @@ from budmap.outcomes import OUTCOMES
 from budmap.plots.common import (
     axis_label,
     denormalise,
-    format_value,
-    fourth_parameter,
+    held_point,
+    held_text,
     note,
-    scene_point,
     value_range,
 )
 from budmap.plots.truth_slice import OUTCOME_COLOURS
 from budmap.truth import omega_given_shape
 
 
-def plane_frame(scene: Scene, radius_nm: float, fourth_value: float | None, points: int) -> pd.DataFrame:
-    """A points x points grid over c0 x tension (scene ranges) at one radius and fourth value.
+def plane_frame(scene: Scene, radius_nm: float, held: Mapping[str, float] | None, points: int) -> pd.DataFrame:
+    """A points x points grid over c0 x tension (scene ranges) at one radius, every other varied
+    parameter at its value in `held` (budmap.plots.common.held_point).
 
     Carries every physical column (fixed ones from the scene) so any classifier finds its features.
     """
-    fourth = fourth_parameter(scene)
     c0 = np.linspace(*value_range(scene, "c0_per_nm"), points)
     tension = np.linspace(*value_range(scene, "tension_pN_per_nm"), points)
     tt, cc = np.meshgrid(tension, c0)  # rows: c0, columns: tension
-    base = scene_point(scene, radius_nm=radius_nm)
-    if fourth is not None:
-        if fourth_value is None:
-            raise ValueError(f"scene varies {fourth}: a value for it is needed")
-        base[fourth] = float(fourth_value)
+    base = {**held_point(scene, held), "radius_nm": float(radius_nm)}
     frame = pd.DataFrame({name: np.full(tt.size, value) for name, value in base.items()})
     frame["tension_pN_per_nm"] = tt.ravel()
     frame["c0_per_nm"] = cc.ravel()
@@ -68,22 +63,25 @@ def plot_model_phase_map(
     scene: Scene,
     scene_name: str,
     normalised_radii: Sequence[float] = (0.15, 0.4, 0.7),
-    fourth_value: float | None = None,
+    held: Mapping[str, float] | None = None,
     threshold: float = 0.5,
     points: int = 80,
 ):
     """Top row: the most probable outcome (colour, shaded by its probability) at each normalised
-    radius, the omega boundary P(omega) = threshold outlined. Bottom row, test split: the
-    confusion matrix over the outcomes, one-vs-rest precision-recall per outcome, and the paper's
-    hill/omega precision-recall (P(omega) given an open shape)."""
+    radius, every other varied parameter at its value in `held` (named in the titles), the omega
+    boundary P(omega) = threshold outlined. Bottom row, test split: the confusion matrix over the
+    outcomes, one-vs-rest precision-recall per outcome, and the paper's hill/omega
+    precision-recall (P(omega) given an open shape)."""
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"threshold must lie in (0, 1), got {threshold!r}")
-    fourth = fourth_parameter(scene)
+    held = dict(held or {})
+    # one held value fits the panel title's line; several get a line of their own
+    fixed = ((", " if len(held) < 2 else "\n") + held_text(held)) if held else ""
     fig, axes = plt.subplots(2, 3, figsize=(15, 9.5), layout="constrained")
     seen: set[str] = set()
     for ax, fraction, letter in zip(axes[0], normalised_radii, "ABC"):
         radius = denormalise(fraction, scene, "radius_nm")
-        frame = plane_frame(scene, radius, fourth_value, points)
+        frame = plane_frame(scene, radius, held, points)
         table = outcome_probabilities(classifier, frame)
         names = np.asarray(table.columns, dtype=object)
         top = table.to_numpy(dtype=float)
@@ -100,12 +98,11 @@ def plot_model_phase_map(
         p_omega = table["omega"].to_numpy(dtype=float).reshape(points, points) if "omega" in table else None
         if p_omega is not None and p_omega.min() < threshold <= p_omega.max():
             ax.contour(tension, c0, p_omega, levels=[threshold], colors="k", linewidths=1.5)
-        _training_box(ax, classifier, radius, fourth, fourth_value)
+        _training_box(ax, classifier, {"radius_nm": radius, **held})
         ax.plot([], [], color="k", label=f"P(omega) = {threshold:g}")
         ax.legend(loc="upper left", fontsize=8)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
         ax.set_ylabel(axis_label("c0_per_nm"))
-        fixed = f", {format_value(fourth, fourth_value)}" if fourth else ""
         ax.set_title(f"{letter}) normalised radius {fraction:g}: r = {radius:.0f} nm{fixed}", fontsize=9)
     fig.legend(handles=[Patch(facecolor=OUTCOME_COLOURS[o], label=o.replace("_", " ")) for o in OUTCOMES if o in seen],
                loc="outside upper right", fontsize=8, title="most probable outcome\n(paler: less sure)")
@@ -159,21 +156,18 @@ def plot_model_phase_map(
     return fig
 
 
-def _training_box(ax, classifier, radius_nm, fourth, fourth_value):
+def _training_box(ax, classifier, point):
     """Outline the classifier's training ranges in c0 x tension; outside it the map extrapolates.
-    The outline is dotted when this panel's radius or fourth value lies outside them as well."""
+    The outline is dotted when one of this panel's other values (`point`: radius and the held
+    parameters) lies outside them as well."""
     ranges = getattr(classifier, "training_ranges", None)
     if not ranges or "c0_per_nm" not in ranges or "tension_pN_per_nm" not in ranges:
         return
     (c_lo, c_hi), (t_lo, t_hi) = ranges["c0_per_nm"], ranges["tension_pN_per_nm"]
-    inside = all(
-        lo <= value <= hi
-        for name, value in (("radius_nm", radius_nm), (fourth, fourth_value))
-        if name in ranges and value is not None
-        for lo, hi in [ranges[name]]
-    )
+    outside = [name for name, value in point.items()
+               if name in ranges and not ranges[name][0] <= value <= ranges[name][1]]
     ax.add_patch(
         Rectangle((t_lo, c_lo), t_hi - t_lo, c_hi - c_lo, fill=False, edgecolor="0.2", lw=1.2,
-                  ls="--" if inside else ":", label="training range" + ("" if inside else " (radius/4th outside)"))
+                  ls=":" if outside else "--", label="training range" + (f" ({', '.join(outside)} outside)" if outside else ""))
     )
 

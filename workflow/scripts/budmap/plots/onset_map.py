@@ -3,6 +3,8 @@ radius, from the best classifier, with the solver's own onsets on the scene's co
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -11,23 +13,19 @@ from matplotlib.colors import TwoSlopeNorm
 from budmap import scan
 from budmap.config import Scene
 from budmap.models.portable import outcome_probabilities
-from budmap.plots.common import axis_label, format_value, fourth_parameter, note, scene_point, value_range
+from budmap.plots.common import axis_label, held_parameters, held_point, held_text, note, value_range
 
 
-def onset_grid(classifier, scene: Scene, fourth_value: float | None, points: int) -> dict:
+def onset_grid(classifier, scene: Scene, held: Mapping[str, float] | None, points: int) -> dict:
     """The classifier's onsets on a points x points grid over tension x radius (scene ranges),
-    each read along the scene's c0 grid (budmap.scan.crossings): {tension, radius, omega,
-    no_shape (None for a binary classifier)}, arrays (radius, tension), NaN where none."""
-    fourth = fourth_parameter(scene)
+    every other varied parameter at its value in `held` (budmap.plots.common.held_point), each
+    read along the scene's c0 grid (budmap.scan.crossings): {tension, radius, omega, no_shape
+    (None for a binary classifier)}, arrays (radius, tension), NaN where none."""
     c0 = scene.c0_per_nm.grid()
     tension = np.linspace(*value_range(scene, "tension_pN_per_nm"), points)
     radius = np.linspace(*value_range(scene, "radius_nm"), points)
     rr, tt, cc = np.meshgrid(radius, tension, c0, indexing="ij")  # (radius, tension, c0)
-    base = scene_point(scene)
-    if fourth is not None:
-        if fourth_value is None:
-            raise ValueError(f"scene varies {fourth}: a value for it is needed")
-        base[fourth] = float(fourth_value)
+    base = held_point(scene, held)
     frame = pd.DataFrame({name: np.full(rr.size, value) for name, value in base.items()})
     frame["radius_nm"], frame["tension_pN_per_nm"], frame["c0_per_nm"] = rr.ravel(), tt.ravel(), cc.ravel()
     proba = outcome_probabilities(classifier, frame)
@@ -49,20 +47,21 @@ def classifier_onsets_at(classifier, scene: Scene, combos: pd.DataFrame) -> np.n
     return scan.crossings(c0, margin)
 
 
-def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: str, fourth_value: float | None,
-                   points: int = 40):
-    """A: the omega onset c0 (filled contours) with the solver's onset on each combination as a
-    point coloured by the classifier's error there. B: the c0 past which no open shape remains,
-    from the classifier where it knows the outcomes without a shape, with the solver's own (the
-    first grid point without a shape) as points."""
-    fourth = fourth_parameter(scene)
-    grid = onset_grid(classifier, scene, fourth_value, points)
+def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: str,
+                   held: Mapping[str, float] | None, points: int = 40):
+    """A: the omega onset c0 (filled contours; every parameter besides tension and radius at its
+    value in `held`, named in the title) with the solver's onset on each combination as a point
+    coloured by the classifier's error there (at the combination's own parameters). B: the c0
+    past which no open shape remains, from the classifier where it knows the outcomes without a
+    shape, with the solver's own (the first grid point without a shape) as points."""
+    held = dict(held or {})
+    grid = onset_grid(classifier, scene, held, points)
     c_lo, c_hi = value_range(scene, "c0_per_nm")
     levels = np.linspace(c_lo, c_hi, 15)
-    params = ["tension_pN_per_nm", "radius_nm", *([fourth] if fourth else [])]
+    params = ["tension_pN_per_nm", "radius_nm", *held_parameters(scene)]
     solver = scan.solver_onsets(dataset, params)
     fig, axes = plt.subplots(1, 2, figsize=(15, 6.5), layout="constrained")
-    where = format_value(fourth, fourth_value) if fourth else "no fourth parameter"
+    where = f" at {held_text(held)}" if held else ""
 
     ax = axes[0]
     filled = ax.contourf(grid["tension"], grid["radius"], grid["omega"], levels=levels, cmap="viridis", extend="neither")
@@ -87,10 +86,10 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         fig.colorbar(sc, ax=ax, label=r"onset error, classifier - solver (1/nm); "
                      f"one c0 step = {step:.2g}")
         inside = np.abs(error[found]) <= step
-        ax.set_title(f"A) omega onset at {where}; solver points at their own parameters:\n"
+        ax.set_title(f"A) omega onset{where}; solver points at their own parameters:\n"
                      f"{inside.sum()} of {found.sum()} within one c0 step ({step:.3g} 1/nm)", fontsize=10)
     else:
-        ax.set_title(f"A) omega onset at {where} (the solver found no omega on any combination)", fontsize=10)
+        ax.set_title(f"A) omega onset{where} (the solver found no omega on any combination)", fontsize=10)
     none = ~has
     if none.any():
         ax.scatter(solver.loc[none, "tension_pN_per_nm"], solver.loc[none, "radius_nm"], marker="o", facecolors="none",
