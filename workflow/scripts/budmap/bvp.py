@@ -188,7 +188,8 @@ def _linear_solver(n, m, k, fun, bc, fun_jac, bc_jac, x, h):
 
 
 def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
-    """scipy's solve_newton (damped Newton, affine-invariant criterion), with factor() for splu."""
+    """scipy's solve_newton (damped Newton, affine-invariant criterion), with factor() for splu;
+    also returns the residuals at the solution it returns (scipy's solve_bvp evaluates them again)."""
     tol_r = 2 / 3 * h * 5e-2 * bvp_tol
     max_njev, max_iter, sigma, tau, n_trial = 4, 8, 0.2, 0.5, 4
 
@@ -239,7 +240,8 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
             recompute_jac = False
         else:
             recompute_jac = True
-    return y, p, singular
+    # the last residuals were evaluated at the returned (y, p): solve_bvp reuses them
+    return y, p, singular, (col_res, y_middle, f, f_middle, bc_res)
 
 
 def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_nodes=1000, bc_tol=None):
@@ -262,10 +264,9 @@ def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_no
     while True:
         m = x.shape[0]
         col_fun, factor = _linear_solver(n, m, k, fun_w, bc_w, fun_jac_w, bc_jac_w, x, h)
-        y, p, singular = _solve_newton(n, m, h, col_fun, bc_w, factor, y, p, tol, bc_tol)
+        y, p, singular, (col_res, y_middle, f, f_middle, bc_res) = _solve_newton(
+            n, m, h, col_fun, bc_w, factor, y, p, tol, bc_tol)
         iteration += 1
-        col_res, y_middle, f, f_middle = collocation_fun(fun_w, y, p, x, h)
-        bc_res = bc_w(y[:, 0], y[:, -1], p)
         max_bc_res = np.max(abs(bc_res))
         r_middle = 1.5 * col_res / h
         sol = create_spline(y, f, x, h)

@@ -163,9 +163,21 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         return ShapeResult(Status.SINGULAR, "degenerate tangent", False), np.nan
     tau_C = dC / norm
     sol1, sol0 = p1.result.sol, p0.result.sol
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def at(x):
+        """u1(x) and the tangent tau_u(x), once per point set: every Newton iteration on a mesh
+        evaluates fun and fun_jac on the same nodes and midpoints."""
+        key = x.tobytes()
+        if key not in cache:
+            if len(cache) >= 8:
+                cache.clear()
+            u1 = sol1(x)
+            cache[key] = (u1, (u1 - sol0(x)) / norm)
+        return cache[key]
 
     def tau_u(x):
-        return (sol1(x) - sol0(x)) / norm
+        return at(x)[1]
 
     def fun(x, y, p):
         if time.process_time() > deadline:
@@ -173,7 +185,8 @@ def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, prese
         pr = helfrich.with_C0(prob, p[0])
         f = np.empty_like(y)
         f[:6] = helfrich.rhs(pr, x, y[:6])
-        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - sol1(x)) * tau_u(x), axis=0) / a_max
+        u1, tau = at(x)
+        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - u1) * tau, axis=0) / a_max
         return f
 
     work = 0
