@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -206,6 +207,25 @@ def test_a_scene_file_alone_takes_every_other_key_from_the_default_config():
     config["training"]["presets"]["default"]["xgb"]["max_depth"] = 99  # a copy, not shared
     assert defaults["training"]["presets"]["default"]["xgb"]["max_depth"] == 6
     assert set(validate_config(config, ROOT)) == {"mine"}
+
+
+def test_the_five_parameter_scene_file_runs_alone_and_holds_three_parameters_in_its_figures():
+    """config/five_parameters.yaml (the README's five-parameter scene), filled as the workflow
+    fills a user's file: one scene varying five parameters, adaptive sampling, and a figure slice
+    that fixes every parameter but tension, on the grid."""
+    from budmap.plots.common import held_parameters
+
+    defaults = load_config(ROOT / "config" / "config.yaml")
+    config = fill_defaults(load_config(ROOT / "config" / "five_parameters.yaml"), defaults)
+    scene = validate_config(config, ROOT)["five"]
+    assert set(validate_config(config, ROOT)) == {"five"}
+    assert scene.features == ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2",
+                              "rigidity_ratio", "gaussian_modulus_step")
+    assert scene.sampling["adaptive"] == {"initial": 40, "rounds": 3, "per_round": 20, "seed": 1}
+    assert held_parameters(scene) == ["pressure_pN_per_nm2", "rigidity_ratio", "gaussian_modulus_step"]
+    at = check_slice(scene, default_slice(scene))
+    assert set(at) == {"radius_nm", *held_parameters(scene)}
+    assert all(np.isclose(scene.vary[k].grid(), v).any() for k, v in at.items())
 
 
 def test_default_slice_is_on_the_grid_inside_the_ranges():
