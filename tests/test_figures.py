@@ -17,6 +17,7 @@ if str(ROOT / "workflow" / "scripts") not in sys.path:
     sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
 from synthetic_dataset import omega_threshold_per_nm, synthetic_dataset  # noqa: E402
+from workflow_helpers import SOLVER_BENCHMARK as BENCHMARK  # noqa: E402
 
 from budmap import truth  # noqa: E402
 from budmap.config import Scene  # noqa: E402
@@ -114,17 +115,6 @@ class NoisyRegressor:
         return r + rng.normal(0, 2.0, r.shape), z + rng.normal(0, 2.0, z.shape)
 
 
-BENCHMARK = pd.DataFrame(
-    {
-        "preset": ["fast", "balanced", "reference"],
-        "seconds_per_step": [0.02, 0.08, 0.9],
-        "max_error_nm": [4.0, 0.6, 0.0],
-        "median_error_nm": [0.9, 0.1, 0.0],
-        "label_agreement": [0.98, 0.998, 1.0],
-        "fraction_converged": [0.9, 0.95, 0.97],
-    }
-)
-"""A made-up solver benchmark table in benchmarks/solver.py's columns (figure tests only)."""
 
 
 def assert_not_blank(png: Path) -> None:
@@ -409,18 +399,9 @@ SMOKE_FIGURES = [
 
 
 @pytest.fixture(scope="module")
-def smoke_report(tmp_path_factory):
-    from workflow_helpers import copy_repo, snakemake
-
-    repo = copy_repo(tmp_path_factory.mktemp("smoke_figures"))
-    # a stand-in for benchmarks/solver.py's table, so the speed/accuracy rule joins the targets
-    (repo / "benchmarks" / "out").mkdir(parents=True)
-    BENCHMARK.to_csv(repo / "benchmarks" / "out" / "solver.csv", index=False)
-    done = snakemake(repo, "-j2", "--configfile", "config/smoke.yaml")
-    assert done.returncode == 0, done.stderr[-5000:]
-    report = snakemake(repo, "--configfile", "config/smoke.yaml", "--report", "results/report.html")
-    assert report.returncode == 0, report.stderr[-5000:]
-    return repo
+def smoke_report(smoke_run):
+    """The shared smoke run (tests/conftest.py), with its report."""
+    return smoke_run
 
 
 @pytest.mark.workflow

@@ -29,12 +29,9 @@ pytestmark = pytest.mark.workflow
 
 
 @pytest.fixture(scope="module")
-def smoke_j2(tmp_path_factory) -> Path:
-    """The whole DAG (rule all) on the smoke config with -j2."""
-    repo = copy_repo(tmp_path_factory.mktemp("smoke_j2"))
-    done = snakemake(repo, "-j2", *SMOKE)
-    assert done.returncode == 0, done.stderr[-5000:]
-    return repo
+def smoke_j2(smoke_run) -> Path:
+    """The whole DAG (rule all) on the smoke config with -j2: the shared run of tests/conftest.py."""
+    return smoke_run
 
 
 @pytest.mark.parametrize("scene", SCENES)

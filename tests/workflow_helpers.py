@@ -20,6 +20,18 @@ WORKFLOW_PATHS = ("Snakefile", "workflow", "config", "resources", "envs")
 
 SNAKEMAKE_TIMEOUT_S = 600
 
+SOLVER_BENCHMARK = pd.DataFrame(
+    {
+        "preset": ["fast", "balanced", "reference"],
+        "seconds_per_step": [0.02, 0.08, 0.9],
+        "max_error_nm": [4.0, 0.6, 0.0],
+        "median_error_nm": [0.9, 0.1, 0.0],
+        "label_agreement": [0.98, 0.998, 1.0],
+        "fraction_converged": [0.9, 0.95, 0.97],
+    }
+)
+"""A made-up solver benchmark table in benchmarks/solver.py's columns (figure tests only)."""
+
 
 def copy_repo(dest: Path) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
