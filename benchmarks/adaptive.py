@@ -56,7 +56,7 @@ from budmap.sampling import grid_values, round_table, sample, write_round_sample
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
 from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.sensitivity import scene_sensitivity  # noqa: E402
-from budmap.truth import agreement, boundary_band, omega_given_shape, outcome_agreement, read_slice, solve_slice, to_grid  # noqa: E402
+from budmap.truth import boundary_band, omega_given_shape, read_slice, slice_scores, solve_slice, to_grid  # noqa: E402
 
 # The models see c0 only where the solver found shapes; the truth grid runs past it (expected).
 warnings.simplefilter("ignore", OutsideTrainingRange)
@@ -186,16 +186,13 @@ def evaluate(models, truths: dict) -> list[dict]:
     out = []
     for model in models:
         for name, (kind, frame) in truths.items():
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", OutsideTrainingRange)
-                table = outcome_probabilities(model, frame)
-            p = omega_given_shape(table)
+            table = outcome_probabilities(model, frame)  # (outside-range warnings: off for the module)
             if kind == "slice":
-                a = agreement(frame, p, 0.5, 2)
+                a = slice_scores(frame, table, 0.5, 2)
                 a["wrong_band"] = int(round((1 - a["band"]) * a["n_band"])) if a["band"] is not None else None
-                a["outcome"] = outcome_agreement(frame, table)["overall_outcome"]
+                a["outcome"] = a["overall_outcome"]
             else:
-                a = combos_agreement(frame, p)
+                a = combos_agreement(frame, omega_given_shape(table))
                 a["outcome"] = None
             out.append({"model": model.name, "truth": name,
                         **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band", "outcome")}})

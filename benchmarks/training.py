@@ -35,7 +35,7 @@ from budmap.config import ConfigError, validate_config  # noqa: E402
 from budmap.dataset import read_dataset  # noqa: E402
 from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.models.train import preset_settings, train_classifier, train_regressor  # noqa: E402
-from budmap.truth import agreement, omega_given_shape, outcome_agreement, read_slice  # noqa: E402
+from budmap.truth import read_slice, slice_scores  # noqa: E402
 
 
 def _features(config: dict, frame: pd.DataFrame, override: list[str] | None) -> list[str]:
@@ -72,10 +72,8 @@ def _monitored(training: dict, preset: str, monitor: str | None, patience: int) 
 
 def _slice_scores(model, frame: pd.DataFrame) -> dict:
     """The truth slice's agreement, as the workflow's truth_slice_agreement rule computes it."""
-    table = outcome_probabilities(model, frame)
-    binary = agreement(frame, omega_given_shape(table), 0.5, 2)
-    return {"slice_outcome": outcome_agreement(frame, table)["overall_outcome"],
-            "slice_hill_omega": binary["overall"], "slice_band": binary["band"]}
+    s = slice_scores(frame, outcome_probabilities(model, frame), 0.5, 2)
+    return {"slice_outcome": s["overall_outcome"], "slice_hill_omega": s["overall"], "slice_band": s["band"]}
 
 
 def main(argv: list[str] | None = None) -> int:

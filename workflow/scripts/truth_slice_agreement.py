@@ -8,7 +8,7 @@ from pathlib import Path
 
 from budmap.models.io import load_classifier
 from budmap.models.portable import outcome_probabilities
-from budmap.truth import agreement, omega_given_shape, outcome_agreement, read_slice
+from budmap.truth import read_slice, slice_scores
 
 
 def main(smk) -> None:
@@ -20,9 +20,7 @@ def main(smk) -> None:
     for path in models:
         classifier = load_classifier(path)
         table = outcome_probabilities(classifier, frame)
-        # hill/omega points alone, as before outcomes: P(omega | open shape) at the threshold
-        binary = agreement(frame, omega_given_shape(table), smk.params.threshold, smk.params.band_steps)
-        scores[classifier.name] = binary | outcome_agreement(frame, table) | {"model": path}
+        scores[classifier.name] = slice_scores(frame, table, smk.params.threshold, smk.params.band_steps) | {"model": path}
         logging.info("%s: %s", classifier.name, scores[classifier.name])
     rated = {name: s["overall_outcome"] for name, s in scores.items() if s["overall_outcome"] is not None}
     best = max(rated, key=rated.get) if rated else None

@@ -169,6 +169,13 @@ def omega_given_shape(table: pd.DataFrame) -> np.ndarray:
     return np.divide(omega, p_shape, out=np.full(len(table), 0.5), where=p_shape > 0)
 
 
+def slice_scores(frame: pd.DataFrame, table: pd.DataFrame, threshold: float, band_steps: int) -> dict:
+    """A classifier's truth-slice scores from its outcome_probabilities table of the slice rows:
+    hill/omega on the solver's hill and omega points (agreement of omega_given_shape at the
+    threshold, overall and in the band) and the most probable outcome (outcome_agreement)."""
+    return agreement(frame, omega_given_shape(table), threshold, band_steps) | outcome_agreement(frame, table)
+
+
 def outcome_agreement(frame: pd.DataFrame, table: pd.DataFrame) -> dict:
     """Agreement of the most probable outcome with the solver's outcome (budmap.outcomes) over
     every slice point with a physical outcome (unresolved points counted, not scored), and per
