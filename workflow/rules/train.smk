@@ -17,6 +17,9 @@ rule train_xgb:
         "results/{scene}/logs/train_xgb.log",
     benchmark:
         "results/{scene}/benchmarks/train_xgb.tsv"
+    # first among the jobs ready after the merge: the sensitivity, the onset and model maps
+    # and the truth-slice agreement wait for both classifiers, a regressor only for its plot
+    priority: 1
     conda:
         "../../envs/train.yaml"
     threads: TRAINING["threads"]
@@ -42,6 +45,7 @@ rule train_nn:
         "results/{scene}/logs/train_nn.log",
     benchmark:
         "results/{scene}/benchmarks/train_nn.tsv"
+    priority: 1
     conda:
         "../../envs/train.yaml"
     threads: TRAINING["threads"]
