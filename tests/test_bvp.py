@@ -73,6 +73,49 @@ def test_singular_jacobian_is_status_2():
     assert scipy_solve_bvp(fun, bc, x, np.ones((1, 5))).status == 2
 
 
+def _bratu(lam):
+    """y'' + lam exp(y) = 0, y(0) = y(1) = 0 (Bratu): two solutions for lam below
+    lam_c = 3.5138 (a fold in lam), none above it."""
+    jacobians = [0]
+
+    def fun(x, y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def fun_jac(x, y):
+        jacobians[0] += 1
+        J = np.zeros((2, 2, x.size))
+        J[0, 1] = 1.0
+        J[1, 0] = -lam * np.exp(y[0])
+        return J
+
+    def bc(ya, yb):
+        return np.array([ya[0], yb[0]])
+
+    return fun, fun_jac, bc, jacobians
+
+
+def test_stall_stops_a_newton_iteration_past_the_fold_and_changes_nothing_below():
+    """Past Bratu's fold (lam = 6 > lam_c) no solution exists: from y = 0 the Newton steps on the
+    first Jacobian do not shrink, and with stall=0.5 the try ends there (status 4) after one
+    Jacobian instead of four (each evaluates fun_jac twice: at the nodes and the midpoints). Below the fold (lam = 1) stall changes nothing: the same iterates
+    as scipy's solve_bvp, and the lower solution, y'(0) = 0.5494 (y(1/2) = 0.1405)."""
+    x = np.linspace(0.0, 1.0, 11)
+    guess = np.zeros((2, x.size))
+    fun, fun_jac, bc, jacobians = _bratu(6.0)
+    plain = solve_bvp(fun, bc, x, guess, fun_jac=fun_jac, max_nodes=30)
+    spent = jacobians[0]
+    jacobians[0] = 0
+    stalled = solve_bvp(fun, bc, x, guess, fun_jac=fun_jac, max_nodes=30, stall=0.5)
+    assert plain.status == 1 and stalled.status == 4 and not stalled.success
+    assert (jacobians[0], spent) == (2, 8)
+
+    fun, fun_jac, bc, _ = _bratu(1.0)
+    ours = solve_bvp(fun, bc, x, guess, fun_jac=fun_jac, tol=1e-6, stall=0.5)
+    _same(ours, scipy_solve_bvp(fun, bc, x, guess, fun_jac=fun_jac, tol=1e-6))
+    assert ours.sol(0.5)[0] == pytest.approx(0.1405, abs=2e-4)
+    assert ours.sol(0.0)[1] == pytest.approx(0.5494, abs=2e-4)
+
+
 @pytest.mark.parametrize("params", [
     MembraneParams(radius_nm=150, tension_pN_per_nm=0.02, c0_per_nm=0.005),
     MembraneParams(radius_nm=60, tension_pN_per_nm=0.1, pressure_pN_per_nm2=2e-4, rigidity_ratio=0.5,

@@ -199,3 +199,38 @@ def test_one_row_per_grid_point_and_branch(params, grid):
     traced = trace_branches(params, grid, "balanced")
     keys = [(r["step"], r["branch_id"]) for r in traced.records]
     assert len(keys) == len(set(keys))
+
+
+def test_failing_steps_stop_where_newton_stalls(monkeypatch):
+    """Issue 17's combination (r = 179.375 nm, 0.038483 pN/nm, 6.2e-5 pN/nm^2): natural steps
+    fail at each of its three folds. A try that a halving follows stops where its first
+    Jacobian's Newton steps do not halve the step norm^2 (SolverPreset.newton_stall, budmap.bvp).
+    Counted in solver work (Jacobian evaluations x nodes, deterministic), the four failing
+    natural steps cost 6.0, 5.0, 9.2 and 18.4 converged steps (median 545); without the test,
+    14.3, 8.0, 12.2 and 18.4 (the last two fail after the Newton iteration made progress, which
+    the test keeps). The trace is otherwise the same: 34 grid points with a shape, 88 shapes,
+    3 folds, the same outcomes."""
+    import budmap.folds as folds
+    from budmap.presets import get_preset
+
+    params = MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.038483, pressure_pN_per_nm2=6.2e-05)
+    calls, real = [], folds.advance
+
+    def advance(params, preset, history, c0, *args, **kwargs):
+        out = real(params, preset, history, c0, *args, **kwargs)
+        calls.append((out.result.converged and abs(out.history[-1].c0_per_nm - c0) < 1e-12, out.work))
+        return out
+
+    monkeypatch.setattr(folds, "advance", advance)
+    runs = {}
+    for stall in (0.5, None):
+        calls.clear()
+        traced = trace_branches(params, GRID, get_preset("balanced", newton_stall=stall))
+        converged = np.median([w for ok, w in calls if ok])
+        runs[stall] = (np.array([w / converged for ok, w in calls if not ok]), traced)
+    (cost, traced), (before, untested) = runs[0.5], runs[None]
+    assert len(cost) == len(before) == 4
+    assert np.all(cost <= before) and cost[0] <= before[0] / 2 and np.median(before) >= 1.5 * np.median(cost)
+    assert len({r["step"] for r in traced.records if r["converged"]}) == 34
+    assert sum(r["converged"] for r in traced.records) == 88 and len(traced.folds) == 3
+    assert [r["outcome"] for r in traced.records if r["primary"]] == [r["outcome"] for r in untested.records if r["primary"]]

@@ -39,6 +39,11 @@ from scipy.sparse.linalg import splu
 
 MAX_ITERATION = 10  # solve_bvp's: Newton solves (mesh refinements) before status 3
 
+STALLED = 4
+"""solve_bvp status when the Newton iteration stalled on the first mesh (its `stall` argument)."""
+
+MESSAGES = {**TERMINATION_MESSAGES, STALLED: "The Newton iteration stalled on the first mesh."}
+
 
 class Singular(Exception):
     """The collocation Jacobian is singular (solve_bvp status 2)."""
@@ -187,9 +192,13 @@ def _linear_solver(n, m, k, fun, bc, fun_jac, bc_jac, x, h):
     return col_fun, factor
 
 
-def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
+def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol, stall=None):
     """scipy's solve_newton (damped Newton, affine-invariant criterion), with factor() for splu;
-    also returns the residuals at the solution it returns (scipy's solve_bvp evaluates them again)."""
+    also returns the residuals at the solution it returns (scipy's solve_bvp evaluates them again).
+
+    stall: where the iterations on the first Jacobian leave the Newton step's squared norm above
+    stall times its first value, stop before the second Jacobian (the fourth return value is then
+    None): see solve_bvp."""
     tol_r = 2 / 3 * h * 5e-2 * bvp_tol
     max_njev, max_iter, sigma, tau, n_trial = 4, 8, 0.2, 0.5, 4
 
@@ -200,8 +209,11 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
     njev = 0
     singular = False
     recompute_jac = True
+    cost0 = None
     for _ in range(max_iter):
         if recompute_jac:
+            if stall is not None and njev == 1 and cost_new > stall * cost0:
+                return y, p, singular, None
             njev += 1
             try:
                 solve = factor(y, p, y_middle, f, f_middle, bc_res)
@@ -210,6 +222,7 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
                 break
             step = solve(res)
             cost = np.dot(step, step)
+            cost0 = cost if cost0 is None else cost0
 
         y_step = step[: m * n].reshape((n, m), order="F")
         p_step = step[m * n:]
@@ -244,11 +257,15 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol):
     return y, p, singular, (col_res, y_middle, f, f_middle, bc_res)
 
 
-def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_nodes=1000, bc_tol=None):
+def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_nodes=1000, bc_tol=None,
+              stall=None):
     """scipy.integrate.solve_bvp (no singular term, not verbose), the linear solve banded.
 
     Same arguments, same result object (sol, p, x, y, yp, rms_residuals, niter, status, message,
-    success).
+    success). One more, stall (default None: scipy's behaviour): on the first mesh, a Newton
+    iteration whose steps on its first Jacobian leave the step's squared norm above stall times
+    its first value stops there, status 4 (STALLED), instead of going on to three more Jacobians
+    and a refined mesh. Such a try almost never converges (counts in docs/solver.md).
     """
     x = np.asarray(x, dtype=float)
     h = np.diff(x)
@@ -264,9 +281,13 @@ def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_no
     while True:
         m = x.shape[0]
         col_fun, factor = _linear_solver(n, m, k, fun_w, bc_w, fun_jac_w, bc_jac_w, x, h)
-        y, p, singular, (col_res, y_middle, f, f_middle, bc_res) = _solve_newton(
-            n, m, h, col_fun, bc_w, factor, y, p, tol, bc_tol)
+        y, p, singular, last = _solve_newton(n, m, h, col_fun, bc_w, factor, y, p, tol, bc_tol,
+                                             stall if iteration == 0 else None)
         iteration += 1
+        if last is None:
+            return BVPResult(sol=None, p=p if p.size else None, x=x, y=y, yp=None, rms_residuals=None,
+                             niter=iteration, status=STALLED, message=MESSAGES[STALLED], success=False)
+        col_res, y_middle, f, f_middle, bc_res = last
         max_bc_res = np.max(abs(bc_res))
         r_middle = 1.5 * col_res / h
         sol = create_spline(y, f, x, h)
@@ -291,5 +312,5 @@ def solve_bvp(fun, bc, x, y, p=None, fun_jac=None, bc_jac=None, tol=1e-3, max_no
             status = 3
             break
     return BVPResult(sol=sol, p=p if p.size else None, x=x, y=y, yp=f, rms_residuals=rms_res,
-                     niter=iteration, status=status, message=TERMINATION_MESSAGES[status],
+                     niter=iteration, status=status, message=MESSAGES[status],
                      success=status == 0)

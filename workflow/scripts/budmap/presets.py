@@ -38,6 +38,9 @@ class SolverPreset:
     trial_node_growth: float = 1.25  # ... and a continuation step that may still be halved, this many
     # times: a step that needs more is far cheaper to halve than to let fail on a doubled mesh
     memory_mb: float = 1000.0  # a solve never needs more: it stops (max_nodes) before the mesh would
+    newton_stall: float | None = 0.5  # a natural-continuation try that a halving follows stops when
+    # its first Jacobian's Newton steps leave the step norm^2 above this times its first value
+    # (budmap.bvp.solve_bvp's stall): such tries almost never converge (docs/solver.md); None: never
 
     @property
     def node_limit(self) -> int:
@@ -84,6 +87,7 @@ PRESETS: dict[str, SolverPreset] = {
             pole_nodes=0, max_nodes=2001 * 1000, check_tol=2e-2, max_refinements=0,
             analytic_jacobian=False, protocol="paper", secant_predictor=False, max_halvings=0, node_growth=float("inf"),
             time_limit_s=60.0,  # the paper had no cap; a step that grows its mesh for minutes ends here
+            newton_stall=None,
         ),
     )
 }

@@ -35,10 +35,11 @@ class Status(str, Enum):
     TIME_LIMIT = "time_limit"
     FAILED_CHECK = "failed_check"
     SELF_CROSSING = "self_crossing"  # a solution of the equations whose contour crosses itself
+    NEWTON_STALLED = "newton_stalled"  # solve_bvp status 4: a try stopped early (its stall argument)
     NOT_REACHED = "not_reached"  # continuation stopped before this grid point
 
 
-_BVP_STATUS = {1: Status.MAX_NODES, 2: Status.SINGULAR, 3: Status.BC_TOL}
+_BVP_STATUS = {1: Status.MAX_NODES, 2: Status.SINGULAR, 3: Status.BC_TOL, 4: Status.NEWTON_STALLED}
 
 
 class _Timeout(Exception):
@@ -103,11 +104,14 @@ def solve_shape(
     preset: SolverPreset,
     deadline: float | None = None,
     max_nodes: int | None = None,
+    stall: float | None = None,
 ) -> ShapeResult:
     """Solve one shape from a guess on nodes a. Never raises for a failed solve.
 
     deadline: a cpu_deadline() past which the solve stops with status time_limit.
     max_nodes: a tighter node limit than the preset's (node_growth times the initial mesh).
+    stall: stop a stalling Newton iteration on the first mesh (budmap.bvp.solve_bvp), status
+    newton_stalled; for tries whose failure is cheap to recover from (a halving follows).
     """
     work = [0]
 
@@ -115,12 +119,12 @@ def solve_shape(
         work[0] += x.size
         return helfrich.jac(prob, x, y)
 
-    res = _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac)
+    res = _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac, stall)
     res.work = work[0]
     return res
 
 
-def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> ShapeResult:
+def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac, stall=None) -> ShapeResult:
     t0 = time.perf_counter()
 
     def fun(x, y):
@@ -139,7 +143,8 @@ def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac) -> Shap
         niter += 1
         try:
             with np.errstate(all="ignore"):
-                res = solve_bvp(fun, bc, a, u_guess, **kwargs)
+                # (a re-solve after a failed check starts from a solution: no stall test)
+                res = solve_bvp(fun, bc, a, u_guess, stall=stall if attempt == 0 else None, **kwargs)
         except _Timeout:
             return ShapeResult(Status.TIME_LIMIT, "time limit reached inside solve_bvp", False,
                                seconds=time.perf_counter() - t0, niter=niter)

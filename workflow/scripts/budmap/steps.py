@@ -116,7 +116,9 @@ def advance(params, preset, history: list[Point], c0: float, deadline: float, ma
         a, u = predict(history, target, preset.secant_predictor)
         trial = halvings < max_halvings or not last_try_grows
         cap = int(preset.trial_node_growth * a.size) + 20 if trial else None
-        res = solve_shape(prob, a, u, preset, deadline, max_nodes=cap)
+        # a try that stalls is stopped early only where a halving follows (the last try runs in full)
+        stall = preset.newton_stall if halvings < max_halvings else None
+        res = solve_shape(prob, a, u, preset, deadline, max_nodes=cap, stall=stall)
         work += res.work
         if res.converged:
             history = history[-1:] + [Point(target, res)]
