@@ -53,7 +53,8 @@ def compare(before: Path, after: Path) -> None:
     pa, pb = (r[r["primary"]] for r in (ra, rb))
     both = pa.merge(pb, on=KEYS, how="outer", suffixes=("_before", "_after")).set_index(KEYS)
     print(pd.crosstab(both["outcome_before"], both["outcome_after"]).to_string())
-    shaped = both["converged_before"].astype(bool) & both["converged_after"].astype(bool)
+    # (a grid point missing on one side is NaN there after the outer merge: no shape, not True)
+    shaped = both["converged_before"].eq(True) & both["converged_after"].eq(True)
     moved = (both["height_nm_before"] - both["height_nm_after"]).abs()
     print(f"grid points with a shape: {int(pa['converged'].sum())} -> {int(pb['converged'].sum())}; "
           f"shapes in all: {int(ra['converged'].sum())} -> {int(rb['converged'].sum())}; "

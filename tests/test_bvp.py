@@ -97,8 +97,9 @@ def _bratu(lam):
 def test_stall_stops_a_newton_iteration_past_the_fold_and_changes_nothing_below():
     """Past Bratu's fold (lam = 6 > lam_c) no solution exists: from y = 0 the Newton steps on the
     first Jacobian do not shrink, and with stall=0.5 the try ends there (status 4) after one
-    Jacobian instead of four (each evaluates fun_jac twice: at the nodes and the midpoints). Below the fold (lam = 1) stall changes nothing: the same iterates
-    as scipy's solve_bvp, and the lower solution, y'(0) = 0.5494 (y(1/2) = 0.1405)."""
+    Jacobian instead of four (each evaluates fun_jac twice: at the nodes and the midpoints).
+    Below the fold (lam = 1) stall changes nothing: the same iterates as scipy's solve_bvp, and
+    the lower solution, y'(0) = 0.5494 (y(1/2) = 0.1405)."""
     x = np.linspace(0.0, 1.0, 11)
     guess = np.zeros((2, x.size))
     fun, fun_jac, bc, jacobians = _bratu(6.0)

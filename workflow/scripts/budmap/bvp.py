@@ -209,7 +209,6 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol, stall=Non
     njev = 0
     singular = False
     recompute_jac = True
-    cost0 = None
     for _ in range(max_iter):
         if recompute_jac:
             if stall is not None and njev == 1 and cost_new > stall * cost0:
@@ -222,7 +221,8 @@ def _solve_newton(n, m, h, col_fun, bc, factor, y, p, bvp_tol, bc_tol, stall=Non
                 break
             step = solve(res)
             cost = np.dot(step, step)
-            cost0 = cost if cost0 is None else cost0
+            if njev == 1:
+                cost0 = cost
 
         y_step = step[: m * n].reshape((n, m), order="F")
         p_step = step[m * n:]
