@@ -203,13 +203,14 @@ def test_one_row_per_grid_point_and_branch(params, grid):
 
 def test_failing_steps_stop_where_newton_stalls(monkeypatch):
     """Issue 17's combination (r = 179.375 nm, 0.038483 pN/nm, 6.2e-5 pN/nm^2): natural steps
-    fail at each of its three folds. A try that a halving follows stops where its first
-    Jacobian's Newton steps do not halve the step norm^2 (SolverPreset.newton_stall, budmap.bvp).
-    Counted in solver work (Jacobian evaluations x nodes, deterministic), the four failing
-    natural steps cost 6.0, 5.0, 9.2 and 18.4 converged steps (median 545); without the test,
-    14.3, 8.0, 12.2 and 18.4 (the last two fail after the Newton iteration made progress, which
-    the test keeps). The trace is otherwise the same: 34 grid points with a shape, 88 shapes,
-    3 folds, the same outcomes."""
+    fail at each of its three folds. A try stops where its first Jacobian's Newton steps leave
+    the step norm^2 above a fraction of its first value (budmap.bvp): 0.5 where a halving follows
+    (SolverPreset.newton_stall), 0.8 for the last try before fold passing takes over
+    (newton_stall_handover). Counted in solver work (Jacobian evaluations x nodes, deterministic),
+    the four failing natural steps cost 3.0, 2.0, 2.0 and 18.4 converged steps (median 545 work);
+    with the halving test alone 6.0, 5.0, 9.2 and 18.4; with neither 14.3, 8.0, 12.2 and 18.4 (the
+    last fails after the Newton iteration made progress, which neither test stops). The trace is
+    otherwise the same: 34 grid points with a shape, 88 shapes, 3 folds, the same outcomes."""
     import budmap.folds as folds
     from budmap.presets import get_preset
 
@@ -223,14 +224,17 @@ def test_failing_steps_stop_where_newton_stalls(monkeypatch):
 
     monkeypatch.setattr(folds, "advance", advance)
     runs = {}
-    for stall in (0.5, None):
+    for stalls in ((0.5, 0.8), (0.5, None), (None, None)):
         calls.clear()
-        traced = trace_branches(params, GRID, get_preset("balanced", newton_stall=stall))
+        preset = get_preset("balanced", newton_stall=stalls[0], newton_stall_handover=stalls[1])
+        traced = trace_branches(params, GRID, preset)
         converged = np.median([w for ok, w in calls if ok])
-        runs[stall] = (np.array([w / converged for ok, w in calls if not ok]), traced)
-    (cost, traced), (before, untested) = runs[0.5], runs[None]
-    assert len(cost) == len(before) == 4
-    assert np.all(cost <= before) and cost[0] <= before[0] / 2 and np.median(before) >= 1.5 * np.median(cost)
+        runs[stalls] = (np.array([w / converged for ok, w in calls if not ok]), traced)
+    (cost, traced), (halving, _), (before, untested) = runs[0.5, 0.8], runs[0.5, None], runs[None, None]
+    assert len(cost) == len(halving) == len(before) == 4
+    assert np.all(cost <= halving) and np.all(halving <= before) and cost[0] <= before[0] / 2
+    # issue 17's target: a failing step at most 5 converged steps' worth (the median of the four)
+    assert np.median(cost) <= 5.0 < np.median(halving)
     assert len({r["step"] for r in traced.records if r["converged"]}) == 34
     assert sum(r["converged"] for r in traced.records) == 88 and len(traced.folds) == 3
     assert [r["outcome"] for r in traced.records if r["primary"]] == [r["outcome"] for r in untested.records if r["primary"]]

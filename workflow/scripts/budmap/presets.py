@@ -41,6 +41,9 @@ class SolverPreset:
     newton_stall: float | None = 0.5  # a natural-continuation try that a halving follows stops when
     # its first Jacobian's Newton steps leave the step norm^2 above this times its first value
     # (budmap.bvp.solve_bvp's stall): such tries almost never converge (docs/solver.md); None: never
+    newton_stall_handover: float | None = 0.8  # ... and the last natural try of a trace, which fold
+    # passing follows: looser, because a converging try there keeps the trace on its branch (at 0.5
+    # one paper combination lost its fate; docs/solver.md)
 
     @property
     def node_limit(self) -> int:
@@ -87,7 +90,7 @@ PRESETS: dict[str, SolverPreset] = {
             pole_nodes=0, max_nodes=2001 * 1000, check_tol=2e-2, max_refinements=0,
             analytic_jacobian=False, protocol="paper", secant_predictor=False, max_halvings=0, node_growth=float("inf"),
             time_limit_s=60.0,  # the paper had no cap; a step that grows its mesh for minutes ends here
-            newton_stall=None,
+            newton_stall=None, newton_stall_handover=None,
         ),
     )
 }

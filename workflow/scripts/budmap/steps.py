@@ -105,6 +105,10 @@ def advance(params, preset, history: list[Point], c0: float, deadline: float, ma
     last_try_grows is False (budmap.folds, which hands a failure to arclength continuation).
     step: the first step's size (default: all the way to c0); the returned step is the one to
     start the next call from: the last that converged, doubled.
+    A try that stalls (budmap.bvp.solve_bvp's stall) stops early where a cheaper way on follows:
+    the preset's newton_stall where a halving follows, its looser newton_stall_handover for the
+    last try when last_try_grows is False (fold passing follows); the plain sweep's last try runs
+    in full (nothing follows it).
     """
     max_halvings = preset.max_halvings if max_halvings is None else max_halvings
     cur = history[-1].c0_per_nm
@@ -116,8 +120,10 @@ def advance(params, preset, history: list[Point], c0: float, deadline: float, ma
         a, u = predict(history, target, preset.secant_predictor)
         trial = halvings < max_halvings or not last_try_grows
         cap = int(preset.trial_node_growth * a.size) + 20 if trial else None
-        # a try that stalls is stopped early only where a halving follows (the last try runs in full)
-        stall = preset.newton_stall if halvings < max_halvings else None
+        # a try that stalls is stopped early where a cheaper way on follows: a halving, or (the last
+        # try of a trace) fold passing, with a looser test; the plain sweep's last try runs in full
+        stall = (preset.newton_stall if halvings < max_halvings
+                 else None if last_try_grows else preset.newton_stall_handover)
         res = solve_shape(prob, a, u, preset, deadline, max_nodes=cap, stall=stall)
         work += res.work
         if res.converged:
