@@ -33,7 +33,9 @@ PROFILE = ROOT / "profiles" / "slurm" / "config.yaml"
 PLACEHOLDERS = {"slurm_account": "YOUR_ACCOUNT", "slurm_partition": "YOUR_PARTITION"}
 # Only the waits differ from the user's run: a 1-node cluster answers at once.
 CI_WAITS = ("--slurm-init-seconds-before-status-checks", "5", "--latency-wait", "5")
-RUN_TIMEOUT_S = 240  # one Snakemake run through SLURM; the whole module stays under 5 minutes
+# One Snakemake run through SLURM (a hang guard: about 4 minutes each, most of it waiting on sbatch
+# and status checks; they start with the session and run beside the other tests, tests/conftest.py)
+RUN_TIMEOUT_S = 600
 
 pytestmark = pytest.mark.workflow
 
@@ -48,15 +50,27 @@ def _read_env_file(path: Path) -> dict[str, str]:
     return pairs
 
 
+def _skip_reason() -> str | None:
+    """Why these tests skip (no cluster configured), or None."""
+    if not os.environ.get("BUDMAP_SLURM_ENV"):
+        return "no SLURM cluster: BUDMAP_SLURM_ENV is unset (.ci/run starts one with .ci/slurm/start.sh)"
+    if shutil.which("sbatch") is None or shutil.which("sacct") is None:
+        return "no SLURM cluster: sbatch/sacct not on PATH (.ci/slurm/install.sh installs them)"
+    return None
+
+
 @pytest.fixture(scope="module")
 def slurm_env() -> dict[str, str]:
     """The environment for SLURM clients; skips when no cluster is configured, fails when the
     configured one does not answer (CI must not silently lose this test)."""
-    env_file = os.environ.get("BUDMAP_SLURM_ENV")
-    if not env_file:
-        pytest.skip("no SLURM cluster: BUDMAP_SLURM_ENV is unset (.ci/run starts one with .ci/slurm/start.sh)")
-    if shutil.which("sbatch") is None or shutil.which("sacct") is None:
-        pytest.skip("no SLURM cluster: sbatch/sacct not on PATH (.ci/slurm/install.sh installs them)")
+    reason = _skip_reason()
+    if reason:
+        pytest.skip(reason)
+    return _answering_env()
+
+
+def _answering_env() -> dict[str, str]:
+    env_file = os.environ["BUDMAP_SLURM_ENV"]
     env = {**run_env(), **_read_env_file(Path(env_file))}
     # The jobs run this interpreter's Snakemake: put its environment first for them too.
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
@@ -102,6 +116,15 @@ class Run:
                 wrapped, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
             )
         return cls(cwd, proc, log)
+
+    def stop(self) -> None:
+        """Kill the run if it is still going (a session that ends before it is read)."""
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
 
     def finish(self) -> tuple[int, str]:
         try:
@@ -173,12 +196,33 @@ rule fail:
 """
 
 
-@pytest.fixture(scope="module")
-def runs(slurm_env, tmp_path_factory) -> dict[str, tuple[Path, int, str]]:
+_STARTED: dict[str, Run] = {}
+
+
+def start_runs(tmp_path_factory, env: dict[str, str] | None = None) -> dict[str, Run]:
     """Side by side, to keep the module within minutes: the smoke datasets through sbatch with the
     user's profile, the same datasets locally with -j2 (the reference, from the same snapshot of the
-    workflow), and a one-rule workflow whose job fails. Name -> (working dir, exit code, output)."""
-    base = tmp_path_factory.mktemp("runs")
+    workflow), and a one-rule workflow whose job fails. Started once per session: by
+    tests/conftest.py as the session starts (they mostly wait on SLURM while the other tests run),
+    or by the `runs` fixture. Nothing starts where the tests skip or the cluster does not answer
+    (slurm_env then says so)."""
+    if not _STARTED and _skip_reason() is None:
+        try:
+            env = env or _answering_env()
+        except AssertionError:
+            return _STARTED
+        _STARTED.update(_start(tmp_path_factory.mktemp("runs"), env))
+    return _STARTED
+
+
+@pytest.fixture(scope="module")
+def runs(slurm_env, tmp_path_factory) -> dict[str, tuple[Path, int, str]]:
+    """The runs of start_runs, finished. Name -> (working dir, exit code, output)."""
+    started = start_runs(tmp_path_factory, slurm_env)
+    return {name: (run.cwd, *run.finish()) for name, run in started.items()}
+
+
+def _start(base: Path, slurm_env: dict[str, str]) -> dict[str, Run]:
     source = copy_repo(base / "source")  # one snapshot: the working tree may change meanwhile
     profile = _user_profile(base / "profile", slurm_env)
     (base / "failing").mkdir()
@@ -188,7 +232,7 @@ def runs(slurm_env, tmp_path_factory) -> dict[str, tuple[Path, int, str]]:
         "failing": Run.start(base / "failing", _slurm_command(profile), slurm_env),
         "local": Run.start(Path(shutil.copytree(source, base / "local")), snakemake_command(*DATASETS, "-j2", *SMOKE), run_env()),
     }  # fmt: skip
-    return {name: (run.cwd, *run.finish()) for name, run in started.items()}
+    return started
 
 
 @pytest.fixture(scope="module")
