@@ -199,13 +199,18 @@ rule fail:
 _STARTED: dict[str, Run] = {}
 
 
+def start_long_runs(tmp_path_factory, items) -> list[Run]:
+    """tests/conftest.py's hook: this module's runs start with the session (they mostly wait on
+    SLURM while the other tests run)."""
+    return list(start_runs(tmp_path_factory).values())
+
+
 def start_runs(tmp_path_factory, env: dict[str, str] | None = None) -> dict[str, Run]:
     """Side by side, to keep the module within minutes: the smoke datasets through sbatch with the
     user's profile, the same datasets locally with -j2 (the reference, from the same snapshot of the
-    workflow), and a one-rule workflow whose job fails. Started once per session: by
-    tests/conftest.py as the session starts (they mostly wait on SLURM while the other tests run),
-    or by the `runs` fixture. Nothing starts where the tests skip or the cluster does not answer
-    (slurm_env then says so)."""
+    workflow), and a one-rule workflow whose job fails. Started once per session, with the session
+    (start_long_runs) or by the `runs` fixture. Nothing starts where the tests skip or the cluster
+    does not answer (slurm_env then says so)."""
     if not _STARTED and _skip_reason() is None:
         try:
             env = env or _answering_env()

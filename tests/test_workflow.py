@@ -3,11 +3,13 @@ the -j2 run, lint and format, resume after a killed solve job, and -j1 / -j2 det
 
 from __future__ import annotations
 
+import copy
 import re
 import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from importlib import metadata
 from pathlib import Path
 
@@ -17,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from workflow_helpers import ROOT, comparable, copy_repo, run_env, snakemake, snakemake_command
+from workflow_helpers import ROOT, InBackground, comparable, copy_repo, run_env, snakemake, snakemake_command
 
 from budmap.dataset import FOLD_SCHEMA, SCHEMA, SPLITS, read_dataset, read_provenance
 
@@ -196,23 +198,50 @@ def _readme_scene_example() -> tuple[dict, list[str]]:
     return yaml.safe_load(block), command.split()
 
 
-def test_readme_new_scene_runs_alone(tmp_path: Path):
+_README_SCENE = "test_readme_new_scene_runs_alone"
+_STARTED: dict[str, InBackground] = {}
+
+
+def _run_readme_scene(base: Path):
+    """The README test's two runs, in a copy of the repository: a dry run of the README's file as
+    written, then the same file on a tiny sample. Returns (config, repo, dry run, run)."""
+    config, args = _readme_scene_example()
+    repo = copy_repo(base / "repo")
+    (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    planned = snakemake(repo, *args, "-n", timeout=600)
+    if planned.returncode != 0:
+        return config, repo, planned, None
+    tiny = copy.deepcopy(config)
+    scene = tiny["scenes"]["gaussian"]
+    scene["sampling"]["n_combos"], scene["c0_per_nm"]["steps"] = 5, 8
+    tiny["figures"] = {"truth_slice": {"tension_steps": 3}, "map_points": 20}
+    (repo / "my_scene.yaml").write_text(yaml.safe_dump(tiny, sort_keys=False))
+    return config, repo, planned, snakemake(repo, *args, timeout=1500)
+
+
+def _start_readme_scene(tmp_path_factory) -> InBackground:
+    if "readme" not in _STARTED:
+        _STARTED["readme"] = InBackground(partial(_run_readme_scene, tmp_path_factory.mktemp("readme")))
+    return _STARTED["readme"]
+
+
+def start_long_runs(tmp_path_factory, items) -> list:
+    """tests/conftest.py's hook: the README scene's runs start with the session when its test is
+    selected (nothing to stop: each run has its timeout)."""
+    if any(item.originalname == _README_SCENE for item in items):
+        _start_readme_scene(tmp_path_factory)
+    return []
+
+
+def test_readme_new_scene_runs_alone(tmp_path_factory):
     """The README's Gaussian-modulus scene, run with the README's command: a dry run plans that
     scene's jobs only (the file replaces the paper's scenes, every other key comes from
     config/config.yaml), and the same file on a tiny sample (5 combinations, 8 c0 steps, a
     3-tension truth slice) runs the whole DAG to the figures."""
-    config, args = _readme_scene_example()
+    config, repo, planned, done = _start_readme_scene(tmp_path_factory).result()
     assert list(config["scenes"]) == ["gaussian"]
-    repo = copy_repo(tmp_path / "repo")
-    (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    planned = snakemake(repo, *args, "-n", timeout=300)
     assert planned.returncode == 0, planned.stdout + planned.stderr
     assert "scene=gaussian" in planned.stdout and "scene=pressure" not in planned.stdout + planned.stderr
-    scene = config["scenes"]["gaussian"]
-    scene["sampling"]["n_combos"], scene["c0_per_nm"]["steps"] = 5, 8
-    config["figures"] = {"truth_slice": {"tension_steps": 3}, "map_points": 20}
-    (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    done = snakemake(repo, *args, timeout=900)
     assert done.returncode == 0, done.stderr[-5000:]
     # the scene's folder only (results/figures and results/logs hold the scene-independent speed/accuracy figure)
     assert sorted(p.name for p in (repo / "results").iterdir() if p.is_dir()) == ["figures", "gaussian", "logs"]

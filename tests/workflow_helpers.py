@@ -6,6 +6,8 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +60,29 @@ def snakemake(cwd: Path, *args: str, timeout: int = SNAKEMAKE_TIMEOUT_S) -> subp
     return subprocess.run(
         snakemake_command(*args), cwd=cwd, env=run_env(), capture_output=True, text=True, timeout=timeout
     )
+
+
+class InBackground:
+    """fn() run in a daemon thread from now on (a test's long subprocess runs, started with the
+    session by tests/conftest.py); result() waits for it and returns its value, or raises what it
+    raised."""
+
+    def __init__(self, fn: Callable[[], object]):
+        self._out: dict = {}
+        self._thread = threading.Thread(target=self._run, args=(fn,), daemon=True)
+        self._thread.start()
+
+    def _run(self, fn) -> None:
+        try:
+            self._out["value"] = fn()
+        except BaseException as exc:  # handed to result()
+            self._out["error"] = exc
+
+    def result(self):
+        self._thread.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out["value"]
 
 
 def comparable(frame: pd.DataFrame) -> pd.DataFrame:
