@@ -6,14 +6,11 @@ from functools import partial
 from pathlib import Path
 
 import pytest
-from workflow_helpers import SOLVER_BENCHMARK, InBackground, copy_repo, snakemake
+from workflow_helpers import SOLVER_BENCHMARK, InBackground, copy_repo, in_background_once, snakemake
 
 SMOKE_TIMEOUT_S = 1500
 """A hang guard for the smoke run (about 4 minutes alone; it starts with the session, beside the
 other long runs and the first test modules)."""
-
-_STARTED: dict[str, InBackground] = {}
-
 
 def _smoke_run(base: Path) -> tuple[Path, object, object]:
     """One -j2 run of the whole DAG on config/smoke.yaml in a copy of the repository, then its
@@ -28,9 +25,7 @@ def _smoke_run(base: Path) -> tuple[Path, object, object]:
 
 
 def _start_smoke(tmp_path_factory) -> InBackground:
-    if "smoke" not in _STARTED:
-        _STARTED["smoke"] = InBackground(partial(_smoke_run, tmp_path_factory.mktemp("smoke")))
-    return _STARTED["smoke"]
+    return in_background_once("smoke", lambda: partial(_smoke_run, tmp_path_factory.mktemp("smoke")))
 
 
 @pytest.fixture(scope="session", autouse=True)

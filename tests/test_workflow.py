@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from workflow_helpers import ROOT, InBackground, comparable, copy_repo, run_env, snakemake, snakemake_command
+from workflow_helpers import ROOT, InBackground, comparable, copy_repo, in_background_once, run_env, snakemake, snakemake_command
 
 from budmap.dataset import FOLD_SCHEMA, SCHEMA, SPLITS, read_dataset, read_provenance
 
@@ -199,7 +199,6 @@ def _readme_scene_example() -> tuple[dict, list[str]]:
 
 
 _README_SCENE = "test_readme_new_scene_runs_alone"
-_STARTED: dict[str, InBackground] = {}
 
 
 def _run_readme_scene(base: Path):
@@ -220,9 +219,7 @@ def _run_readme_scene(base: Path):
 
 
 def _start_readme_scene(tmp_path_factory) -> InBackground:
-    if "readme" not in _STARTED:
-        _STARTED["readme"] = InBackground(partial(_run_readme_scene, tmp_path_factory.mktemp("readme")))
-    return _STARTED["readme"]
+    return in_background_once("readme", lambda: partial(_run_readme_scene, tmp_path_factory.mktemp("readme")))
 
 
 def start_long_runs(tmp_path_factory, items) -> list:

@@ -85,6 +85,17 @@ class InBackground:
         return self._out["value"]
 
 
+_BACKGROUND: dict[str, InBackground] = {}
+
+
+def in_background_once(name: str, make: Callable[[], Callable[[], object]]) -> InBackground:
+    """The session's one background run called `name`: started the first time it is asked for,
+    with the function make() returns (make runs only then); the same run every time after."""
+    if name not in _BACKGROUND:
+        _BACKGROUND[name] = InBackground(make())
+    return _BACKGROUND[name]
+
+
 def comparable(frame: pd.DataFrame) -> pd.DataFrame:
     """A dataset without its wall times, profiles flattened into columns, for assert_frame_equal."""
     out = frame.drop(columns=["seconds", "r_nm", "z_nm"]).reset_index(drop=True)
