@@ -213,7 +213,7 @@ def test_the_five_parameter_scene_file_runs_alone_and_holds_three_parameters_in_
     """config/five_parameters.yaml (the README's five-parameter scene), filled as the workflow
     fills a user's file: one scene varying five parameters, adaptive sampling, and a figure slice
     that fixes every parameter but tension, on the grid."""
-    from budmap.plots.common import held_parameters
+    from budmap.config import held_parameters
 
     defaults = load_config(ROOT / "config" / "config.yaml")
     config = fill_defaults(load_config(ROOT / "config" / "five_parameters.yaml"), defaults)

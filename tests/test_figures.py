@@ -20,9 +20,9 @@ from synthetic_dataset import omega_threshold_per_nm, synthetic_dataset  # noqa:
 from workflow_helpers import SOLVER_BENCHMARK as BENCHMARK  # noqa: E402
 
 from budmap import truth  # noqa: E402
-from budmap.config import Scene  # noqa: E402
+from budmap.config import Scene, held_parameters  # noqa: E402
 from budmap.models.features import FeatureScaler  # noqa: E402
-from budmap.plots.common import held_parameters, save  # noqa: E402
+from budmap.plots.common import save  # noqa: E402
 from budmap.plots.data_phase_map import plot_data_phase_map  # noqa: E402
 from budmap.plots.example_shapes import NECK_RATIO, neck_index, neck_ratio, pick_examples, plot_example_shapes  # noqa: E402
 from budmap.plots.model_phase_map import plane_frame, plot_model_phase_map  # noqa: E402

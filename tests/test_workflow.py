@@ -92,6 +92,20 @@ def test_solve_logs_progress_and_benchmarks(smoke_j2: Path, scene: str):
         assert bench["max_rss"].iloc[0] < 1000  # MB: a solve job stays under 1 GB
 
 
+PARSE_HEAVY = ("scipy", "matplotlib", "sklearn", "torch", "xgboost")
+"""Packages that building the DAG does not need: every `snakemake` call (each SLURM job's too)
+parses the Snakefile, and these took 3 of its 7 s here (scipy.stats, pyplot, sklearn)."""
+
+
+def test_parsing_the_workflow_loads_no_heavy_package():
+    command = [sys.executable, "-X", "importtime", *snakemake_command("-n", "-j1", "--until", "sample")[1:]]
+    done = subprocess.run(command, cwd=ROOT, env=run_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    imported = {line.rsplit("|", 1)[1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
+    assert "budmap.config" in imported  # the Snakefile was parsed (it validates the config)
+    assert sorted(m for m in imported if m.split(".")[0] in PARSE_HEAVY) == []
+
+
 def test_lint():
     done = snakemake(ROOT, "--lint", timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr

@@ -7,10 +7,15 @@ from pathlib import Path
 # config checks and the shard count (a `pip install -e .` makes this a no-op).
 sys.path.insert(0, str(Path(workflow.basedir) / "workflow" / "scripts"))
 
-from budmap.config import ConfigError, fill_defaults, load_config, validate_config
+from budmap.config import (
+    ConfigError,
+    fill_defaults,
+    held_parameters,
+    load_config,
+    validate_config,
+)
 from budmap.dataset import LABEL_POLICIES
 from budmap.sampling import adaptive, round_sizes, scene_shard_sizes, shard_rounds
-from budmap.plots.common import held_parameters
 from budmap.presets import get_preset
 from budmap.truth import check_slice, default_slice
 

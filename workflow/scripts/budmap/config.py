@@ -99,6 +99,19 @@ class Scene:
         )
 
 
+PLANE = ("tension_pN_per_nm", "radius_nm")
+"""The two parameters every scene varies and every phase map is drawn against (with c0)."""
+
+
+def held_parameters(scene: Scene) -> list[str]:
+    """The varied parameters besides tension and radius, in config order. The model phase maps
+    and the onset map hold each at its figures.at value, the truth slice's (budmap.truth)."""
+    missing = [name for name in PLANE if name not in scene.vary]
+    if missing:
+        raise ValueError(f"figures need scene '{scene.name}' to vary {missing}; it varies {list(scene.vary)}")
+    return [name for name in scene.vary if name not in PLANE]
+
+
 def load_schema() -> dict[str, Any]:
     with open(SCHEMA_PATH) as fh:
         return yaml.safe_load(fh)

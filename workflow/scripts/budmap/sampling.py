@@ -14,7 +14,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from scipy.stats import qmc
 
 from budmap.config import SCENE_PARAMETERS, Scene
 from budmap.dataset import SAMPLES_SCHEMA, write_parquet_atomic
@@ -137,6 +136,8 @@ def initial_design(scene: Scene, n: int, seed: int) -> pd.DataFrame:
     A Latin hypercube rather than Sobol': its balance holds for any n (Sobol' points need a power
     of two), and each parameter's n strata are all visited.
     """
+    from scipy.stats import qmc  # here, not at the top: the Snakefile imports this module (3 s)
+
     engine = qmc.LatinHypercube(d=len(scene.vary), optimization="random-cd", rng=np.random.default_rng(seed))
     return grid_values(scene, snap_unique(scene, engine.random(n)))
 

@@ -16,8 +16,6 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
-from scipy.ndimage import binary_dilation
-from sklearn.metrics import accuracy_score
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
@@ -140,6 +138,8 @@ def boundary_band(converged: np.ndarray, omega: np.ndarray, steps: int) -> np.nd
     and a boundary that rises with tension would otherwise widen the band.)"""
     if steps < 1:
         raise ValueError(f"band steps must be >= 1, got {steps!r}")
+    from scipy.ndimage import binary_dilation  # scipy and sklearn imported where used: the Snakefile imports this module
+
     hill = converged & ~omega
     structure = np.ones((1, 2 * steps + 1), dtype=bool)  # grids are (tension, c0)
     near_omega = binary_dilation(omega, structure=structure)
@@ -150,6 +150,8 @@ def boundary_band(converged: np.ndarray, omega: np.ndarray, steps: int) -> np.nd
 def agreement(frame: pd.DataFrame, proba: np.ndarray, threshold: float, band_steps: int) -> dict:
     """Fraction of converged slice points where the classifier (p >= threshold) and the solver
     agree, overall and in the boundary band; failed points have no label and are not counted."""
+    from sklearn.metrics import accuracy_score
+
     _, _, converged, omega = label_grid(frame)
     predicted = to_grid(frame, np.asarray(proba, dtype=float)) >= threshold
     band = boundary_band(converged, omega, band_steps)

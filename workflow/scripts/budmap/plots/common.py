@@ -12,7 +12,7 @@ matplotlib.use("Agg")  # figures are files; no display on the workers
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from budmap.config import Scene  # noqa: E402
+from budmap.config import Scene, held_parameters  # noqa: E402
 
 AXIS_LABELS = {
     "c0_per_nm": r"preferred curvature $c_0$ (1/nm)",
@@ -34,23 +34,10 @@ SHORT_LABELS = {
     "gaussian_modulus_step": r"$\Delta\kappa_G$ ($\kappa$)",
 }
 
-PLANE = ("tension_pN_per_nm", "radius_nm")
-"""The two parameters every scene varies and every phase map is drawn against (with c0)."""
-
-
 def axis_label(name: str, short: bool = False) -> str:
     if short and name in SHORT_LABELS:
         return SHORT_LABELS[name]
     return AXIS_LABELS.get(name, name)
-
-
-def held_parameters(scene: Scene) -> list[str]:
-    """The varied parameters besides tension and radius, in config order. The model phase maps
-    and the onset map hold each at its figures.at value, the truth slice's (budmap.truth)."""
-    missing = [name for name in PLANE if name not in scene.vary]
-    if missing:
-        raise ValueError(f"figures need scene '{scene.name}' to vary {missing}; it varies {list(scene.vary)}")
-    return [name for name in scene.vary if name not in PLANE]
 
 
 def held_point(scene: Scene, held: Mapping[str, float] | None) -> dict[str, float]:

@@ -8,10 +8,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import Normalize
 
-from budmap.config import Scene
+from budmap.config import Scene, held_parameters
 from budmap.dataset import FOLD_SCHEMA, LABEL_POLICIES, above_snap_through, primary_mask
 from budmap.params import laplace_pressure_pN_per_nm2
-from budmap.plots.common import axis_label, held_parameters, normalise, symbol, value_range
+from budmap.plots.common import axis_label, normalise, symbol, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
 NO_EQUILIBRIUM_STYLE = dict(marker="s", s=6, facecolors="0.88", edgecolors="none")

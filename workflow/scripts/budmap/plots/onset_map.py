@@ -11,9 +11,9 @@ import pandas as pd
 from matplotlib.colors import TwoSlopeNorm
 
 from budmap import scan
-from budmap.config import Scene
+from budmap.config import Scene, held_parameters
 from budmap.models.portable import outcome_probabilities
-from budmap.plots.common import axis_label, held_parameters, held_point, held_text, note, value_range
+from budmap.plots.common import axis_label, held_point, held_text, note, value_range
 
 
 def onset_grid(classifier, scene: Scene, held: Mapping[str, float] | None, points: int) -> dict:
