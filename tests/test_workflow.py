@@ -94,7 +94,8 @@ def test_solve_logs_progress_and_benchmarks(smoke_j2: Path, scene: str):
 
 PARSE_HEAVY = ("scipy", "matplotlib", "sklearn", "torch", "xgboost")
 """Packages that building the DAG does not need: every `snakemake` call (each SLURM job's too)
-parses the Snakefile, and these took 3 of its 7 s here (scipy.stats, pyplot, sklearn)."""
+parses the Snakefile, and loading them (scipy.stats, pyplot, sklearn) made a dry run 5.9 s
+instead of 3.6 s here."""
 
 
 def test_parsing_the_workflow_loads_no_heavy_package():
