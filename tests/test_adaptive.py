@@ -249,6 +249,42 @@ def test_sobol_indices_of_the_ishigami_function():
     pd.testing.assert_frame_equal(t, again)
 
 
+class Window(Boundary):
+    """Omega only within 0.003 1/nm (less than one scan pass of a 100-point grid) above the mock
+    boundary: P(omega) rises there and falls again, as where omega gives way to a closed neck."""
+
+    def predict_proba(self, frame):
+        c0 = frame["c0_per_nm"].to_numpy()
+        b = self.boundary(frame["tension_pN_per_nm"].to_numpy())
+        return ((c0 >= b) & (c0 < b + 0.003)).astype(float)
+
+
+@pytest.mark.parametrize("model", [Boundary("a"), Window("w")], ids=["boundary", "window"])
+def test_onset_scan_finds_the_first_grid_point_over_the_threshold(model):
+    """The onset scan (a line leaves it with the first pass that reaches the threshold) gives
+    the definition's onsets: the first grid c0 with P(omega) >= 0.5 on every line's whole grid,
+    the grid's top and `none` where no point reaches it; for the mock boundary that is the first
+    grid point at or above b = 1.5 tension - 0.03, inside the range for 0.02 < tension < 0.0667."""
+    from budmap.adaptive import line_frame
+    from budmap.sensitivity import ONSET_CHUNK, onset
+
+    scene = _scene(c0_steps=100)
+    c0 = scene.c0_per_nm.grid()
+    tension = np.linspace(0.003, 0.15, 301)
+    varied = pd.DataFrame({"tension_pN_per_nm": tension, "radius_nm": 100.0, "pressure_pN_per_nm2": 1e-4})
+    values, none = onset(scene, varied, model, 0.5)
+    above = model.predict_proba(line_frame(scene, varied)).reshape(len(varied), len(c0)) >= 0.5
+    np.testing.assert_array_equal(none, ~above.any(axis=1))
+    np.testing.assert_array_equal(values, np.where(none, c0[-1], c0[above.argmax(axis=1)]))
+    inside = (tension > 0.0201) & (tension < 0.0666)
+    assert not none[inside].any() and none[tension > 0.0668].all()
+    if isinstance(model, Window):  # windows narrower than a pass: found inside it, not missed
+        assert np.diff(c0).max() < 0.003 < ONSET_CHUNK * np.diff(c0).min()
+    else:
+        b = model.boundary(tension[inside])
+        assert ((values[inside] >= b - 1e-12) & (values[inside] - b < np.diff(c0).max())).all()
+
+
 def test_scene_sensitivity_of_a_known_boundary():
     """The mock boundary depends on c0 and tension only: radius and pressure get total indices
     of 0 (exactly: the mock ignores them), for P(omega) and for the onset c0."""

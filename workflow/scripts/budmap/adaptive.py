@@ -84,9 +84,10 @@ def omega_probability(model, frame: pd.DataFrame) -> np.ndarray:
         return np.asarray(model.predict_proba(frame), dtype=float)
 
 
-def line_frame(scene: Scene, varied: pd.DataFrame) -> pd.DataFrame:
-    """Every (combination, c0 grid point) as a feature frame: combination-major, c0-minor."""
-    c0 = scene.c0_per_nm.grid()
+def line_frame(scene: Scene, varied: pd.DataFrame, c0: np.ndarray | None = None) -> pd.DataFrame:
+    """Every (combination, c0 grid point) as a feature frame: combination-major, c0-minor (c0:
+    some of the grid's points instead of all)."""
+    c0 = scene.c0_per_nm.grid() if c0 is None else np.asarray(c0, dtype=float)
     out = {name: np.repeat(varied[name].to_numpy(dtype=float), len(c0)) for name in scene.vary}
     return pd.DataFrame({"c0_per_nm": np.tile(c0, len(varied)), **out})[list(scene.features)]
 

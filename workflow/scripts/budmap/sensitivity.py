@@ -38,12 +38,32 @@ COLUMNS = (
 )
 
 
-def onset(scene: Scene, varied: pd.DataFrame, model, threshold: float) -> np.ndarray:
-    """Lowest c0 of the grid where P(omega) >= threshold, per combination (the grid's top if none)."""
+ONSET_CHUNK = 8
+"""Grid points per pass of the onset scan."""
+
+
+def onset(scene: Scene, varied: pd.DataFrame, model, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest c0 of the grid where P(omega) >= threshold, per combination (the grid's top if
+    none), and whether none reached it.
+
+    The lines are scanned up the grid ONSET_CHUNK points at a time, and a line leaves the scan
+    with the first pass in which it reaches the threshold: the onsets of evaluating every grid
+    point (tests/test_adaptive.py), from about half the model calls, which are nearly all of the
+    cost (XGBoost took 40 of the pressure scene's 43 s on every point)."""
     c0 = scene.c0_per_nm.grid()
-    p = omega_probability(model, line_frame(scene, varied)).reshape(len(varied), len(c0))
-    above = p >= threshold
-    return np.where(above.any(axis=1), c0[np.argmax(above, axis=1)], c0[-1]), ~above.any(axis=1)
+    first = np.full(len(varied), -1)
+    scanning = np.arange(len(varied))
+    for start in range(0, len(c0), ONSET_CHUNK):
+        if not scanning.size:
+            break
+        steps = c0[start : start + ONSET_CHUNK]
+        frame = line_frame(scene, varied.iloc[scanning], steps)
+        above = omega_probability(model, frame).reshape(len(scanning), len(steps)) >= threshold
+        reached = above.any(axis=1)
+        first[scanning[reached]] = start + above[reached].argmax(axis=1)
+        scanning = scanning[~reached]
+    none = first < 0
+    return np.where(none, c0[-1], c0[np.maximum(first, 0)]), none
 
 
 def _estimate(f_a: np.ndarray, f_b: np.ndarray, f_ab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

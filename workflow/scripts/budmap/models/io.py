@@ -6,6 +6,9 @@ scaler (= training ranges), the hyperparameters that rebuild the network, the ta
 the preset and the fit report. Every save also writes the portable copy (<model stem>.npz) that
 budmap.models.portable evaluates with numpy alone. Nothing is unpickled.
 
+torch and XGBoost are imported by the functions that need them, not here: loading an XGBoost
+model does not import torch (about 4 s here, in every evaluation job that reads one).
+
     clf = load_classifier("results/pressure/models/xgb.ubj")
     p = clf.predict_proba(frame)          # omega probability, frame in physical units
     clf.classes                           # outcome names (budmap.outcomes), in column order
@@ -13,6 +16,7 @@ budmap.models.portable evaluates with numpy alone. Nothing is unpickled.
     portable.outcome_probabilities(clf, frame)  # the same as a DataFrame; (1 - p, p) for a binary model
     reg = load_regressor("results/pressure/models/regressor_paper.pt")
     r_nm, z_nm = reg.predict_profiles(frame)   # (n, 50) each
+    model = load_for_evaluation(path)     # what the workflow's maps, slices and sensitivity use
 """
 
 from __future__ import annotations
@@ -21,17 +25,22 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
-import xgboost as xgb
 
 from budmap.models import portable
 from budmap.models.features import N_PROFILE_POINTS, FeatureScaler, TargetTransform
-from budmap.models.nets import build_mlp, predict
 from budmap.models.portable import OutcomeClassifier
+
+if TYPE_CHECKING:
+    import torch
+    import xgboost as xgb
 
 
 def _linear_layers(net: torch.nn.Module) -> list[tuple[np.ndarray, np.ndarray]]:
+    import torch
+
     return [(m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy())
             for m in net.modules() if isinstance(m, torch.nn.Linear)]
 
@@ -64,9 +73,13 @@ class TorchClassifier(OutcomeClassifier):
         self.net = net
 
     def predict_outcome_scaled(self, x: np.ndarray) -> np.ndarray:
+        from budmap.models.nets import predict
+
         return portable.probabilities(predict(self.net, x), self.multiclass)
 
     def save(self, path: str | Path) -> None:
+        import torch
+
         path = Path(path)
         torch.save({k: v.cpu() for k, v in self.net.state_dict().items()}, path)
         self._write_sidecar(path)
@@ -79,9 +92,13 @@ class TorchRegressor(portable.ShapeRegressor):
         self.net = net
 
     def raw(self, x_scaled: np.ndarray) -> np.ndarray:
+        from budmap.models.nets import predict
+
         return predict(self.net, x_scaled)
 
     def save(self, path: str | Path) -> None:
+        import torch
+
         path = Path(path)
         torch.save({k: v.cpu() for k, v in self.net.state_dict().items()}, path)
         self._write_sidecar(path, {"target_transform": self.transform.to_json()})
@@ -89,6 +106,10 @@ class TorchRegressor(portable.ShapeRegressor):
 
 
 def _net(meta: Mapping, n_out: int, path: str | Path) -> torch.nn.Module:
+    import torch
+
+    from budmap.models.nets import build_mlp
+
     settings = meta["settings"]
     net = build_mlp(len(meta["features"]), settings["layers"], n_out, settings.get("activation", "relu"))
     net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
@@ -100,6 +121,8 @@ def load_classifier(path: str | Path) -> XGBoostClassifier | TorchClassifier:
     meta = portable.read_sidecar(path, ("xgb", "nn_classifier"))
     scaler = FeatureScaler.from_json(meta["scaler"])
     if meta["kind"] == "xgb":
+        import xgboost as xgb
+
         model = xgb.XGBClassifier()
         model.load_model(path)
         return XGBoostClassifier(meta["name"], scaler, model, portable.meta_rest(meta))
@@ -113,3 +136,13 @@ def load_regressor(path: str | Path) -> TorchRegressor:
     scaler = FeatureScaler.from_json(meta["scaler"])
     transform = TargetTransform.from_json(meta["target_transform"])
     return TorchRegressor(meta["name"], scaler, _net(meta, 2 * N_PROFILE_POINTS, path), transform, portable.meta_rest(meta))
+
+
+def load_for_evaluation(path: str | Path):
+    """A saved classifier or regressor as the workflow's evaluation jobs (maps, truth slices,
+    sensitivity, error plots, adaptive picks) use it: a network as its portable numpy copy (the
+    same forward pass to float32 rounding, tests/test_models.py), so that those jobs never import
+    torch (3-4 s each here); an XGBoost model through XGBoost, which predicts the maps' and the
+    sensitivity's hundreds of thousands of rows far faster than the numpy copy of its trees."""
+    meta = portable.read_sidecar(path, ("xgb", "nn_classifier", "regressor"))
+    return load_classifier(path) if meta["kind"] == "xgb" else portable.load_portable(path)
