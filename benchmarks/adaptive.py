@@ -135,10 +135,10 @@ def dataset(cache: SweepCache, samples: pd.DataFrame, split: dict) -> pd.DataFra
 
 
 def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
-    """Both classifiers, as the workflow trains them; cached under `where` by a digest of the
+    """Both classifiers, as the workflow trains and loads them; cached under `where` by a digest of the
     combinations (equal data, e.g. a shared round 0, trains once; a changed pick never reuses
     another's models)."""
-    from budmap.models.io import load_classifier
+    from budmap.models.io import load_for_evaluation
     from budmap.models.train import train_classifier
 
     combos = frame.drop_duplicates("combo_id")[["combo_id", *PHYSICAL_COLUMNS]].to_numpy().tobytes()
@@ -150,7 +150,7 @@ def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
             model, _ = train_classifier(frame, scene.features, kind, training, threads=1)
             where.mkdir(parents=True, exist_ok=True)
             model.save(files[kind])
-        models.append(load_classifier(files[kind]))
+        models.append(load_for_evaluation(files[kind]))
     return models
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -168,6 +170,30 @@ def test_portable_copy_predicts_as_the_original(trained, frame, name):
     else:
         for a, b in zip(copy_.predict_profiles(rows), model.predict_profiles(rows)):
             np.testing.assert_allclose(a, b, atol=1e-3)
+
+
+def test_evaluation_jobs_load_without_torch(trained):
+    """The workflow's evaluation jobs (maps, truth slices, sensitivity, error plots) load every
+    model through io.load_for_evaluation: the networks as their numpy copies, XGBoost through
+    XGBoost (the same booster as load_classifier's); torch is never imported, in a fresh
+    interpreter that loads all four models and predicts with each."""
+    paths = [str(trained[k][2]) for k in ("xgb", "nn_classifier", "paper", "scaled")]
+    code = (
+        "import sys, pandas as pd\n"
+        "from budmap.models.io import load_for_evaluation\n"
+        f"models = [load_for_evaluation(p) for p in {paths!r}]\n"
+        f"row = pd.DataFrame({{f: [v] for f, v in zip({FEATURES!r}, [0.02, 0.05, 200.0, 1e-4])}})\n"
+        "print([type(m).__name__ for m in models])\n"
+        "models[0].predict_outcome_proba(row); models[1].predict_outcome_proba(row)\n"
+        "models[2].predict_profiles(row); models[3].predict_profiles(row)\n"
+        "print('torch' in sys.modules, 'xgboost' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT / "workflow" / "scripts")}, timeout=120)
+    assert done.returncode == 0, done.stderr
+    kinds, imported = done.stdout.splitlines()
+    assert kinds == str(["XGBoostClassifier", "PortableClassifier", "PortableRegressor", "PortableRegressor"])
+    assert imported == "False True"
 
 
 @pytest.mark.parametrize("activation", ["relu", "silu", "gelu", "tanh"])

@@ -7,7 +7,7 @@ import sys
 from budmap.adaptive import next_round_samples
 from budmap.config import Scene
 from budmap.dataset import read_dataset
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.sampling import read_round_samples, write_round_samples
 
 
@@ -15,7 +15,7 @@ def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
-    models = [load_classifier(p) for p in smk.input.models if not p.endswith(".meta.json")]
+    models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
     round_ = int(smk.wildcards.round)
     samples, scored = next_round_samples(scene, read_round_samples(smk.input.samples), models, round_,
                                          smk.params.combos_per_shard, read_dataset(smk.input.dataset))

@@ -3,11 +3,11 @@
 import logging
 import sys
 
-import torch
+from threadpoolctl import threadpool_limits
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.plots.common import save
 from budmap.plots.model_phase_map import plot_model_phase_map
 
@@ -15,8 +15,8 @@ from budmap.plots.model_phase_map import plot_model_phase_map
 def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
-    torch.set_num_threads(smk.threads)
-    classifier = load_classifier(smk.input.model)
+    threadpool_limits(smk.threads)
+    classifier = load_for_evaluation(smk.input.model)
     fig = plot_model_phase_map(
         classifier, read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene), smk.wildcards.scene,
         smk.params.normalised_radii, smk.params.held_values, smk.params.threshold, smk.params.points,

@@ -5,11 +5,11 @@ import json
 import logging
 import sys
 
-import torch
+from threadpoolctl import threadpool_limits
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.plots.common import save
 from budmap.plots.onset_map import plot_onset_map
 from budmap.scan import classifier_score
@@ -18,11 +18,11 @@ from budmap.scan import classifier_score
 def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
-    torch.set_num_threads(smk.threads)
+    threadpool_limits(smk.threads)
     scores = {path: classifier_score(json.loads(open(m).read())) for path, m in zip(smk.input.models, smk.input.metrics)}
     best = max(scores, key=scores.get)  # ties: the first listed (xgb)
     logging.info("test average precision: %s; drawing %s", scores, best)
-    fig = plot_onset_map(load_classifier(best), read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene),
+    fig = plot_onset_map(load_for_evaluation(best), read_dataset(smk.input.dataset), Scene.from_dict(smk.params.scene),
                          smk.wildcards.scene, smk.params.held_values, smk.params.points)
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)

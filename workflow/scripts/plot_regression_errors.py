@@ -3,10 +3,10 @@
 import logging
 import sys
 
-import torch
+from threadpoolctl import threadpool_limits
 
 from budmap.dataset import read_dataset
-from budmap.models.io import load_regressor
+from budmap.models.io import load_for_evaluation
 from budmap.plots.common import save
 from budmap.plots.regression_errors import plot_regression_errors
 
@@ -14,8 +14,8 @@ from budmap.plots.regression_errors import plot_regression_errors
 def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
-    torch.set_num_threads(smk.threads)
-    regressor = load_regressor(smk.input.model)
+    threadpool_limits(smk.threads)
+    regressor = load_for_evaluation(smk.input.model)
     fig = plot_regression_errors(regressor, read_dataset(smk.input.dataset), smk.wildcards.scene, smk.params.flat_height_nm)
     save(fig, smk.output.png, smk.output.pdf)
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)

@@ -4,7 +4,7 @@ import json
 import logging
 import sys
 
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.models.portable import outcome_probabilities
 from budmap.plots.common import save
 from budmap.plots.truth_slice import plot_truth_slice
@@ -18,7 +18,7 @@ def main(smk) -> None:
     summary = json.loads(open(smk.input.agreement).read())
     probabilities = {}
     for path in (p for p in smk.input.models if not p.endswith(".meta.json")):
-        classifier = load_classifier(path)
+        classifier = load_for_evaluation(path)
         probabilities[classifier.name] = outcome_probabilities(classifier, frame)
     fig = plot_truth_slice(
         frame, probabilities, summary["classifiers"], summary["at"], smk.wildcards.scene,

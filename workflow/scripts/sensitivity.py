@@ -4,7 +4,7 @@ import logging
 import sys
 
 from budmap.config import Scene
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.sensitivity import scene_sensitivity
 
 
@@ -12,7 +12,7 @@ def main(smk) -> None:
     logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
-    models = [load_classifier(p) for p in smk.input.models if not p.endswith(".meta.json")]
+    models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
     table = scene_sensitivity(scene, models, threshold=smk.params.threshold, seed=smk.params.seed)
     table.to_csv(smk.output[0], index=False)
     logging.info("scene %s:\n%s", scene.name, table.to_string(index=False))

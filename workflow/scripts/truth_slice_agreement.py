@@ -6,7 +6,7 @@ import logging
 import sys
 from pathlib import Path
 
-from budmap.models.io import load_classifier
+from budmap.models.io import load_for_evaluation
 from budmap.models.portable import outcome_probabilities
 from budmap.truth import read_slice, slice_scores
 
@@ -18,7 +18,7 @@ def main(smk) -> None:
     models = [path for path in smk.input.models if not path.endswith(".meta.json")]
     scores = {}
     for path in models:
-        classifier = load_classifier(path)
+        classifier = load_for_evaluation(path)
         table = outcome_probabilities(classifier, frame)
         scores[classifier.name] = slice_scores(frame, table, smk.params.threshold, smk.params.band_steps) | {"model": path}
         logging.info("%s: %s", classifier.name, scores[classifier.name])
