@@ -161,6 +161,7 @@ rule sensitivity:
         "results/{scene}/logs/sensitivity.log",
     benchmark:
         "results/{scene}/benchmarks/sensitivity.tsv"
+    priority: 1  # a minute or more: before the figures (workflow/rules/train.smk)
     conda:
         "../../envs/train.yaml"
     threads: 1

@@ -18,8 +18,10 @@ rule train_xgb:
     benchmark:
         "results/{scene}/benchmarks/train_xgb.tsv"
     # first among the jobs ready after the merge: the sensitivity, the onset and model maps
-    # and the truth-slice agreement wait for both classifiers, a regressor only for its plot
-    priority: 1
+    # and the truth-slice agreement wait for both classifiers; then the regressors (2-3 minutes
+    # each, only their plots wait for them) and the sensitivity before any figure, so that the
+    # run does not end with one long job on one core
+    priority: 2
     conda:
         "../../envs/train.yaml"
     threads: TRAINING["threads"]
@@ -45,7 +47,7 @@ rule train_nn:
         "results/{scene}/logs/train_nn.log",
     benchmark:
         "results/{scene}/benchmarks/train_nn.tsv"
-    priority: 1
+    priority: 2
     conda:
         "../../envs/train.yaml"
     threads: TRAINING["threads"]
@@ -71,6 +73,7 @@ rule train_regressor:
         "results/{scene}/logs/train_regressor_{variant}.log",
     benchmark:
         "results/{scene}/benchmarks/train_regressor_{variant}.tsv"
+    priority: 1
     conda:
         "../../envs/train.yaml"
     threads: TRAINING["threads"]
