@@ -19,13 +19,28 @@ def _smoke_run(base: Path) -> tuple[Path, object, object]:
     (repo / "benchmarks" / "out").mkdir(parents=True)
     SOLVER_BENCHMARK.to_csv(repo / "benchmarks" / "out" / "solver.csv", index=False)
     smoke = ("--configfile", "config/smoke.yaml")
-    done = snakemake(repo, "-j2", *smoke, timeout=SMOKE_TIMEOUT_S)
-    report = snakemake(repo, *smoke, "--report", "results/report.html") if done.returncode == 0 else None
+    done = snakemake(repo, "-j2", *smoke, timeout=SMOKE_TIMEOUT_S, background=True)
+    report = snakemake(repo, *smoke, "--report", "results/report.html", background=True) if done.returncode == 0 else None
     return repo, done, report
 
 
 def _start_smoke(tmp_path_factory) -> InBackground:
     return in_background_once("smoke", lambda: partial(_smoke_run, tmp_path_factory.mktemp("smoke")))
+
+
+LONG_RUN_FIXTURES = frozenset({"smoke_run", "runs"})
+"""The fixtures that wait for a background run: conftest's smoke run, tests/test_slurm.py's runs."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests that wait for a background run go last, in their order: the others run first,
+    on one core, while the runs (at a lower priority) take the other. Run in module order
+    instead, the session waited for the smoke run in test_figures.py and then ran its last
+    modules on one core with the other idle."""
+    def waits(item) -> bool:
+        return bool(LONG_RUN_FIXTURES & set(getattr(item, "fixturenames", ()))) or \
+            item.get_closest_marker("reads_background_run") is not None
+    items[:] = [i for i in items if not waits(i)] + [i for i in items if waits(i)]
 
 
 @pytest.fixture(scope="session", autouse=True)

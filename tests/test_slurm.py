@@ -22,7 +22,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from workflow_helpers import ROOT, comparable, copy_repo, run_env, snakemake_command
+from workflow_helpers import BACKGROUND_NICE, ROOT, comparable, copy_repo, run_env, snakemake_command
 
 from budmap.dataset import read_dataset
 
@@ -110,7 +110,7 @@ class Run:
     def start(cls, cwd: Path, command: list[str], env: dict[str, str]) -> "Run":
         log = cwd.parent / f"{cwd.name}.out"
         # `timeout -k`: SIGTERM first lets the SLURM plugin scancel its jobs, SIGKILL if it hangs.
-        wrapped = ["timeout", "-k", "10", str(RUN_TIMEOUT_S), *command]
+        wrapped = [*BACKGROUND_NICE, "timeout", "-k", "10", str(RUN_TIMEOUT_S), *command]
         with log.open("w") as out:
             proc = subprocess.Popen(
                 wrapped, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True

@@ -222,7 +222,7 @@ def _run_readme_scene(base: Path):
     config, args = _readme_scene_example()
     repo = copy_repo(base / "repo")
     (repo / "my_scene.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    planned = snakemake(repo, *args, "-n", timeout=600)
+    planned = snakemake(repo, *args, "-n", timeout=600, background=True)
     if planned.returncode != 0:
         return config, repo, planned, None
     tiny = copy.deepcopy(config)
@@ -230,7 +230,7 @@ def _run_readme_scene(base: Path):
     scene["sampling"]["n_combos"], scene["c0_per_nm"]["steps"] = 5, 8
     tiny["figures"] = {"truth_slice": {"tension_steps": 3}, "map_points": 20}
     (repo / "my_scene.yaml").write_text(yaml.safe_dump(tiny, sort_keys=False))
-    return config, repo, planned, snakemake(repo, *args, timeout=1500)
+    return config, repo, planned, snakemake(repo, *args, timeout=1500, background=True)
 
 
 def _start_readme_scene(tmp_path_factory) -> InBackground:
@@ -245,6 +245,7 @@ def start_long_runs(tmp_path_factory, items) -> list:
     return []
 
 
+@pytest.mark.reads_background_run
 def test_readme_new_scene_runs_alone(tmp_path_factory):
     """The README's Gaussian-modulus scene, run with the README's command: a dry run plans that
     scene's jobs only (the file replaces the paper's scenes, every other key comes from

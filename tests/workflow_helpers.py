@@ -56,10 +56,17 @@ def run_env() -> dict[str, str]:
     return {**os.environ, "OMP_NUM_THREADS": "1"}
 
 
-def snakemake(cwd: Path, *args: str, timeout: int = SNAKEMAKE_TIMEOUT_S) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        snakemake_command(*args), cwd=cwd, env=run_env(), capture_output=True, text=True, timeout=timeout
-    )
+BACKGROUND_NICE = ("nice", "-n", "10")
+"""The session's background runs yield the CPU to the test in progress: on two cores the tests
+then keep one core while the runs take the other, and the runs, not one test at a time, end the
+session (tests/conftest.py orders the tests that read them last)."""
+
+
+def snakemake(
+    cwd: Path, *args: str, timeout: int = SNAKEMAKE_TIMEOUT_S, background: bool = False
+) -> subprocess.CompletedProcess:
+    command = [*BACKGROUND_NICE, *snakemake_command(*args)] if background else snakemake_command(*args)
+    return subprocess.run(command, cwd=cwd, env=run_env(), capture_output=True, text=True, timeout=timeout)
 
 
 class InBackground:
