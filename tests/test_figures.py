@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import matplotlib.image as mpimg
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
@@ -152,11 +153,18 @@ def render(fig, tmp_path: Path, name: str) -> Path:
     return png
 
 
+def draw(fig) -> None:
+    """Every artist's drawing code and the layout, without writing files: for the variants of a
+    figure whose files test_*_renders and the smoke run already check (a third of the time)."""
+    fig.draw_without_rendering()
+    plt.close(fig)
+
+
 def test_data_phase_map_renders(frame, tmp_path):
     render(plot_data_phase_map(frame, SCENE, "pressure"), tmp_path, "data")
 
 
-def test_data_phase_map_follows_the_label_policy(frame, tmp_path):
+def test_data_phase_map_follows_the_label_policy(frame):
     """A grid point with a hill (branch 0) and a cheaper omega (branch 2): 'first' draws the hill,
     'lowest_energy' the omega, and both rings the point whose label the other policy changes."""
     row = frame[frame["converged"] & ~frame["omega"].astype(bool)].iloc[0]
@@ -166,7 +174,7 @@ def test_data_phase_map_follows_the_label_policy(frame, tmp_path):
     two = pd.concat([frame, extra.to_frame().T.astype(frame.dtypes.to_dict())], ignore_index=True)
     for policy, shown in (("first", "hill"), ("lowest_energy", "omega")):
         fig = plot_data_phase_map(two, SCENE, "pressure", policy=policy)
-        render(fig, tmp_path, f"data_{policy}")
+        draw(fig)
         labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()] + \
                  [t.get_text() for ax in fig.axes[1:3] for t in ax.get_legend().get_texts()]
         assert any("label changes with the other policy (1)" in t for t in labels), labels
@@ -176,7 +184,7 @@ def test_data_phase_map_follows_the_label_policy(frame, tmp_path):
         plot_data_phase_map(two, SCENE, "pressure", policy="cheapest")
 
 
-def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame, tmp_path):
+def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame):
     """A combination without any shape whose pressure exceeds 2 tension / radius is drawn as 'no
     equilibrium', not 'failed'; below the bound the same failures stay 'failed'."""
     combo = frame["combo_id"].iloc[0]
@@ -191,14 +199,14 @@ def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame, tmp_pat
         shapeless.loc[rows, "pressure_pN_per_nm2"] = factor * 2.0 * shapeless.loc[rows, "tension_pN_per_nm"] / \
             shapeless.loc[rows, "radius_nm"]
         fig = plot_data_phase_map(shapeless, SCENE, "pressure")
-        render(fig, tmp_path, f"laplace_{factor}")
+        draw(fig)
         assert f"{expected} past the Laplace bound" in fig._suptitle.get_text()
         labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
         drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no equilibrium"))
         assert drawn == expected, labels
 
 
-def test_data_phase_map_marks_grid_points_above_the_snap_through(frame, tmp_path):
+def test_data_phase_map_marks_grid_points_above_the_snap_through(frame):
     """A combination whose highest shape sits at an upper fold: its failed grid points above the
     fold are drawn as 'no shape above the snap-through fold', not 'failed'; without the fold table
     (or with the fold below a higher shape) they stay 'failed'."""
@@ -210,7 +218,7 @@ def test_data_phase_map_marks_grid_points_above_the_snap_through(frame, tmp_path
     for fold_c0, expected in ((top + 1e-4, n_failed), (top - 1e-4, 0)):
         folds = pd.DataFrame({"combo_id": [combo], "kind": ["upper"], "c0_per_nm": [fold_c0]})
         fig = plot_data_phase_map(frame, SCENE, "pressure", folds=folds)
-        render(fig, tmp_path, f"snap_{expected}")
+        draw(fig)
         assert f"{expected} above the snap-through" in fig._suptitle.get_text()
         labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
         drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no shape above"))
