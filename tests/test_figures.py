@@ -155,7 +155,7 @@ def render(fig, tmp_path: Path, name: str) -> Path:
 
 def draw(fig) -> None:
     """Every artist's drawing code and the layout, without writing files: for the variants of a
-    figure whose files test_*_renders and the smoke run already check (a third of the time)."""
+    figure whose files test_data_phase_map_renders and the smoke run already check (docs/tests.md)."""
     fig.draw_without_rendering()
     plt.close(fig)
 
