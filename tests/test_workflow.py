@@ -233,6 +233,58 @@ def _run_readme_scene(base: Path):
     return config, repo, planned, snakemake(repo, *args, timeout=1500, background=True)
 
 
+def test_a_failing_job_writes_its_error_in_its_log(tmp_path: Path):
+    """budmap.joblog.run_logged, as every job script calls it (in a process of its own, as a job
+    runs: it sets up the process's logging): the log holds the script's messages, its warnings
+    and the error with its traceback, and the error is raised on, so Snakemake sees the job fail."""
+    log = tmp_path / "job.log"
+    job = f"""
+import logging, warnings
+from types import SimpleNamespace
+from budmap.joblog import run_logged
+
+def main(smk):
+    logging.info("read %d rows", 12)
+    warnings.warn("rows outside the training ranges")
+    raise ValueError("bad value 42")
+
+run_logged(main, SimpleNamespace(log=[{str(log)!r}]))
+"""
+    done = subprocess.run([sys.executable, "-c", job], env=run_env() | {"PYTHONPATH": str(ROOT / "workflow" / "scripts")},
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and "ValueError: bad value 42" in done.stderr
+    text = log.read_text()
+    assert "read 12 rows" in text and "rows outside the training ranges" in text
+    assert "job failed: ValueError: bad value 42" in text and "Traceback" in text
+    scripts = sorted((ROOT / "workflow" / "scripts").glob("*.py"))
+    assert scripts and [p.name for p in scripts if "run_logged(main, snakemake)" not in p.read_text()] == []
+
+
+def test_a_scene_past_the_laplace_bound_fails_in_training_with_the_reason_in_its_log(tmp_path: Path):
+    """Every grid point of this scene lies far past the Laplace bound (pressure 0.01 pN/nm^2
+    against 2 tension / radius <= 3e-5): each solves to no_equilibrium, and the classifier
+    cannot be trained on one outcome. The job fails, Snakemake points at its log, and that log
+    names the reason; the solved dataset is kept."""
+    repo = copy_repo(tmp_path / "repo")
+    scene = {
+        "vary": {"tension_pN_per_nm": {"min": 0.003, "max": 0.006, "steps": 2},
+                 "radius_nm": {"min": 400.0, "max": 500.0, "steps": 2}},
+        "fixed": {"pressure_pN_per_nm2": 0.01},
+        "c0_per_nm": {"min": 0.0, "max": 0.07, "steps": 4},
+        "sampling": {"n_combos": 4, "seed": 1},
+    }
+    (repo / "far.yaml").write_text(yaml.safe_dump({"scenes": {"far": scene}}))
+    done = snakemake(repo, "-j1", "--configfile", "far.yaml", "--replace-workflow-config",
+                     "results/far/models/xgb.ubj", timeout=300)
+    assert done.returncode != 0
+    assert "results/far/logs/train_xgb.log" in done.stdout + done.stderr
+    log = (repo / "results" / "far" / "logs" / "train_xgb.log").read_text()
+    assert "job failed: ValueError: the train split holds one outcome only ('no_equilibrium')" in log
+    assert "past the Laplace bound (pressure above 2 tension / radius)" in log
+    frame = read_dataset(repo / "results" / "far" / "dataset.parquet")
+    assert len(frame) == 16 and set(frame["outcome"]) == {"no_equilibrium"}
+
+
 def _start_readme_scene(tmp_path_factory) -> InBackground:
     return in_background_once("readme", lambda: partial(_run_readme_scene, tmp_path_factory.mktemp("readme")))
 

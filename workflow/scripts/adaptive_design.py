@@ -3,11 +3,11 @@
 import logging
 
 from budmap.config import Scene
+from budmap.joblog import run_logged
 from budmap.sampling import sample, write_round_samples
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     scene = Scene.from_dict(smk.params.scene)
     samples = sample(scene, smk.params.combos_per_shard)
     write_round_samples(samples, smk.output[0])
@@ -15,4 +15,4 @@ def main(smk) -> None:
                  sorted(samples["shard"].unique().tolist()), smk.output[0])
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -7,12 +7,12 @@ import sys
 from budmap.adaptive import next_round_samples
 from budmap.config import Scene
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.sampling import read_round_samples, write_round_samples
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
     models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
@@ -27,4 +27,4 @@ def main(smk) -> None:
                  scored["acquisition"].median(), smk.output.samples)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

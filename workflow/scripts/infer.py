@@ -5,10 +5,10 @@ import sys
 from pathlib import Path
 
 from budmap.inverse import infer, read_profile, write_outputs
+from budmap.joblog import run_logged
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     models_dir = Path(smk.input.regressor).parent
     result = infer(models_dir, read_profile(smk.input.profile), smk.params.sigma_nm, smk.params.fit_offset,
@@ -18,4 +18,4 @@ def main(smk) -> None:
                  fit["n_consistent"], fit["rms_nm"], fit["seconds"])
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -11,10 +11,10 @@ from budmap.dataset import (
     with_provenance,
     write_parquet_atomic,
 )
+from budmap.joblog import run_logged
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     scene = smk.params.scene
     samples = read_samples(smk.input.samples)
     table = merge_shards(
@@ -32,4 +32,4 @@ def main(smk) -> None:
     logging.info("%d folds -> %s", folds.num_rows, smk.output.folds)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -7,12 +7,12 @@ import pandas as pd
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.plots.common import save
 from budmap.plots.data_phase_map import plot_data_phase_map
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     frame = read_dataset(smk.input.dataset)
     folds = pd.read_parquet(smk.input.folds)
@@ -24,4 +24,4 @@ def main(smk) -> None:
     logging.info("%d rows -> %s, %s", len(frame), smk.output.png, smk.output.pdf)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

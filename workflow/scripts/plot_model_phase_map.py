@@ -7,13 +7,13 @@ from threadpoolctl import threadpool_limits
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.plots.common import save
 from budmap.plots.model_phase_map import plot_model_phase_map
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     threadpool_limits(smk.threads)
     classifier = load_for_evaluation(smk.input.model)
@@ -25,4 +25,4 @@ def main(smk) -> None:
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -9,6 +9,7 @@ from threadpoolctl import threadpool_limits
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.plots.common import save
 from budmap.plots.onset_map import plot_onset_map
@@ -16,7 +17,6 @@ from budmap.scan import classifier_score
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     threadpool_limits(smk.threads)
     scores = {path: classifier_score(json.loads(open(m).read())) for path, m in zip(smk.input.models, smk.input.metrics)}
@@ -28,4 +28,4 @@ def main(smk) -> None:
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

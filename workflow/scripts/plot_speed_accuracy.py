@@ -3,16 +3,16 @@
 import logging
 import sys
 
+from budmap.joblog import run_logged
 from budmap.plots.common import save
 from budmap.plots.speed_accuracy import plot_speed_accuracy, read_benchmark
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     table = read_benchmark(smk.input[0])
     save(plot_speed_accuracy(table, smk.params.default_preset), smk.output.png, smk.output.pdf)
     logging.info("%d presets -> %s, %s", len(table), smk.output.png, smk.output.pdf)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -4,6 +4,7 @@ import json
 import logging
 import sys
 
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.models.portable import outcome_probabilities
 from budmap.plots.common import save
@@ -12,7 +13,6 @@ from budmap.truth import read_slice
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     frame = read_slice(smk.input.slice)
     summary = json.loads(open(smk.input.agreement).read())
@@ -28,4 +28,4 @@ def main(smk) -> None:
     logging.info("wrote %s and %s", smk.output.png, smk.output.pdf)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -4,11 +4,11 @@ import logging
 
 from budmap.config import Scene
 from budmap.dataset import samples_table, write_parquet_atomic
+from budmap.joblog import run_logged
 from budmap.sampling import sample
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     scene = Scene.from_dict(smk.params.scene)
     samples = sample(scene, smk.params.combos_per_shard)
     write_parquet_atomic(samples_table(samples), smk.output[0])
@@ -21,4 +21,4 @@ def main(smk) -> None:
     )
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

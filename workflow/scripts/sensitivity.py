@@ -4,12 +4,12 @@ import logging
 import sys
 
 from budmap.config import Scene
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.sensitivity import scene_sensitivity
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
     models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
@@ -18,4 +18,4 @@ def main(smk) -> None:
     logging.info("scene %s:\n%s", scene.name, table.to_string(index=False))
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

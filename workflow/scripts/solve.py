@@ -17,6 +17,7 @@ from budmap.config import Scene
 from budmap.continuation import sweep_branches
 from budmap.dataset import FOLD_SCHEMA, PHYSICAL_COLUMNS, read_samples, records_to_table, write_parquet_atomic
 from budmap.folds import fold_records
+from budmap.joblog import run_logged
 from budmap.params import MembraneParams
 
 
@@ -50,7 +51,6 @@ def solve_shard(
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
     log = logging.getLogger("solve")
     # BLAS pools follow the rule's threads, so -j N runs N single-threaded solves side by side.
@@ -71,4 +71,4 @@ def main(smk) -> None:
     log.info("wrote %d rows to %s and %d folds to %s", len(records), smk.output.rows, len(folds), smk.output.folds)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -3,11 +3,11 @@
 import logging
 
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.models.train import train_classifier, write_metrics
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     model, scores = train_classifier(
         read_dataset(smk.input.dataset), smk.params.features, "nn_classifier", smk.params.training, smk.threads
     )
@@ -20,4 +20,4 @@ def main(smk) -> None:
                  scores["train_seconds"], scores["classes"], recall, binary, smk.output.model)
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -3,11 +3,11 @@
 import logging
 
 from budmap.dataset import read_dataset
+from budmap.joblog import run_logged
 from budmap.models.train import train_regressor, write_metrics
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     model, scores = train_regressor(
         read_dataset(smk.input.dataset), smk.params.features, smk.wildcards.variant, smk.params.training, smk.threads
     )
@@ -17,4 +17,4 @@ def main(smk) -> None:
     logging.info("regressor_%s: %.1f s, test MAE %s nm, normalised error %s", smk.wildcards.variant, scores["train_seconds"], test["mae_nm"], test["normalised_error"])
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

@@ -5,11 +5,11 @@ import sys
 
 from budmap.config import Scene
 from budmap.dataset import records_to_table, write_parquet_atomic
+from budmap.joblog import run_logged
 from budmap.truth import solve_slice
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
     scene = Scene.from_dict(smk.params.scene)
     logging.info(
@@ -24,4 +24,4 @@ def main(smk) -> None:
     logging.info("wrote %d rows to %s", len(records), smk.output[0])
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)

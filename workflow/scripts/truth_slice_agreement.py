@@ -6,13 +6,13 @@ import logging
 import sys
 from pathlib import Path
 
+from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
 from budmap.models.portable import outcome_probabilities
 from budmap.truth import read_slice, slice_scores
 
 
 def main(smk) -> None:
-    logging.basicConfig(filename=smk.log[0], filemode="w", level=logging.INFO, format="%(asctime)s %(message)s")
     sys.stderr = open(smk.log[0], "a")
     frame = read_slice(smk.input.slice)
     models = [path for path in smk.input.models if not path.endswith(".meta.json")]
@@ -43,4 +43,4 @@ def main(smk) -> None:
     logging.info("best %s, meets target %s", best, out["meets_target"])
 
 
-main(snakemake)  # noqa: F821 (injected by Snakemake)
+run_logged(main, snakemake)  # noqa: F821 (injected by Snakemake)
