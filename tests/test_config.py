@@ -61,7 +61,7 @@ BAD_CONFIGS = [
         "combos-out-of-range",
         "scenes.pressure.sampling.combos_file",
         _csv(HEADER + "1,0.01,100.0,0.0,1.0\n2,0.01,900.0,0.0,1.0\n"),
-        ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm", "900.0", "row 1"],
+        ["scenes.pressure.sampling.combos_file", "bad_combos.csv", "radius_nm", "(first: data row 2, 900.0)"],
     ),
     ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
     # YAML's .nan passes a schema `number`; the solve job would die on it

@@ -240,7 +240,7 @@ def _combos_file_problems(key: str, scene: Scene, base_dir: Path) -> list[str]:
             row = int(np.flatnonzero(bad)[0])
             problems.append(
                 f"{key} = {raw!r}: column {name} has {int(bad.sum())} value(s) outside "
-                f"[{r.min!r}, {r.max!r}] (first: row {row}, {table[name].iloc[row]!r})"
+                f"[{r.min!r}, {r.max!r}] (first: data row {row + 1}, {_cell(table[name].iloc[row])})"
             )
     for name, value in scene.fixed.items():
         if name in table.columns:
@@ -250,12 +250,17 @@ def _combos_file_problems(key: str, scene: Scene, base_dir: Path) -> list[str]:
                 row = int(np.flatnonzero(bad)[0])
                 problems.append(
                     f"{key} = {raw!r}: column {name} (fixed at {value!r} by the scene) differs "
-                    f"in {int(bad.sum())} row(s) (first: row {row}, {table[name].iloc[row]!r})"
+                    f"in {int(bad.sum())} row(s) (first: data row {row + 1}, {_cell(table[name].iloc[row])})"
                 )
     if "paper_index" in table.columns and table["paper_index"].duplicated().any():
         dup = table["paper_index"][table["paper_index"].duplicated()].iloc[0]
-        problems.append(f"{key} = {raw!r}: paper_index {dup!r} appears more than once")
+        problems.append(f"{key} = {raw!r}: paper_index {_cell(dup)} appears more than once")
     return problems
+
+
+def _cell(value) -> str:
+    """A CSV cell as the file has it (900.0, nan, 'abc'), not numpy's repr (np.float64(900.0))."""
+    return repr(value.item() if isinstance(value, np.generic) else value)
 
 
 def _resolve_scene(name: str, raw: dict[str, Any]) -> Scene:
