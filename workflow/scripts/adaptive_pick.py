@@ -2,7 +2,6 @@
 least sure about (budmap.adaptive), and every candidate's score."""
 
 import logging
-import sys
 
 from budmap.adaptive import next_round_samples
 from budmap.config import Scene
@@ -13,7 +12,6 @@ from budmap.sampling import read_round_samples, write_round_samples
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
     models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
     round_ = int(smk.wildcards.round)

@@ -1,7 +1,6 @@
 """Infer the parameter sets that reproduce one observed profile (budmap infer) and write them."""
 
 import logging
-import sys
 from pathlib import Path
 
 from budmap.inverse import infer, read_profile, write_outputs
@@ -9,7 +8,6 @@ from budmap.joblog import run_logged
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     models_dir = Path(smk.input.regressor).parent
     result = infer(models_dir, read_profile(smk.input.profile), smk.params.sigma_nm, smk.params.fit_offset,
                    smk.params.preset, seed=smk.params.seed)

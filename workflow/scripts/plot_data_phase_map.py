@@ -1,7 +1,6 @@
 """The solver's phase map of a scene's dataset (paper Fig. 3 / 4), under one label policy."""
 
 import logging
-import sys
 
 import pandas as pd
 
@@ -13,7 +12,6 @@ from budmap.plots.data_phase_map import plot_data_phase_map
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     frame = read_dataset(smk.input.dataset)
     folds = pd.read_parquet(smk.input.folds)
     fig = plot_data_phase_map(

@@ -1,7 +1,6 @@
 """A hill and an omega from a scene's dataset, in nm, neck marked (paper Fig. 1C)."""
 
 import logging
-import sys
 
 from budmap.config import Scene
 from budmap.dataset import read_dataset
@@ -11,7 +10,6 @@ from budmap.plots.example_shapes import plot_example_shapes
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
     fig = plot_example_shapes(read_dataset(smk.input[0]), smk.wildcards.scene, list(scene.vary))
     save(fig, smk.output.png, smk.output.pdf)

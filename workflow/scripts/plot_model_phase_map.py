@@ -1,7 +1,6 @@
 """One classifier's phase map, confusion matrix and precision-recall curve (paper Fig. 5-8)."""
 
 import logging
-import sys
 
 from threadpoolctl import threadpool_limits
 
@@ -14,7 +13,6 @@ from budmap.plots.model_phase_map import plot_model_phase_map
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     threadpool_limits(smk.threads)
     classifier = load_for_evaluation(smk.input.model)
     fig = plot_model_phase_map(

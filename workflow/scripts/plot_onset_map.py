@@ -3,7 +3,6 @@ average precision), the solver's onsets on the scene's combinations as points.""
 
 import json
 import logging
-import sys
 
 from threadpoolctl import threadpool_limits
 
@@ -17,7 +16,6 @@ from budmap.scan import classifier_score
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     threadpool_limits(smk.threads)
     scores = {path: classifier_score(json.loads(open(m).read())) for path, m in zip(smk.input.models, smk.input.metrics)}
     best = max(scores, key=scores.get)  # ties: the first listed (xgb)

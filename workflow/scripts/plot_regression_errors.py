@@ -1,7 +1,6 @@
 """A shape regressor's test-split errors (paper Fig. 9)."""
 
 import logging
-import sys
 
 from threadpoolctl import threadpool_limits
 
@@ -13,7 +12,6 @@ from budmap.plots.regression_errors import plot_regression_errors
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     threadpool_limits(smk.threads)
     regressor = load_for_evaluation(smk.input.model)
     fig = plot_regression_errors(regressor, read_dataset(smk.input.dataset), smk.wildcards.scene, smk.params.flat_height_nm)

@@ -1,7 +1,6 @@
 """Solver presets: seconds per step against profile error, from benchmarks/solver.py's table."""
 
 import logging
-import sys
 
 from budmap.joblog import run_logged
 from budmap.plots.common import save
@@ -9,7 +8,6 @@ from budmap.plots.speed_accuracy import plot_speed_accuracy, read_benchmark
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     table = read_benchmark(smk.input[0])
     save(plot_speed_accuracy(table, smk.params.default_preset), smk.output.png, smk.output.pdf)
     logging.info("%d presets -> %s, %s", len(table), smk.output.png, smk.output.pdf)

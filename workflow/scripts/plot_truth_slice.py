@@ -2,7 +2,6 @@
 
 import json
 import logging
-import sys
 
 from budmap.joblog import run_logged
 from budmap.models.io import load_for_evaluation
@@ -13,7 +12,6 @@ from budmap.truth import read_slice
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     frame = read_slice(smk.input.slice)
     summary = json.loads(open(smk.input.agreement).read())
     probabilities = {}

@@ -1,7 +1,6 @@
 """Sobol' indices of each classifier's omega probability and onset c0 (budmap.sensitivity) -> CSV."""
 
 import logging
-import sys
 
 from budmap.config import Scene
 from budmap.joblog import run_logged
@@ -10,7 +9,6 @@ from budmap.sensitivity import scene_sensitivity
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     scene = Scene.from_dict(smk.params.scene)
     models = [load_for_evaluation(p) for p in smk.input.models if not p.endswith(".meta.json")]
     table = scene_sensitivity(scene, models, threshold=smk.params.threshold, seed=smk.params.seed)

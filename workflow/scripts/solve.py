@@ -6,7 +6,6 @@ job fails only on a bug. Progress (combinations done, rate, ETA) goes to the log
 """
 
 import logging
-import sys
 import time
 
 import pandas as pd
@@ -51,7 +50,6 @@ def solve_shard(
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
     log = logging.getLogger("solve")
     # BLAS pools follow the rule's threads, so -j N runs N single-threaded solves side by side.
     with threadpool_limits(limits=smk.threads):

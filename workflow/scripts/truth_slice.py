@@ -1,7 +1,6 @@
 """Solve the scene's dense truth slice directly (every varied parameter but tension fixed, tension x c0)."""
 
 import logging
-import sys
 
 from budmap.config import Scene
 from budmap.dataset import records_to_table, write_parquet_atomic
@@ -10,7 +9,6 @@ from budmap.truth import solve_slice
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")  # tracebacks land in the log too
     scene = Scene.from_dict(smk.params.scene)
     logging.info(
         "scene %s: truth slice at %s, %d tensions x %d c0 steps, preset %s, %d workers",

@@ -3,7 +3,6 @@ over every slice point with a physical outcome (the target), and on hill/omega p
 
 import json
 import logging
-import sys
 from pathlib import Path
 
 from budmap.joblog import run_logged
@@ -13,7 +12,6 @@ from budmap.truth import read_slice, slice_scores
 
 
 def main(smk) -> None:
-    sys.stderr = open(smk.log[0], "a")
     frame = read_slice(smk.input.slice)
     models = [path for path in smk.input.models if not path.endswith(".meta.json")]
     scores = {}
