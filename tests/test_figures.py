@@ -161,7 +161,13 @@ def draw(fig) -> None:
 
 
 def test_data_phase_map_renders(frame, tmp_path):
-    render(plot_data_phase_map(frame, SCENE, "pressure"), tmp_path, "data")
+    """Saved as PNG and PDF; every marker layer, in the 2-D panels and the 3-D one, is rasterized
+    (the default run's PDF held some 23,000 vector squares of the 3-D panel: 2.5 MB, two thirds of
+    the figure's save time)."""
+    fig = plot_data_phase_map(frame, SCENE, "pressure")
+    layers = [c for ax in fig.axes if ax.get_label() != "<colorbar>" for c in ax.collections if c.get_offsets().size]
+    assert layers and [c.get_label() for c in layers if not c.get_rasterized()] == []
+    render(fig, tmp_path, "data")
 
 
 def test_data_phase_map_follows_the_label_policy(frame):

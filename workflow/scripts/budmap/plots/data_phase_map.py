@@ -119,13 +119,15 @@ def plot_data_phase_map(
             tension[mask], c0[mask], z[mask], c=radius[mask], cmap=cmap, norm=cnorm,
             marker=marker, s=size, label=label, rasterized=True, alpha=0.6 if label == "hill" else 1.0,
         )
-    ax3d.scatter(tension[failed], c0[failed], z[failed], marker="s", s=3, color="0.75", alpha=0.3, label="failed")
+    # rasterized like every marker layer: tens of thousands of vector squares made the PDF 2.5 MB
+    ax3d.scatter(tension[failed], c0[failed], z[failed], marker="s", s=3, color="0.75", alpha=0.3, label="failed",
+                 rasterized=True)
     if no_equilibrium.any():
         ax3d.scatter(tension[no_equilibrium], c0[no_equilibrium], z[no_equilibrium], marker="s", s=3, color="0.9",
-                     alpha=0.3, label="no equilibrium")
+                     alpha=0.3, label="no equilibrium", rasterized=True)
     if past_snap.any():
         ax3d.scatter(tension[past_snap], c0[past_snap], z[past_snap], marker="s", s=3, color=PAST_SNAP_STYLE["facecolors"],
-                     alpha=0.3, label="above the snap-through")
+                     alpha=0.3, label="above the snap-through", rasterized=True)
     ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
     ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
     ax3d.set_zlabel(axis_label(z_name, short=True))
