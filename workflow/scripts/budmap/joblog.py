@@ -1,8 +1,8 @@
 """A workflow job's log file: what its script says, its warnings, and the error that ends it.
 
 Snakemake answers a failed job with "check log file(s) for error details", so the rule's log
-must hold the error: without this the traceback went to the console only (and, on a cluster,
-to the scheduler's own job log), and the rule's log ended at the last message before it.
+must hold the error, and the console should show it too. (Before, some scripts left the
+traceback out of their log; others sent stderr to the log, which took it off the console.)
 Imports nothing but the standard library: every job script calls it first.
 """
 

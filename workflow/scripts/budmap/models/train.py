@@ -79,10 +79,9 @@ def train_classifier(
     present = set(rows["outcome"].iloc[idx["train"]])
     classes = tuple(c for c in PHYSICAL_OUTCOMES if c in present)
     if len(classes) < 2:
-        why = {"no_equilibrium": ": every sampled combination lies past the Laplace bound (pressure above "
-                                 "2 tension / radius); widen the tension or radius range, or lower the pressure"}
-        raise ValueError(f"the train split holds one outcome only ({classes[0]!r}): nothing to classify"
-                         + why.get(classes[0], ""))
+        hint = (": every combination of the train split lies past the Laplace bound (pressure above 2 tension / "
+                "radius); widen the tension or radius range, or lower the pressure") if classes == ("no_equilibrium",) else ""
+        raise ValueError(f"the train split holds one outcome only ({classes[0]!r}): nothing to classify{hint}")
     scaler = FeatureScaler.fit(rows.iloc[idx["train"]], features)
     x = scaler.transform(rows, warn=False)
     # validation/test rows of an outcome the train split lacks cannot be predicted: scored as missed
