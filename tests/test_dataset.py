@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import platform
 
 import numpy as np
 import pandas as pd
@@ -23,6 +25,8 @@ from budmap.dataset import (
     merge_fold_shards,
     merge_shards,
     records_to_table,
+    shard_arithmetic,
+    with_provenance,
     write_parquet_atomic,
 )
 from budmap.sampling import shard_of
@@ -220,6 +224,34 @@ def test_split_is_by_combination_seeded_and_follows_fractions():
     assert sorted(pd.Series(assign_splits(range(3), SPLIT, 23)).value_counts()) == [1, 1, 1]
     no_test = assign_splits(range(10), {"train": 0.9, "validation": 0.1, "test": 0.0}, 1)
     assert "test" not in no_test.values()
+
+
+def test_arithmetic_names_this_machines_floating_point_path():
+    """The CPU architecture, numpy's SIMD dispatch targets in use (a subset of those numpy was
+    built for) and the BLAS numpy links (OpenBLAS in these wheels, with its kernel), as JSON."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__
+
+    info = dataset.arithmetic()
+    assert info["machine"] == platform.machine()
+    assert set(info["numpy_simd"]) <= set(__cpu_dispatch__)
+    assert any(blas.startswith("openblas ") for blas in info["blas"])
+    assert json.loads(json.dumps(info)) == info
+
+
+def test_merge_groups_the_shards_by_floating_point_path(tmp_path):
+    """Shards solved on two paths, and one that recorded none, give three groups with their
+    shard ids; shards on one path give one group."""
+    samples = _samples(12, 3)  # shards 0-3
+    paths = _write_shards(tmp_path, samples)
+    a, b = {"machine": "x86_64", "numpy_simd": ["X86_V3"]}, {"machine": "x86_64", "numpy_simd": []}
+    for path, recorded in zip(paths, [a, b, a, None]):
+        if recorded is not None:
+            write_parquet_atomic(with_provenance(pq.read_table(path), {"arithmetic": recorded}), path)
+    assert shard_arithmetic(paths) == [
+        {"arithmetic": a, "shards": [0, 2]}, {"arithmetic": b, "shards": [1]}, {"arithmetic": None, "shards": [3]},
+    ]
+    assert shard_arithmetic([paths[0], paths[2]]) == [{"arithmetic": a, "shards": [0, 2]}]
+    merge_shards(paths, samples, N_STEPS, SPLIT)  # the metadata does not trouble the merge
 
 
 def test_provenance_holds_the_preset_settings_and_versions():

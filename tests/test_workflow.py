@@ -4,6 +4,7 @@ the -j2 run, lint and format, resume after a killed solve job, and -j1 / -j2 det
 from __future__ import annotations
 
 import copy
+import platform
 import re
 import signal
 import subprocess
@@ -62,6 +63,9 @@ def test_smoke_dataset(smoke_j2: Path, scene: str):
     assert info["solver"]["preset"] == "balanced" and info["solver"]["settings"]["name"] == "balanced"
     assert info["versions"]["numpy"] == metadata.version("numpy")
     assert {"commit", "dirty"} <= set(info["git"])
+    # every shard solved here, on one floating-point path (budmap.dataset.arithmetic)
+    (path_info,) = info["arithmetic"]
+    assert path_info["shards"] == sorted(data["shard"].unique()) and path_info["arithmetic"]["machine"] == platform.machine()
 
 
 @pytest.mark.parametrize("scene", SCENES)

@@ -8,6 +8,7 @@ from budmap.dataset import (
     merge_shards,
     provenance,
     read_samples,
+    shard_arithmetic,
     with_provenance,
     write_parquet_atomic,
 )
@@ -23,7 +24,13 @@ def main(smk) -> None:
         n_steps=scene["c0_per_nm"]["steps"],
         split=smk.params.split,
     )
-    info = provenance(scene, smk.params.preset, smk.params.split, smk.params.repo_dir)
+    paths = shard_arithmetic(smk.input.shards)
+    if len(paths) > 1:
+        logging.warning(
+            "the shards were solved on %d floating-point paths (%s): shapes may differ in their last bits from "
+            "one machine's, and a trace at the edge of convergence may resolve on one and not another "
+            "(docs/outcomes.md)", len(paths), "; ".join(f"shards {p['shards']}: {p['arithmetic']}" for p in paths))
+    info = provenance(scene, smk.params.preset, smk.params.split, smk.params.repo_dir, paths)
     folds = merge_fold_shards(smk.input.fold_shards, samples)
     write_parquet_atomic(with_provenance(folds, info), smk.output.folds)
     write_parquet_atomic(with_provenance(table, info), smk.output.dataset)

@@ -14,7 +14,15 @@ from tqdm import tqdm
 
 from budmap.config import Scene
 from budmap.continuation import sweep_branches
-from budmap.dataset import FOLD_SCHEMA, PHYSICAL_COLUMNS, read_samples, records_to_table, write_parquet_atomic
+from budmap.dataset import (
+    FOLD_SCHEMA,
+    PHYSICAL_COLUMNS,
+    arithmetic,
+    read_samples,
+    records_to_table,
+    with_provenance,
+    write_parquet_atomic,
+)
 from budmap.folds import fold_records
 from budmap.joblog import run_logged
 from budmap.params import MembraneParams
@@ -65,7 +73,8 @@ def main(smk) -> None:
         )
         # the folds first: the shard table is the job's completion mark for a reader
         write_parquet_atomic(records_to_table(folds, FOLD_SCHEMA), smk.output.folds)
-        write_parquet_atomic(records_to_table(records), smk.output.rows)
+        # the merge records which floating-point path(s) the shards were solved on
+        write_parquet_atomic(with_provenance(records_to_table(records), {"arithmetic": arithmetic()}), smk.output.rows)
     log.info("wrote %d rows to %s and %d folds to %s", len(records), smk.output.rows, len(folds), smk.output.folds)
 
 

@@ -343,15 +343,54 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
-def provenance(scene: dict[str, Any], preset: str, split: dict[str, Any], repo_dir: str | Path) -> dict[str, Any]:
+def arithmetic() -> dict[str, Any]:
+    """The floating-point path this process computes on: the CPU, numpy's SIMD dispatch targets
+    in use and each loaded BLAS with the kernels it chose. Two machines that differ here give
+    shapes that differ in their last bits, and a trace at the edge of convergence may end
+    resolved on one and unresolved on the other (docs/outcomes.md, "On another CPU")."""
+    cpu = platform.processor() or None
+    try:
+        with open("/proc/cpuinfo") as info:
+            cpu = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    try:  # numpy's own record of its run-time dispatch (what np.show_runtime prints)
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        simd = [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
+    except ImportError:
+        simd = None
+    from threadpoolctl import threadpool_info
+
+    blas = sorted({f"{lib['internal_api']} {lib.get('version')} {lib.get('architecture')}"
+                   for lib in threadpool_info() if lib["user_api"] == "blas"})
+    return {"machine": platform.machine(), "cpu": cpu, "numpy_simd": simd, "blas": blas}
+
+
+def shard_arithmetic(shard_paths: Sequence[str | Path]) -> list[dict[str, Any]]:
+    """The distinct floating-point paths a scene's shards were solved on (`arithmetic`, from each
+    shard's metadata), each with its shard ids; a shard that did not record one counts as None."""
+    shards: dict[str, list[int]] = {}
+    for path in shard_paths:
+        meta = pq.read_schema(path).metadata or {}
+        recorded = json.loads(meta[METADATA_KEY]).get("arithmetic") if METADATA_KEY in meta else None
+        ids = pq.read_table(path, columns=["shard"]).column("shard").unique().to_pylist()
+        shards.setdefault(json.dumps(recorded, sort_keys=True), []).extend(ids)
+    groups = [{"arithmetic": json.loads(key), "shards": sorted(ids)} for key, ids in shards.items()]
+    return sorted(groups, key=lambda group: group["shards"])
+
+
+def provenance(scene: dict[str, Any], preset: str, split: dict[str, Any], repo_dir: str | Path,
+               arithmetic_paths: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """What produced a dataset: the resolved scene, the solver preset and its settings, the
-    split, package versions and the git commit."""
+    split, package versions, the git commit, and the floating-point paths its shards were solved
+    on (`shard_arithmetic`)."""
     return {
         "scene": scene,
         "solver": {"preset": preset, "settings": asdict(get_preset(preset))},
         "split": split,
         "versions": package_versions(),
         "git": git_commit(repo_dir),
+        "arithmetic": arithmetic_paths,
     }
 
 
