@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import platform
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -22,7 +23,15 @@ import yaml
 
 from workflow_helpers import ROOT, InBackground, comparable, copy_repo, in_background_once, run_env, snakemake, snakemake_command
 
-from budmap.dataset import FOLD_SCHEMA, SCHEMA, SPLITS, read_dataset, read_provenance
+from budmap.dataset import (
+    FOLD_SCHEMA,
+    SCHEMA,
+    SPLITS,
+    read_dataset,
+    read_provenance,
+    with_provenance,
+    write_parquet_atomic,
+)
 
 SMOKE = ("--configfile", "config/smoke.yaml")
 SCENES = ("pressure", "rigidity")
@@ -195,6 +204,27 @@ def test_resume_after_killed_solve_job(smoke_j2: Path, tmp_path: Path):
     pd.testing.assert_frame_equal(
         comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
     )
+
+
+def test_a_merge_of_shards_from_two_floating_point_paths_says_so(smoke_j2: Path, tmp_path: Path):
+    """The smoke run's rigidity shards merged again, one of them marked as solved with numpy held
+    to its baseline SIMD (as on another node): the dataset's provenance lists both paths with their
+    shards, and the merge's log warns."""
+    repo = copy_repo(tmp_path / "repo")
+    scene = Path("results/rigidity")
+    (repo / scene).mkdir(parents=True)
+    shutil.copy2(smoke_j2 / scene / "samples.parquet", repo / scene)
+    shutil.copytree(smoke_j2 / scene / "shards", repo / scene / "shards")
+    shard = repo / scene / "shards" / "1.parquet"
+    info = read_provenance(shard)
+    other = {**info["arithmetic"], "numpy_simd": []}
+    write_parquet_atomic(with_provenance(pq.read_table(shard), {"arithmetic": other}), shard)
+    done = snakemake(repo, str(scene / "dataset.parquet"), "-j1", "--allowed-rules", "merge", *SMOKE)
+    assert done.returncode == 0, done.stderr[-5000:]
+    assert read_provenance(repo / scene / "dataset.parquet")["arithmetic"] == [
+        {"arithmetic": info["arithmetic"], "shards": [0]}, {"arithmetic": other, "shards": [1]},
+    ]
+    assert "solved on 2 floating-point paths" in (repo / scene / "logs" / "merge.log").read_text()
 
 
 def test_j1_equals_j2(smoke_j2: Path, tmp_path: Path):

@@ -27,8 +27,8 @@ def main(smk) -> None:
     paths = shard_arithmetic(smk.input.shards)
     if len(paths) > 1:
         logging.warning(
-            "the shards were solved on %d floating-point paths (%s): shapes may differ in their last bits from "
-            "one machine's, and a trace at the edge of convergence may resolve on one and not another "
+            "the shards were solved on %d floating-point paths (%s): their shapes may differ in the last bits, "
+            "and a trace at the edge of convergence may resolve on one and not on another "
             "(docs/outcomes.md)", len(paths), "; ".join(f"shards {p['shards']}: {p['arithmetic']}" for p in paths))
     info = provenance(scene, smk.params.preset, smk.params.split, smk.params.repo_dir, paths)
     folds = merge_fold_shards(smk.input.fold_shards, samples)
