@@ -86,6 +86,8 @@ def load_scene(args) -> tuple:
         raw["c0_per_nm"]["steps"] = args.c0_steps
     raw["sampling"] = {"adaptive": {"initial": args.initial, "rounds": args.rounds, "per_round": args.per_round,
                                     "seed": args.seed}}
+    if args.explore is not None:
+        raw["sampling"]["adaptive"]["explore"] = args.explore
     scene = validate_config(config, base_dir=ROOT)[args.scene]
     return scene, config
 
@@ -208,6 +210,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--per-round", type=int, default=50)
     parser.add_argument("--seed", type=int, default=1, help="seed of the adaptive design and of the random draw")
+    parser.add_argument("--explore", type=float, default=None,
+                        help="sampling.adaptive.explore (default: the config schema's, 0: the acquisition places every pick)")
     parser.add_argument("--random", type=int, nargs="*", default=[50, 100, 150, 200], help="sizes of the random arm")
     parser.add_argument("--truth-dataset", type=Path, default=None)
     parser.add_argument("--truth-slice", type=Path, default=None)
@@ -227,7 +231,8 @@ def main(argv=None) -> int:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     cache = SweepCache(out, scene, solver_args)
-    tag = f"{scene.name}_{scene.c0_per_nm.steps}_seed{args.seed}" + ("_shared" if args.initial_from_random else "")
+    tag = f"{scene.name}_{scene.c0_per_nm.steps}_seed{args.seed}" + ("_shared" if args.initial_from_random else "") \
+        + ("" if args.explore is None else f"_explore{args.explore:g}")
     started = time.perf_counter()
 
     # adaptive arm: one run, its sizes are the rounds; random arm: prefixes of one draw.

@@ -16,7 +16,7 @@ import yaml
 
 from workflow_helpers import ROOT, copy_repo, snakemake
 
-from budmap.adaptive import acquisition, greedy_spread, next_round_samples, pick_round
+from budmap.adaptive import acquisition, explore_picks, greedy_spread, next_round_samples, pick_round
 from budmap.config import ConfigError, load_config, validate_config
 from budmap.sampling import (
     ROUND_SAMPLES_SCHEMA,
@@ -213,6 +213,35 @@ def test_acquisition_puts_more_points_near_a_known_boundary_than_a_uniform_draw(
     assert picks["tension_pN_per_nm"].nunique() >= 3
 
 
+def test_explore_places_the_rest_of_a_round_by_the_spread_alone():
+    """explore = 0.5 with the mock boundary of the test above: the round's first 12 picks are the
+    acquisition's (those of explore = 0, in order), and the other 12 fill the space (the
+    candidate farthest from every solved and picked combination, one at a time), so they reach
+    tensions where no line crosses the boundary."""
+    scene = _scene(initial=8, rounds=1, per_round=24, c0_steps=50)
+    models = [Boundary("a"), Boundary("b", shift=0.005)]
+    solved = sample(scene, 100)
+    greedy, _ = pick_round(scene, solved, models, 24, 3, 1)
+    hedged, scored = pick_round(scene, solved, models, 24, 3, 1, explore=0.5)
+    pd.testing.assert_frame_equal(hedged.iloc[:12], greedy.iloc[:12])
+    truth = Boundary("truth")
+    b = truth.boundary(hedged["tension_pN_per_nm"].to_numpy())
+    crossing = (b > scene.c0_per_nm.min) & (b < scene.c0_per_nm.max)
+    assert crossing[:12].mean() >= 0.8 and crossing[12:].mean() < 0.6
+    assert int(scored["picked"].sum()) == 24 and not hedged.duplicated().any()
+    # each space-filling pick is farther from the solved and earlier picks than most candidates are
+    units = unit_coordinates(scene, scored)
+    taken = np.vstack([unit_coordinates(scene, solved), unit_coordinates(scene, hedged.iloc[:12])])
+    d = np.sqrt(((units[:, None, :] - taken[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+    far = np.sqrt(((unit_coordinates(scene, hedged.iloc[12:13])[:, None, :] - taken[None]) ** 2).sum(axis=2)).min()
+    assert far == pytest.approx(d.max())
+
+
+def test_explore_counts():
+    assert [explore_picks(n, 0.5) for n in (1, 2, 5, 24)] == [0, 1, 2, 12]
+    assert explore_picks(7, 0.0) == 0 and explore_picks(7, 1.0) == 7 and explore_picks(10, 0.3) == 3
+
+
 def test_config_validation_names_the_key():
     cases = [
         ({"adaptive": {"initial": 8, "rounds": 2}}, ["scenes.pressure.sampling.adaptive", "per_round"]),
@@ -222,6 +251,7 @@ def test_config_validation_names_the_key():
         ({"adaptive": {"initial": 8, "rounds": 1, "per_round": 1}, "seed": 5}, ["scenes.pressure.sampling.seed", "adaptive.seed"]),
         ({"adaptive": {"initial": 30000, "rounds": 10, "per_round": 1000}}, ["scenes.pressure.sampling.adaptive", "40000", "36900"]),
         ({"adaptive": {"initial": 8, "rounds": -1, "per_round": 1}}, ["scenes.pressure.sampling.adaptive.rounds", "-1"]),
+        ({"adaptive": {"initial": 8, "rounds": 1, "per_round": 1, "explore": 1.5}}, ["scenes.pressure.sampling.adaptive.explore", "1.5"]),
     ]
     for sampling, expected in cases:
         with pytest.raises(ConfigError) as err:
@@ -229,7 +259,7 @@ def test_config_validation_names_the_key():
         for text in expected:
             assert text in str(err.value), (sampling, str(err.value))
     scene = validate_config(_config({"adaptive": {"initial": 8, "rounds": 1, "per_round": 1}}), base_dir=ROOT)["pressure"]
-    assert scene.sampling["adaptive"]["seed"] == 0  # the schema's default
+    assert scene.sampling["adaptive"]["seed"] == 0 and scene.sampling["adaptive"]["explore"] == 0  # the schema's defaults
 
 
 def test_sobol_indices_of_the_ishigami_function():

@@ -397,3 +397,15 @@ $defs:
                 type: integer
                 minimum: 0
                 default: 0
+              explore:
+                description: >-
+                  Share of each round's combinations placed by the spread alone (each the
+                  candidate farthest from every solved and already picked combination), after
+                  the acquisition has placed the rest: a hedge against the acquisition's own
+                  bias toward where the classifiers are unsure. floor(per_round x explore)
+                  combinations; 0 = the acquisition places all. Measured (docs/adaptive.md): 0.5
+                  helped the pressure scene and not the rigidity scene.
+                type: number
+                minimum: 0
+                maximum: 1
+                default: 0

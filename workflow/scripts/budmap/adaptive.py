@@ -200,15 +200,21 @@ def candidates(scene: Scene, solved: pd.DataFrame, seed: int, round_: int) -> np
     return cells[[tuple(c) not in taken for c in cells]]
 
 
+def explore_picks(n: int, explore: float) -> int:
+    """How many of a round's n picks the spread alone places (config sampling.adaptive.explore)."""
+    return int(np.floor(n * explore + 1e-9))
+
+
 def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, seed: int, round_: int,
-               dataset: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+               dataset: pd.DataFrame | None = None, explore: float = 0.0) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The round's n new combinations (varied columns) and every candidate's score.
 
     solved: the combinations of the rounds before (varied columns, combo_id); models:
     classifiers trained on their merged dataset; dataset: that dataset (its highest shape per
-    line limits the acquisition to the c0 a solve is expected to reach; None: the whole grid).
-    Returns (picks, candidates with columns of the varied parameters, `reach`, `acquisition`
-    and `picked`).
+    line limits the acquisition to the c0 a solve is expected to reach; None: the whole grid);
+    explore: the share of the picks placed by the spread alone, after the acquisition's
+    (`explore_picks`). Returns (picks, candidates with columns of the varied parameters,
+    `reach`, `acquisition` and `picked`).
     """
     cells = candidates(scene, solved, seed, round_)
     if len(cells) < n:
@@ -226,7 +232,16 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
         # combination without a shape at c0 = 0 lies above 0.97 of it), whatever the neighbours
         reach = np.where(above_laplace_bound(scene, varied), -1.0, reach)
     score = acquisition(line_probabilities(scene, varied, models), reach)
-    chosen = greedy_spread(score, units, unit_coordinates(scene, solved), n, spacing(scene))
+    n_explore = explore_picks(n, explore)
+    solved_units = unit_coordinates(scene, solved)
+    chosen = greedy_spread(score, units, solved_units, n - n_explore, spacing(scene))
+    if n_explore:
+        # the rest fill the space: with a constant score the spread factor alone orders them,
+        # and it grows with the distance to the nearest solved or picked combination
+        rest = np.setdiff1d(np.arange(len(units)), chosen)
+        far = greedy_spread(np.zeros(len(rest)), units[rest], np.vstack([solved_units, units[chosen]]), n_explore,
+                            spacing(scene))
+        chosen = np.concatenate([chosen, rest[far]])
     table = varied.assign(reach=np.nan if reach is None else reach, acquisition=score, picked=False)
     table.loc[chosen, "picked"] = True
     return varied.iloc[chosen].reset_index(drop=True), table
@@ -246,7 +261,8 @@ def next_round_samples(
         raise ValueError(f"round {round_} is not one of scene '{scene.name}''s rounds 1..{len(sizes) - 1}")
     if sorted(set(samples["round"])) != list(range(round_)):
         raise ValueError(f"round {round_} needs the samples of rounds 0..{round_ - 1}, got rounds {sorted(set(samples['round']))}")
-    picks, scored = pick_round(scene, samples, models, sizes[round_], int(settings["seed"]), round_, dataset)
+    picks, scored = pick_round(scene, samples, models, sizes[round_], int(settings["seed"]), round_, dataset,
+                               float(settings["explore"]))
     new = round_table(scene, picks, round_, int(samples["combo_id"].max()) + 1, int(samples["shard"].max()) + 1,
                       combos_per_shard)
     return pd.concat([samples, new], ignore_index=True), scored.assign(round=np.int32(round_))
