@@ -404,7 +404,7 @@ $defs:
                   the acquisition has placed the rest: a hedge against the acquisition's own
                   bias toward where the classifiers are unsure. floor(per_round x explore)
                   combinations; 0 = the acquisition places all. Measured (docs/adaptive.md): 0.5
-                  helped the pressure scene and not the rigidity scene.
+                  helped the pressure scene, not the rigidity or Gaussian-modulus scenes.
                 type: number
                 minimum: 0
                 maximum: 1
