@@ -400,7 +400,8 @@ $defs:
               explore:
                 description: >-
                   Share of each round's combinations placed by the spread alone (each the
-                  candidate farthest from every solved and already picked combination), after
+                  candidate farthest from every solved and already picked combination, up to
+                  about 6 spacing lengths; beyond, the first in the candidates' order), after
                   the acquisition has placed the rest: a hedge against the acquisition's own
                   bias toward where the classifiers are unsure. floor(per_round x explore)
                   combinations; 0 = the acquisition places all. Measured (docs/adaptive.md): 0.5

@@ -236,8 +236,10 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
     solved_units = unit_coordinates(scene, solved)
     chosen = greedy_spread(score, units, solved_units, n - n_explore, spacing(scene))
     if n_explore:
-        # the rest fill the space: with a constant score the spread factor alone orders them,
-        # and it grows with the distance to the nearest solved or picked combination
+        # the rest fill the space: with a constant score the spread factor alone orders them. It
+        # grows with the distance d to the nearest solved or picked combination up to d ~ 6 l,
+        # where it is 1 in floating point; among candidates that far the Sobol' order decides.
+        # (The strict farthest point instead, maximin: worse, docs/adaptive.md.)
         rest = np.setdiff1d(np.arange(len(units)), chosen)
         far = greedy_spread(np.zeros(len(rest)), units[rest], np.vstack([solved_units, units[chosen]]), n_explore,
                             spacing(scene))
