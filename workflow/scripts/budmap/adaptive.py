@@ -239,7 +239,7 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
         # the rest fill the space: with a constant score the spread factor alone orders them. It
         # grows with the distance d to the nearest solved or picked combination up to d ~ 6 l,
         # where it is 1 in floating point; among candidates that far the Sobol' order decides.
-        # (The strict farthest point instead, maximin: worse, docs/adaptive.md.)
+        # (The strict farthest point instead, maximin: worse on the one seed tried, docs/adaptive.md.)
         rest = np.setdiff1d(np.arange(len(units)), chosen)
         far = greedy_spread(np.zeros(len(rest)), units[rest], np.vstack([solved_units, units[chosen]]), n_explore,
                             spacing(scene))
