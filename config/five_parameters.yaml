@@ -1,8 +1,9 @@
 # Five parameters at once, sampled adaptively (README: "Five parameters"). Run just this scene:
 #   snakemake -j2 --configfile config/five_parameters.yaml --replace-workflow-config
-# 40 combinations from a Latin-hypercube design, then 3 rounds of 20 where the classifiers are
-# least sure of the omega onset; figures hold pressure, rigidity ratio and Gaussian-modulus step
-# at figures.at (default: the grid values nearest mid-range).
+# 40 combinations from a Latin-hypercube design, then 3 rounds of 20, half where the classifiers
+# are least sure of the omega onset and half where the design is thinnest (explore: 0.5, the
+# default); figures hold pressure, rigidity ratio and Gaussian-modulus step at figures.at
+# (default: the grid values nearest mid-range).
 scenes:
   five:
     description: Tension x radius x pressure x rigidity ratio x Gaussian-modulus step, sampled adaptively.

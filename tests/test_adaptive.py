@@ -259,7 +259,7 @@ def test_config_validation_names_the_key():
         for text in expected:
             assert text in str(err.value), (sampling, str(err.value))
     scene = validate_config(_config({"adaptive": {"initial": 8, "rounds": 1, "per_round": 1}}), base_dir=ROOT)["pressure"]
-    assert scene.sampling["adaptive"]["seed"] == 0 and scene.sampling["adaptive"]["explore"] == 0  # the schema's defaults
+    assert scene.sampling["adaptive"]["seed"] == 0 and scene.sampling["adaptive"]["explore"] == 0.5  # the schema's defaults
 
 
 def test_sobol_indices_of_the_ishigami_function():

@@ -221,7 +221,7 @@ def test_the_five_parameter_scene_file_runs_alone_and_holds_three_parameters_in_
     assert set(validate_config(config, ROOT)) == {"five"}
     assert scene.features == ("c0_per_nm", "tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2",
                               "rigidity_ratio", "gaussian_modulus_step")
-    assert scene.sampling["adaptive"] == {"initial": 40, "rounds": 3, "per_round": 20, "seed": 1, "explore": 0}
+    assert scene.sampling["adaptive"] == {"initial": 40, "rounds": 3, "per_round": 20, "seed": 1, "explore": 0.5}
     assert held_parameters(scene) == ["pressure_pN_per_nm2", "rigidity_ratio", "gaussian_modulus_step"]
     at = check_slice(scene, default_slice(scene))
     assert set(at) == {"radius_nm", *held_parameters(scene)}

@@ -404,9 +404,11 @@ $defs:
                   about 6 spacing lengths; beyond, the first in the candidates' order), after
                   the acquisition has placed the rest: a hedge against the acquisition's own
                   bias toward where the classifiers are unsure. floor(per_round x explore)
-                  combinations; 0 = the acquisition places all. Measured (docs/adaptive.md): 0.5
-                  helped the pressure scene, not the rigidity or Gaussian-modulus scenes.
+                  combinations; 0 = the acquisition places all. Measured (docs/adaptive.md,
+                  pressure and rigidity scenes, 3 seeds, 200 and 400 combinations): 0.5 never
+                  had more boundary-band disagreements than random sampling of the same size
+                  (one tie in 12), 0 had more in 5 of 12 and 0.25 in 2 of 12.
                 type: number
                 minimum: 0
                 maximum: 1
-                default: 0
+                default: 0.5
