@@ -405,9 +405,10 @@ $defs:
                   the acquisition has placed the rest: a hedge against the acquisition's own
                   bias toward where the classifiers are unsure. floor(per_round x explore)
                   combinations; 0 = the acquisition places all. Measured (docs/adaptive.md,
-                  pressure and rigidity scenes, 3 seeds, 200 and 400 combinations): 0.5 never
-                  had more boundary-band disagreements than random sampling of the same size
-                  (one tie in 12), 0 had more in 5 of 12 and 0.25 in 2 of 12.
+                  pressure and rigidity scenes, 4 seeds, 200 and 400 combinations): with 0.5,
+                  2 of 16 runs had more boundary-band disagreements than random sampling of the
+                  same size, with 0, 6 of 16, at totals within 1%; 0.5 did better on the
+                  pressure scene, 0 on the rigidity scene.
                 type: number
                 minimum: 0
                 maximum: 1
