@@ -405,9 +405,9 @@ $defs:
                   the acquisition has placed the rest: a hedge against the acquisition's own
                   bias toward where the classifiers are unsure. floor(per_round x explore)
                   combinations; 0 = the acquisition places all. Measured (docs/adaptive.md,
-                  pressure and rigidity scenes, 4 seeds, 200 and 400 combinations): with 0.5,
-                  2 of 16 runs had more boundary-band disagreements than random sampling of the
-                  same size, with 0, 6 of 16, at totals within 1%; 0.5 did better on the
+                  pressure and rigidity scenes, 5 seeds, 200 and 400 combinations): with 0.5,
+                  3 of 20 runs had more boundary-band disagreements than random sampling of the
+                  same size, with 0, 7 of 20, at totals within 1.3%; 0.5 did better on the
                   pressure scene, 0 on the rigidity scene.
                 type: number
                 minimum: 0
