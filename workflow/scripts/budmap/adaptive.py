@@ -213,8 +213,9 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
     classifiers trained on their merged dataset; dataset: that dataset (its highest shape per
     line limits the acquisition to the c0 a solve is expected to reach; None: the whole grid);
     explore: the share of the picks placed by the spread alone, after the acquisition's
-    (`explore_picks`; 0 here, the acquisition alone; a scene's config defaults to 0.5). Returns (picks, candidates with columns of the varied parameters,
-    `reach`, `acquisition` and `picked`).
+    (`explore_picks`; 0 here, the acquisition alone; a scene's config defaults to 0.5).
+    Returns (picks, candidates with columns of the varied parameters, `reach`, `acquisition`
+    and `picked`).
     """
     cells = candidates(scene, solved, seed, round_)
     if len(cells) < n:
