@@ -8,7 +8,11 @@
     #   --truth-dataset results/pressure/dataset.parquet --truth-slice results/pressure/truth_slice.parquet
 
 The random sizes are prefixes of one draw of max(--random, --initial) combinations: change the
-largest size and the draw (and the sweep cache's use) changes with it.
+largest size and the draw (and the sweep cache's use) changes with it. --random-beyond sizes
+continue that draw (a second seeded draw from the grid points left), so a learning curve past
+the arms' sizes keeps their first combinations, sweeps and models; its files are named
+`..._beyond<largest>` (the sizes past max(--random) nest within one call, not across calls
+with another largest size).
 
 Two arms on the same scene, solver, label policy, split and training preset as the workflow
 (config/config.yaml): `random`, the prefixes of one seeded random draw without replacement from
@@ -24,7 +28,8 @@ and scored against truth the runs never see:
   the paper's combinations), overall and in the band within 2 c0 steps of a label change along
   the combination's line.
 
-Output: --out/results_<tag>.csv (one row per arm x size x model x truth), the samples of every
+Output: --out/results_<tag>.csv (one row per arm x size x model x truth, with the run's explore
+share; benchmarks/adaptive_summary.py sums them over seeds), the samples of every
 arm (samples_<tag>_<arm>.parquet, with `round`), the Sobol' indices of the last adaptive round's
 classifiers (sensitivity_<tag>.csv, budmap.sensitivity), and the tables on stdout. The scene `gaussian` is
 README's example (tension x radius x Gaussian-modulus step); others come from --config.
@@ -48,7 +53,7 @@ import pyarrow.parquet as pq
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
-from budmap.adaptive import next_round_samples  # noqa: E402
+from budmap.adaptive import adaptive, next_round_samples  # noqa: E402
 from budmap.config import load_config, validate_config  # noqa: E402
 from budmap.continuation import sweep_branches  # noqa: E402
 from budmap.dataset import PHYSICAL_COLUMNS, SHARD_SCHEMA, assign_splits, records_to_table, write_parquet_atomic  # noqa: E402
@@ -156,10 +161,16 @@ def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
     return models
 
 
-def random_samples(scene, n: int, seed: int) -> pd.DataFrame:
-    """The first n of one seeded random order of the grid's points (prefixes nest)."""
+def random_samples(scene, n: int, seed: int, beyond: int = 0) -> pd.DataFrame:
+    """The first n of one seeded random order of the grid's points (prefixes nest); with beyond > n,
+    continued to `beyond` by a second seeded draw from the points left, so that the first n stay
+    those of a draw of n (and their cached sweeps and models serve)."""
     steps = [r.steps for r in scene.vary.values()]
-    flat = np.random.default_rng(seed).choice(int(np.prod(steps)), size=n, replace=False)
+    total = int(np.prod(steps))
+    flat = np.random.default_rng(seed).choice(total, size=n, replace=False)
+    if beyond > n:
+        rest = np.setdiff1d(np.arange(total), flat)
+        flat = np.concatenate([flat, np.random.default_rng([seed, 1]).choice(rest, size=beyond - n, replace=False)])
     index = np.column_stack(np.unravel_index(flat, steps))
     return round_table(scene, grid_values(scene, index), 0, 0, 0, 10**9)
 
@@ -213,6 +224,8 @@ def main(argv=None) -> int:
     parser.add_argument("--explore", type=float, default=None,
                         help="sampling.adaptive.explore (default: the config schema's, 0: the acquisition places every pick)")
     parser.add_argument("--random", type=int, nargs="*", default=[50, 100, 150, 200], help="sizes of the random arm")
+    parser.add_argument("--random-beyond", type=int, nargs="*", default=[],
+                        help="larger random sizes that continue the draw of max(--random) instead of redrawing it")
     parser.add_argument("--truth-dataset", type=Path, default=None)
     parser.add_argument("--truth-slice", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "adaptive")
@@ -233,13 +246,16 @@ def main(argv=None) -> int:
     cache = SweepCache(out, scene, solver_args)
     tag = f"{scene.name}_{scene.c0_per_nm.steps}_seed{args.seed}" + ("_shared" if args.initial_from_random else "") \
         + ("" if args.explore is None else f"_explore{args.explore:g}")
+    beyond = max(args.random_beyond, default=0)
+    # models are cached under `tag`; the files written here under `name` (a longer draw is a new table)
+    name = tag + (f"_beyond{beyond}" if beyond else "")
     started = time.perf_counter()
 
     # adaptive arm: one run, its sizes are the rounds; random arm: prefixes of one draw.
     # Truth is read only after both arms are trained (--wait: the default run may still be writing it).
     trained = []
-    path = out / f"samples_{tag}_adaptive.parquet"
-    draw = random_samples(scene, max([*args.random, args.initial]), args.seed)
+    path = out / f"samples_{name}_adaptive.parquet"
+    draw = random_samples(scene, max([*args.random, args.initial]), args.seed, beyond)
     # --initial-from-random: round 0 is the random arm's first `initial` combinations (shared
     # solves; the arms then differ only in how they grow), else the Latin-hypercube design
     samples = draw.iloc[: args.initial].copy() if args.initial_from_random else sample(scene, 10**9)
@@ -253,12 +269,12 @@ def main(argv=None) -> int:
             samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
     write_round_samples(samples, path)
 
-    for size in sorted(args.random):
+    for size in sorted({*args.random, *args.random_beyond}):
         frame = dataset(cache, draw.iloc[:size], config["split"])
         models = train(frame, scene, config["training"], out / "models" / tag)
         trained.append(("random", size, frame, models, {"round": 0, "new_lines_with_boundary": line_changes(frame)}))
         print(f"random {size}: {time.perf_counter() - started:.0f} s", flush=True)
-    write_round_samples(draw.iloc[: max(args.random, default=0)], out / f"samples_{tag}_random.parquet")
+    write_round_samples(draw.iloc[: max([*args.random, beyond], default=0)], out / f"samples_{name}_random.parquet")
 
     # truth: the slice (given, or solved here once) and the default run's dataset
     truths = {}
@@ -285,20 +301,21 @@ def main(argv=None) -> int:
         truths["combos"] = ("combos", truth[truth["primary"]].reset_index(drop=True))
 
     rows = []
+    explore = float(adaptive(scene)["explore"])  # the adaptive arm's share (the schema's default without --explore)
     for arm, size, frame, models, extra in trained:
         for r in evaluate(models, truths):
-            rows.append({"scene": scene.name, "seed": args.seed, "arm": arm, "size": size,
+            rows.append({"scene": scene.name, "seed": args.seed, "explore": explore, "arm": arm, "size": size,
                          "lines_with_boundary": line_changes(frame), **extra, **r})
     print(pd.DataFrame(rows).to_string(index=False), flush=True)
     table = pd.DataFrame(rows)
-    table.to_csv(out / f"results_{tag}.csv", index=False)
+    table.to_csv(out / f"results_{name}.csv", index=False)
     # which parameters drive the boundary, on the last adaptive round's classifiers
     final = [t for t in trained if t[0] == "adaptive"][-1]
     sens = scene_sensitivity(scene, final[3], seed=int(config["training"]["seed"]))
-    sens.to_csv(out / f"sensitivity_{tag}.csv", index=False)
+    sens.to_csv(out / f"sensitivity_{name}.csv", index=False)
     print(sens.round(3).to_string(index=False))
     print(f"{cache.solved} sweeps solved in {cache.seconds:.0f} s this run; {time.perf_counter() - started:.0f} s in all"
-          f" -> {out / f'results_{tag}.csv'}")
+          f" -> {out / f'results_{name}.csv'}")
     return 0
 
 
