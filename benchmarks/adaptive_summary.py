@@ -55,7 +55,7 @@ def read(paths: list[Path], model: str, truth: str) -> pd.DataFrame:
         parts.append(frame[(frame["model"] == model) & (frame["truth"] == truth)])
     if not parts:
         raise SystemExit("no results with an explore share among the files given")
-    rows = pd.concat(parts, ignore_index=True)[KEY + ["wrong_band", "n_band"]]
+    rows = pd.concat(parts, ignore_index=True)[KEY + ["wrong_band"]]
     rows.loc[rows["arm"] == "random", ["design", "explore"]] = [None, np.nan]  # one random arm per seed
     dup = rows.groupby(KEY, dropna=False)["wrong_band"].nunique()
     if (dup > 1).any():
