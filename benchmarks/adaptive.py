@@ -28,8 +28,17 @@ and scored against truth the runs never see:
   the paper's combinations), overall and in the band within 2 c0 steps of a label change along
   the combination's line.
 
+--oracle-pool-seeds: the adaptive arm's acquisition becomes the oracle (oracle_round): each round
+takes the candidates where the current network is most wrong, counted against the solver's answer
+on them, with the rounds' spread and explore share; the candidates are the random draws of those
+seeds to --oracle-pool-size (solved here if not cached) minus the truth's grid points. A ceiling
+for acquisitions that rank candidates by the network's error, not a usable one; files `..._oracle`
+(`..._oracleall` with --oracle-score all).
+
 Output: --out/results_<tag>.csv (one row per arm x size x model x truth, with the run's explore
-share; benchmarks/adaptive_summary.py sums them over seeds), the samples of every
+share and acquisition; `new_lines_wrong`, the network's band points wrong per newly added line
+under the network trained before them, and `wrong_per_line` on the truth;
+benchmarks/adaptive_summary.py sums them over seeds), the samples of every
 arm (samples_<tag>_<arm>.parquet, with `round`), the Sobol' indices of the last adaptive round's
 classifiers (sensitivity_<tag>.csv, budmap.sensitivity), and the tables on stdout. The scene `gaussian` is
 README's example (tension x radius x Gaussian-modulus step); others come from --config.
@@ -53,11 +62,11 @@ import pyarrow.parquet as pq
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
-from budmap.adaptive import adaptive, next_round_samples  # noqa: E402
+from budmap.adaptive import adaptive, next_round_samples, spacing, spread_picks  # noqa: E402
 from budmap.config import load_config, validate_config  # noqa: E402
 from budmap.continuation import sweep_branches  # noqa: E402
 from budmap.dataset import PHYSICAL_COLUMNS, SHARD_SCHEMA, assign_splits, records_to_table, write_parquet_atomic  # noqa: E402
-from budmap.sampling import grid_values, round_table, sample, write_round_samples  # noqa: E402
+from budmap.sampling import grid_index, grid_values, round_table, sample, unit_coordinates, write_round_samples  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
 from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.sensitivity import scene_sensitivity  # noqa: E402
@@ -175,6 +184,76 @@ def random_samples(scene, n: int, seed: int, beyond: int = 0) -> pd.DataFrame:
     return round_table(scene, grid_values(scene, index), 0, 0, 0, 10**9)
 
 
+POOL_DRAW = 400
+"""The oracle pool's draws are random_samples(scene, POOL_DRAW, seed, size): those of --random 200
+400 --random-beyond ... size, so that the learning-curve runs' sweeps serve as its candidates."""
+
+
+def oracle_pool(cache: SweepCache, scene, seeds: list[int], size: int, exclude: pd.DataFrame) -> pd.DataFrame:
+    """The oracle's candidate lines, solved: the union of the random draws of `seeds` to `size`
+    (POOL_DRAW), without the grid points of `exclude` (the truth's combinations, which no arm may
+    see). Their primary rows, combo_id numbering the lines."""
+    draws = pd.concat([random_samples(scene, POOL_DRAW, s, size) for s in seeds], ignore_index=True)
+    cells = grid_index(scene, draws)
+    _, first = np.unique(cells, axis=0, return_index=True)
+    draws, cells = draws.iloc[np.sort(first)].reset_index(drop=True), cells[np.sort(first)]
+    banned = {tuple(c) for c in grid_index(scene, exclude)}
+    draws = draws[[tuple(c) not in banned for c in cells]].reset_index(drop=True)
+    parts = []
+    for i, combo in enumerate(draws.to_dict("records")):
+        rows = cache.rows(combo)
+        parts.append(rows[rows["primary"]].assign(combo_id=i))
+    return pd.concat(parts, ignore_index=True)
+
+
+def line_grids(lines: pd.DataFrame, proba: np.ndarray, band_steps: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(converged, agrees, band) as (n_lines, n_c0) grids in combo_id order, over every primary
+    grid point of solved lines: the solver's converged points, where the hill/omega prediction
+    (P(omega) >= 0.5) matches its label, and the band within band_steps of its label change."""
+    converged = to_grid(lines, lines["converged"].to_numpy(dtype=bool))
+    omega = to_grid(lines, (lines["label"] == "omega").fillna(False).to_numpy(dtype=bool)) & converged
+    return converged, (to_grid(lines, proba) >= 0.5) == omega, boundary_band(converged, omega, band_steps)
+
+
+def line_errors(model, lines: pd.DataFrame, band: bool = True) -> np.ndarray:
+    """Per line (combo_id order) the model's wrong band points, as combos_agreement counts them
+    (band=False: its wrong converged points, the band or not)."""
+    converged, ok, near = line_grids(lines, omega_given_shape(outcome_probabilities(model, lines)))
+    return (~ok & (near if band else converged)).sum(axis=1)
+
+
+def oracle_round(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n: int, round_: int,
+                 explore: float, band: bool = True) -> pd.DataFrame:
+    """Round `round_` of the oracle arm: the n pool lines where `model` is most wrong (line_errors,
+    the solver's answer on every candidate), picked as budmap.adaptive.pick_round picks (the
+    spread term of greedy_spread; the explore share by the spread alone), so that the only
+    change from those rounds is an acquisition that knows the truth of its candidates. Returns
+    the samples with the picks appended. band=False: ranked by every wrong point of a line (a
+    line's band errors are at most 2 per label change, so band ranking ties a 2-step miss with
+    a 10-step one)."""
+    varied = pool.drop_duplicates("combo_id").sort_values("combo_id")[list(scene.vary)].reset_index(drop=True)
+    taken = {tuple(c) for c in grid_index(scene, samples)}
+    free = np.array([tuple(c) not in taken for c in grid_index(scene, varied)])
+    errors = line_errors(model, pool, band)[free]
+    units = unit_coordinates(scene, varied[free])
+    chosen = spread_picks(errors / scene.c0_per_nm.steps, units, unit_coordinates(scene, samples), n, explore,
+                          spacing(scene))
+    new = round_table(scene, varied[free].iloc[chosen].reset_index(drop=True), round_, int(samples["combo_id"].max()) + 1,
+                      int(samples["shard"].max()) + 1, 10**9)
+    return pd.concat([samples, new], ignore_index=True)
+
+
+def picks_wrong(before: list, new: pd.DataFrame) -> float:
+    """The network's band points wrong per line on an arm's newly added lines, the network being
+    the one trained before them (the arm's last entry in `before`; NaN for the first). Beside that
+    network's wrong_per_line on the truth (a uniform draw of lines), it says how much of the
+    network's error a round's picks hold."""
+    if not before:
+        return float("nan")
+    net = before[-1][3][CLASSIFIERS.index("nn_classifier")]
+    return float(line_errors(net, new[new["primary"]]).mean())
+
+
 def line_changes(frame: pd.DataFrame) -> float:
     """Share of the combinations whose primary converged line holds both labels."""
     rows = frame[frame["primary"] & frame["converged"]]
@@ -183,11 +262,7 @@ def line_changes(frame: pd.DataFrame) -> float:
 
 def combos_agreement(truth: pd.DataFrame, proba: np.ndarray, band_steps: int = 2) -> dict:
     """Agreement on the truth dataset's primary grid points (full combination x c0 grid)."""
-    converged = to_grid(truth, truth["converged"].to_numpy(dtype=bool))
-    omega = to_grid(truth, (truth["label"] == "omega").fillna(False).to_numpy(dtype=bool)) & converged
-    predicted = to_grid(truth, proba) >= 0.5
-    band = boundary_band(converged, omega, band_steps)
-    ok = predicted == omega
+    converged, ok, band = line_grids(truth, proba, band_steps)
     return {"overall": float(ok[converged].mean()), "band": float(ok[band].mean()), "n_converged": int(converged.sum()),
             "n_band": int(band.sum()), "wrong_band": int((~ok & band).sum()), "wrong": int((~ok & converged).sum())}
 
@@ -208,8 +283,17 @@ def evaluate(models, truths: dict) -> list[dict]:
                 a = combos_agreement(frame, omega_given_shape(table))
                 a["outcome"] = None
             out.append({"model": model.name, "truth": name,
-                        **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band", "outcome")}})
+                        **{k: a[k] for k in ("overall", "band", "n_band", "wrong_band", "outcome")},
+                        "wrong_per_line": None if a["wrong_band"] is None else a["wrong_band"] / frame["combo_id"].nunique()})
     return out
+
+
+def wait_for_truth(args) -> None:
+    """Wait up to --wait seconds for the truth files given (the default run may still be writing them)."""
+    paths = [p for p in (args.truth_slice, args.truth_dataset) if p is not None]
+    deadline = time.time() + args.wait
+    while any(not p.exists() for p in paths) and time.time() < deadline:
+        time.sleep(30)
 
 
 def main(argv=None) -> int:
@@ -234,7 +318,16 @@ def main(argv=None) -> int:
     parser.add_argument("--slice-tensions", type=int, default=None,
                         help="tensions of the truth slice solved here (default: figures.truth_slice.tension_steps)")
     parser.add_argument("--wait", type=float, default=0.0, help="seconds to wait for the truth files to appear")
+    parser.add_argument("--oracle-pool-seeds", type=int, nargs="*", default=[],
+                        help="replace the rounds' acquisition by the oracle (oracle_round): its candidates are the"
+                             " random draws of these seeds to --oracle-pool-size, minus the truth's combinations")
+    parser.add_argument("--oracle-pool-size", type=int, default=1600)
+    parser.add_argument("--oracle-score", choices=("band", "all"), default="band",
+                        help="the oracle ranks candidates by the network's wrong band points (band) or all wrong points")
     args = parser.parse_args(argv)
+    oracle = bool(args.oracle_pool_seeds)
+    if oracle and not args.truth_dataset:
+        raise SystemExit("the oracle arm needs --truth-dataset: its combinations are kept out of the oracle's pool")
 
     scene, config = load_scene(args)
     solver = config["solver"]
@@ -248,7 +341,9 @@ def main(argv=None) -> int:
         + ("" if args.explore is None else f"_explore{args.explore:g}")
     beyond = max(args.random_beyond, default=0)
     # models are cached under `tag`; the files written here under `name` (a longer draw is a new table)
-    name = tag + (f"_beyond{beyond}" if beyond else "")
+    acquisition = "classifiers" if not oracle else "oracle" if args.oracle_score == "band" else "oracle-all"
+    name = tag + ("" if acquisition == "classifiers" else "_" + acquisition.replace("-", "")) \
+        + (f"_beyond{beyond}" if beyond else "")
     started = time.perf_counter()
 
     # adaptive arm: one run, its sizes are the rounds; random arm: prefixes of one draw.
@@ -259,20 +354,37 @@ def main(argv=None) -> int:
     # --initial-from-random: round 0 is the random arm's first `initial` combinations (shared
     # solves; the arms then differ only in how they grow), else the Latin-hypercube design
     samples = draw.iloc[: args.initial].copy() if args.initial_from_random else sample(scene, 10**9)
+    if oracle:
+        wait_for_truth(args)
+        held_out = [pq.read_table(args.truth_dataset, columns=list(scene.vary)).to_pandas()]
+        if args.truth_slice:
+            held_out.append(read_slice(args.truth_slice)[list(scene.vary)])
+        pool = oracle_pool(cache, scene, args.oracle_pool_seeds, args.oracle_pool_size,
+                           pd.concat(held_out, ignore_index=True).drop_duplicates())
+        print(f"oracle pool: {pool['combo_id'].nunique()} lines, {time.perf_counter() - started:.0f} s", flush=True)
     for k in range(args.rounds + 1):
         frame = dataset(cache, samples, config["split"])
         models = train(frame, scene, config["training"], out / "models" / tag)
         new = frame[frame["combo_id"].isin(samples.loc[samples["round"] == k, "combo_id"])]
-        trained.append(("adaptive", len(samples), frame, models, {"round": k, "new_lines_with_boundary": line_changes(new)}))
+        trained.append(("adaptive", len(samples), frame, models, {"round": k, "new_lines_with_boundary": line_changes(new),
+                                                                  "new_lines_wrong": picks_wrong(trained, new)}))
         print(f"adaptive round {k}: {len(samples)} combinations, {time.perf_counter() - started:.0f} s", flush=True)
         if k < args.rounds:
-            samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
+            if oracle:
+                samples = oracle_round(scene, samples, models[CLASSIFIERS.index("nn_classifier")], pool,
+                                       args.per_round, k + 1, float(adaptive(scene)["explore"]),
+                                       args.oracle_score == "band")
+            else:
+                samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
     write_round_samples(samples, path)
 
     for size in sorted({*args.random, *args.random_beyond}):
         frame = dataset(cache, draw.iloc[:size], config["split"])
         models = train(frame, scene, config["training"], out / "models" / tag)
-        trained.append(("random", size, frame, models, {"round": 0, "new_lines_with_boundary": line_changes(frame)}))
+        previous = [t for t in trained if t[0] == "random"]
+        new = frame[~frame["combo_id"].isin(previous[-1][2]["combo_id"])] if previous else frame
+        trained.append(("random", size, frame, models, {"round": 0, "new_lines_with_boundary": line_changes(frame),
+                                                        "new_lines_wrong": picks_wrong(previous, new)}))
         print(f"random {size}: {time.perf_counter() - started:.0f} s", flush=True)
     write_round_samples(draw.iloc[: max([*args.random, beyond], default=0)], out / f"samples_{name}_random.parquet")
 
@@ -280,10 +392,7 @@ def main(argv=None) -> int:
     truths = {}
     slice_name = f"truth_slice_{scene.name}_{scene.c0_per_nm.steps}" + (f"_t{args.slice_tensions}" if args.slice_tensions else "")
     slice_path = args.truth_slice or out / f"{slice_name}.parquet"
-    wait_for = [p for p in (args.truth_slice, args.truth_dataset) if p is not None]
-    deadline = time.time() + args.wait
-    while any(not p.exists() for p in wait_for) and time.time() < deadline:
-        time.sleep(30)
+    wait_for_truth(args)
     if not slice_path.exists():
         if args.truth_slice:
             raise SystemExit(f"--truth-slice {slice_path} does not exist (waited {args.wait} s)")
@@ -304,7 +413,8 @@ def main(argv=None) -> int:
     explore = float(adaptive(scene)["explore"])  # the adaptive arm's share (the schema's default without --explore)
     for arm, size, frame, models, extra in trained:
         for r in evaluate(models, truths):
-            rows.append({"scene": scene.name, "seed": args.seed, "explore": explore, "arm": arm, "size": size,
+            rows.append({"scene": scene.name, "seed": args.seed, "explore": explore,
+                         "acquisition": acquisition, "arm": arm, "size": size,
                          "lines_with_boundary": line_changes(frame), **extra, **r})
     print(pd.DataFrame(rows).to_string(index=False), flush=True)
     table = pd.DataFrame(rows)

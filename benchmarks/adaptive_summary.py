@@ -8,7 +8,8 @@ without the `explore` column takes it from its name, `_explore<E>`, and is skipp
 For one classifier (--model, default the network) and one truth (--truth, default `combos`, the
 default run's paper combinations), the band points wrong (within 2 c0 steps of a label change):
 
-- `ratios`: per scene, adaptive schedule (`initial+rounds x per_round`), explore share and size,
+- `ratios`: per scene, adaptive schedule (`initial+rounds x per_round`, and the acquisition
+  where it is not the classifiers', e.g. ` oracle`), explore share and size,
   the band points wrong of adaptive over those of random of the same seeds and size, both summed
   over the seeds, with a 95% percentile bootstrap interval over the seeds (a seed's two arms
   drawn together; folds.bootstrap_ratio). "At most half the band disagreements" is a ratio of
@@ -19,6 +20,10 @@ default run's paper combinations), the band points wrong (within 2 c0 steps of a
   few band points) counts as 1, as in the ratios' denominators.
 - `worth`: the random size the adaptive runs are worth on that curve, n ratio^(1/b); "half" at
   size n asks for n 2^(-1/b). Past the curve's largest size both extrapolate the power law.
+- `picks`: how much of the network's error each round's new lines hold: their band points wrong
+  per line under the network trained before them, over that network's per line on the truth
+  (a uniform draw of lines: 1 is what random picks hold), summed over seeds and, in `all`,
+  over the rounds (network and `combos` only).
 
 Random rows repeat across files of one seed (the random arm does not depend on explore); they
 are kept once, and files that disagree on them are an error.
@@ -39,6 +44,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from folds import bootstrap_ratio  # noqa: E402
 
 KEY = ["scene", "seed", "design", "explore", "arm", "size"]
+PICKS = ["new_lines_wrong", "wrong_per_line"]
+"""Columns of the picks table (results written since 18 Dec 2026; older files leave them empty)."""
 
 
 def read(paths: list[Path], model: str, truth: str) -> pd.DataFrame:
@@ -55,7 +62,7 @@ def read(paths: list[Path], model: str, truth: str) -> pd.DataFrame:
         parts.append(frame[(frame["model"] == model) & (frame["truth"] == truth)])
     if not parts:
         raise SystemExit("no results with an explore share among the files given")
-    rows = pd.concat(parts, ignore_index=True)[KEY + ["wrong_band"]]
+    rows = pd.concat(parts, ignore_index=True).reindex(columns=KEY + ["round", "wrong_band", *PICKS])
     rows.loc[rows["arm"] == "random", ["design", "explore"]] = [None, np.nan]  # one random arm per seed
     dup = rows.groupby(KEY, dropna=False)["wrong_band"].nunique()
     if (dup > 1).any():
@@ -67,7 +74,10 @@ def design(frame: pd.DataFrame) -> str:
     """The adaptive arm's schedule, `initial+rounds x per_round`, from its rows' sizes and rounds."""
     sizes = frame[frame["arm"] == "adaptive"].groupby("round")["size"].first().sort_index()
     per_round = int(sizes.iloc[1] - sizes.iloc[0]) if len(sizes) > 1 else 0
-    return f"{int(sizes.iloc[0])}+{len(sizes) - 1}x{per_round}"
+    plan = f"{int(sizes.iloc[0])}+{len(sizes) - 1}x{per_round}"
+    # another acquisition on the same schedule (adaptive.py --oracle-pool-seeds: `oracle`) is another design
+    acquisition = set(frame.loc[frame["arm"] == "adaptive", "acquisition"]) if "acquisition" in frame else set()
+    return plan + "".join(f" {a}" for a in sorted(acquisition - {"classifiers"}))
 
 
 def learning_curve(rows: pd.DataFrame) -> pd.DataFrame:
@@ -111,6 +121,25 @@ def ratios(rows: pd.DataFrame, curve: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def picks(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per scene, arm (design, explore) and size: the network's band points wrong per newly added
+    line, under the network trained before it, over the same network's per truth line (a uniform
+    draw), both summed over the seeds that have them. 1 is what random lines hold."""
+    out = []
+    for (scene, arm, plan, explore), g in rows.groupby(["scene", "arm", "design", "explore"], dropna=False):
+        g = g.sort_values("size")
+        before = g.groupby("seed")["wrong_per_line"].shift()
+        g = g.assign(before=before).dropna(subset=["new_lines_wrong", "before"])
+        if g.empty:  # results written before the columns
+            continue
+        label = arm if arm == "random" else f"{plan} explore {explore:g}"
+        for size, h in [*g.groupby("size"), ("all", g)]:
+            out.append({"scene": scene, "arm": label, "size": size, "seeds": h["seed"].nunique(),
+                        "new_lines_wrong": h["new_lines_wrong"].mean(), "truth_lines_wrong": h["before"].mean(),
+                        "held": h["new_lines_wrong"].sum() / h["before"].sum()})
+    return pd.DataFrame(out)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, nargs="+", help="results_*.csv of benchmarks/adaptive.py")
@@ -130,6 +159,11 @@ def main(argv=None) -> int:
     print("\nratios: adaptive / random at equal size, summed over seeds (95% bootstrap interval);"
           " worth: the random size on the curve; half_needs: the random size with half of random's disagreements:")
     print(table.to_string(index=False, float_format="{:.2f}".format))
+    held = picks(rows) if (args.model, args.truth) == ("nn_classifier", "combos") else []  # new_lines_wrong: the network's
+    if len(held):
+        print("\npicks: band points wrong per new line under the network before it, over that network's per truth line"
+              " (held; 1: a random line's share):")
+        print(held.to_string(index=False, float_format="{:.2f}".format))
     return 0
 
 

@@ -187,6 +187,24 @@ def greedy_spread(score: np.ndarray, candidates: np.ndarray, solved: np.ndarray,
     return np.array(picked, dtype=np.int64)
 
 
+def spread_picks(score: np.ndarray, candidates: np.ndarray, solved: np.ndarray, n: int, explore: float,
+                 length: float) -> np.ndarray:
+    """Indices of a round's n picks among candidates (unit coordinates): explore_picks(n, explore)
+    of them by the spread alone, after the rest by score with the spread (greedy_spread)."""
+    n_explore = explore_picks(n, explore)
+    chosen = greedy_spread(score, candidates, solved, n - n_explore, length)
+    if n_explore:
+        # the rest fill the space: with a constant score the spread factor alone orders them. It
+        # grows with the distance d to the nearest solved or picked combination up to d ~ 6 l,
+        # where it is 1 in floating point; among candidates that far the candidates' order decides.
+        # (The strict farthest point instead, maximin: worse on the one seed tried, docs/adaptive.md.)
+        rest = np.setdiff1d(np.arange(len(candidates)), chosen)
+        far = greedy_spread(np.zeros(len(rest)), candidates[rest], np.vstack([solved, candidates[chosen]]), n_explore,
+                            length)
+        chosen = np.concatenate([chosen, rest[far]])
+    return chosen
+
+
 def candidates(scene: Scene, solved: pd.DataFrame, seed: int, round_: int) -> np.ndarray:
     """Grid indices of the round's candidates: 2^CANDIDATES_LOG2 scrambled Sobol' points (seed,
     round) snapped to the grid, without repeats and without the solved grid points."""
@@ -233,18 +251,7 @@ def pick_round(scene: Scene, solved: pd.DataFrame, models: Sequence, n: int, see
         # combination without a shape at c0 = 0 lies above 0.97 of it), whatever the neighbours
         reach = np.where(above_laplace_bound(scene, varied), -1.0, reach)
     score = acquisition(line_probabilities(scene, varied, models), reach)
-    n_explore = explore_picks(n, explore)
-    solved_units = unit_coordinates(scene, solved)
-    chosen = greedy_spread(score, units, solved_units, n - n_explore, spacing(scene))
-    if n_explore:
-        # the rest fill the space: with a constant score the spread factor alone orders them. It
-        # grows with the distance d to the nearest solved or picked combination up to d ~ 6 l,
-        # where it is 1 in floating point; among candidates that far the Sobol' order decides.
-        # (The strict farthest point instead, maximin: worse on the one seed tried, docs/adaptive.md.)
-        rest = np.setdiff1d(np.arange(len(units)), chosen)
-        far = greedy_spread(np.zeros(len(rest)), units[rest], np.vstack([solved_units, units[chosen]]), n_explore,
-                            spacing(scene))
-        chosen = np.concatenate([chosen, rest[far]])
+    chosen = spread_picks(score, units, unit_coordinates(scene, solved), n, explore, spacing(scene))
     table = varied.assign(reach=np.nan if reach is None else reach, acquisition=score, picked=False)
     table.loc[chosen, "picked"] = True
     return varied.iloc[chosen].reset_index(drop=True), table
