@@ -289,11 +289,15 @@ def evaluate(models, truths: dict) -> list[dict]:
 
 
 def wait_for_truth(args) -> None:
-    """Wait up to --wait seconds for the truth files given (the default run may still be writing them)."""
+    """Wait up to --wait seconds for the truth files given (the default run may still be writing
+    them); SystemExit naming any still missing."""
     paths = [p for p in (args.truth_slice, args.truth_dataset) if p is not None]
     deadline = time.time() + args.wait
     while any(not p.exists() for p in paths) and time.time() < deadline:
         time.sleep(30)
+    for flag, p in (("--truth-slice", args.truth_slice), ("--truth-dataset", args.truth_dataset)):
+        if p is not None and not p.exists():
+            raise SystemExit(f"{flag} {p} does not exist (waited {args.wait} s)")
 
 
 def main(argv=None) -> int:
@@ -341,6 +345,7 @@ def main(argv=None) -> int:
         + ("" if args.explore is None else f"_explore{args.explore:g}")
     beyond = max(args.random_beyond, default=0)
     # models are cached under `tag`; the files written here under `name` (a longer draw is a new table)
+    explore = float(adaptive(scene)["explore"])  # the adaptive arm's share (the schema's default without --explore)
     acquisition = "classifiers" if not oracle else "oracle" if args.oracle_score == "band" else "oracle-all"
     name = tag + ("" if acquisition == "classifiers" else "_" + acquisition.replace("-", "")) \
         + (f"_beyond{beyond}" if beyond else "")
@@ -372,7 +377,7 @@ def main(argv=None) -> int:
         if k < args.rounds:
             if oracle:
                 samples = oracle_round(scene, samples, models[CLASSIFIERS.index("nn_classifier")], pool,
-                                       args.per_round, k + 1, float(adaptive(scene)["explore"]),
+                                       args.per_round, k + 1, explore,
                                        args.oracle_score == "band")
             else:
                 samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
@@ -394,8 +399,6 @@ def main(argv=None) -> int:
     slice_path = args.truth_slice or out / f"{slice_name}.parquet"
     wait_for_truth(args)
     if not slice_path.exists():
-        if args.truth_slice:
-            raise SystemExit(f"--truth-slice {slice_path} does not exist (waited {args.wait} s)")
         at = config["figures"]["at"][scene.name]
         t = time.perf_counter()
         steps = args.slice_tensions or config["figures"]["truth_slice"]["tension_steps"]
@@ -404,13 +407,10 @@ def main(argv=None) -> int:
         print(f"truth slice solved in {time.perf_counter() - t:.0f} s -> {slice_path}", flush=True)
     truths["slice"] = ("slice", read_slice(slice_path))
     if args.truth_dataset:
-        if not args.truth_dataset.exists():
-            raise SystemExit(f"--truth-dataset {args.truth_dataset} does not exist (waited {args.wait} s)")
         truth = pq.read_table(args.truth_dataset).to_pandas()
         truths["combos"] = ("combos", truth[truth["primary"]].reset_index(drop=True))
 
     rows = []
-    explore = float(adaptive(scene)["explore"])  # the adaptive arm's share (the schema's default without --explore)
     for arm, size, frame, models, extra in trained:
         for r in evaluate(models, truths):
             rows.append({"scene": scene.name, "seed": args.seed, "explore": explore,
