@@ -33,7 +33,10 @@ takes the candidates where the current network is most wrong, counted against th
 on them, with the rounds' spread and explore share; the candidates are the random draws of those
 seeds to --oracle-pool-size (solved here if not cached) minus the truth's grid points. A ceiling
 for acquisitions that rank candidates by the network's error, not a usable one; files `..._oracle`
-(`..._oracleall` with --oracle-score all).
+(`..._oracleall` with --oracle-score all). --lookahead K (with the oracle) tries K batches a round
+and keeps the one whose retrained network is best on the truth (lookahead_round; every batch's
+score in lookahead_<name>.csv, files `..._oraclelookahead<K>`); benchmarks/adaptive_retrain.py
+retrains the network on its lines with other training seeds.
 
 Output: --out/results_<tag>.csv (one row per arm x size x model x truth, with the run's explore
 share and acquisition; `new_lines_wrong`, the network's band points wrong per newly added line
@@ -150,10 +153,10 @@ def dataset(cache: SweepCache, samples: pd.DataFrame, split: dict) -> pd.DataFra
     return frame.reset_index(drop=True)
 
 
-def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
-    """Both classifiers, as the workflow trains and loads them; cached under `where` by a digest of the
-    combinations (equal data, e.g. a shared round 0, trains once; a changed pick never reuses
-    another's models)."""
+def train(frame: pd.DataFrame, scene, training: dict, where: Path, kinds: tuple = CLASSIFIERS) -> list:
+    """The classifiers `kinds` (both by default), as the workflow trains and loads them; cached under
+    `where` by a digest of the combinations (equal data, e.g. a shared round 0, trains once; a
+    changed pick never reuses another's models)."""
     from budmap.models.io import load_for_evaluation
     from budmap.models.train import train_classifier
 
@@ -161,7 +164,7 @@ def train(frame: pd.DataFrame, scene, training: dict, where: Path) -> list:
     where = where / hashlib.sha1(combos).hexdigest()[:16]
     files = {"xgb": where / "xgb.ubj", "nn_classifier": where / "nn_classifier.pt"}
     models = []
-    for kind in CLASSIFIERS:
+    for kind in kinds:
         if not files[kind].exists():
             model, _ = train_classifier(frame, scene.features, kind, training, threads=1)
             where.mkdir(parents=True, exist_ok=True)
@@ -222,6 +225,21 @@ def line_errors(model, lines: pd.DataFrame, band: bool = True) -> np.ndarray:
     return (~ok & (near if band else converged)).sum(axis=1)
 
 
+def free_lines(scene, samples: pd.DataFrame, pool: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
+    """The pool's lines not yet taken: their varied columns (combo_id order) and their pool combo_ids."""
+    varied = pool.drop_duplicates("combo_id").sort_values("combo_id")[["combo_id", *scene.vary]].reset_index(drop=True)
+    taken = {tuple(c) for c in grid_index(scene, samples)}
+    free = np.array([tuple(c) not in taken for c in grid_index(scene, varied)])
+    return varied.loc[free, list(scene.vary)].reset_index(drop=True), varied.loc[free, "combo_id"].to_numpy()
+
+
+def with_picks(scene, samples: pd.DataFrame, picks: pd.DataFrame, round_: int) -> pd.DataFrame:
+    """The samples with the round's picks (varied columns) appended as round `round_`."""
+    new = round_table(scene, picks.reset_index(drop=True), round_, int(samples["combo_id"].max()) + 1,
+                      int(samples["shard"].max()) + 1, 10**9)
+    return pd.concat([samples, new], ignore_index=True)
+
+
 def oracle_round(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n: int, round_: int,
                  explore: float, band: bool = True) -> pd.DataFrame:
     """Round `round_` of the oracle arm: the n pool lines where `model` is most wrong (line_errors,
@@ -231,16 +249,49 @@ def oracle_round(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n: int
     the samples with the picks appended. band=False: ranked by every wrong point of a line (a
     line's band errors are at most 2 per label change, so band ranking ties a 2-step miss with
     a 10-step one)."""
-    varied = pool.drop_duplicates("combo_id").sort_values("combo_id")[list(scene.vary)].reset_index(drop=True)
-    taken = {tuple(c) for c in grid_index(scene, samples)}
-    free = np.array([tuple(c) not in taken for c in grid_index(scene, varied)])
-    errors = line_errors(model, pool, band)[free]
-    units = unit_coordinates(scene, varied[free])
-    chosen = spread_picks(errors / scene.c0_per_nm.steps, units, unit_coordinates(scene, samples), n, explore,
-                          spacing(scene))
-    new = round_table(scene, varied[free].iloc[chosen].reset_index(drop=True), round_, int(samples["combo_id"].max()) + 1,
-                      int(samples["shard"].max()) + 1, 10**9)
-    return pd.concat([samples, new], ignore_index=True)
+    varied, ids = free_lines(scene, samples, pool)
+    errors = line_errors(model, pool, band)[ids]
+    chosen = spread_picks(errors / scene.c0_per_nm.steps, unit_coordinates(scene, varied),
+                          unit_coordinates(scene, samples), n, explore, spacing(scene))
+    return with_picks(scene, samples, varied.iloc[chosen], round_)
+
+
+def lookahead_batches(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n: int, k: int,
+                      rng: np.random.Generator) -> list[tuple[str, pd.DataFrame]]:
+    """k candidate batches of n free pool lines for a look-ahead round: the oracle's picks with
+    explore 0 and 0.5, a uniform draw, and k - 3 draws weighted by the network's band errors on
+    each line (lines without one fill a draw only when fewer than n have one)."""
+    varied, ids = free_lines(scene, samples, pool)
+    errors = line_errors(model, pool)[ids].astype(float)
+    units, solved = unit_coordinates(scene, varied), unit_coordinates(scene, samples)
+    batches = [("oracle0", spread_picks(errors / scene.c0_per_nm.steps, units, solved, n, 0.0, spacing(scene))),
+               ("oracle0.5", spread_picks(errors / scene.c0_per_nm.steps, units, solved, n, 0.5, spacing(scene))),
+               ("uniform", rng.choice(len(varied), size=n, replace=False))]
+    wrong = np.flatnonzero(errors > 0)
+    for j in range(k - 3):
+        take = rng.choice(wrong, size=min(n, len(wrong)), replace=False, p=errors[wrong] / errors[wrong].sum())
+        if len(take) < n:
+            take = np.concatenate([take, rng.choice(np.flatnonzero(errors == 0), size=n - len(take), replace=False)])
+        batches.append((f"weighted{j}", take))
+    return [(label, varied.iloc[chosen]) for label, chosen in batches[:k]]
+
+
+def lookahead_round(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n: int, round_: int, k: int,
+                    score, seed: int) -> tuple[pd.DataFrame, list[dict]]:
+    """Round `round_` with foresight: each of k candidate batches (lookahead_batches) is added in
+    turn, the network retrained on it, and the batch whose network scores best on the truth
+    (`score(samples)`: its band points wrong, lower is better) is kept. It chooses on the very
+    truth it is scored on, training noise included, so it bounds from above what a design made
+    with the next network in view could get from these candidates. Returns the samples with the
+    kept batch and every batch's score."""
+    rng = np.random.default_rng([seed, round_])
+    tried = []
+    for label, picks in lookahead_batches(scene, samples, model, pool, n, k, rng):
+        grown = with_picks(scene, samples, picks, round_)
+        tried.append({"round": round_, "batch": label, "wrong_band": score(grown), "samples": grown})
+    best = min(tried, key=lambda t: t["wrong_band"])
+    return best["samples"], [{**{key: t[key] for key in ("round", "batch", "wrong_band")},
+                              "kept": t is best} for t in tried]
 
 
 def picks_wrong(before: list, new: pd.DataFrame) -> float:
@@ -328,10 +379,15 @@ def main(argv=None) -> int:
     parser.add_argument("--oracle-pool-size", type=int, default=1600)
     parser.add_argument("--oracle-score", choices=("band", "all"), default="band",
                         help="the oracle ranks candidates by the network's wrong band points (band) or all wrong points")
+    parser.add_argument("--lookahead", type=int, default=0,
+                        help="with the oracle: each round tries this many candidate batches (lookahead_round) and keeps"
+                             " the one whose retrained network is best on the truth (at least 3)")
     args = parser.parse_args(argv)
     oracle = bool(args.oracle_pool_seeds)
     if oracle and not args.truth_dataset:
         raise SystemExit("the oracle arm needs --truth-dataset: its combinations are kept out of the oracle's pool")
+    if args.lookahead and (not oracle or args.lookahead < 3 or args.oracle_score != "band"):
+        raise SystemExit(f"--lookahead {args.lookahead}: needs --oracle-pool-seeds, the band score and at least 3 batches")
 
     scene, config = load_scene(args)
     solver = config["solver"]
@@ -347,6 +403,7 @@ def main(argv=None) -> int:
     # models are cached under `tag`; the files written here under `name` (a longer draw is a new table)
     explore = float(adaptive(scene)["explore"])  # the adaptive arm's share (the schema's default without --explore)
     acquisition = "classifiers" if not oracle else "oracle" if args.oracle_score == "band" else "oracle-all"
+    acquisition += f"-lookahead{args.lookahead}" if args.lookahead else ""
     name = tag + ("" if acquisition == "classifiers" else "_" + acquisition.replace("-", "")) \
         + (f"_beyond{beyond}" if beyond else "")
     started = time.perf_counter()
@@ -367,6 +424,15 @@ def main(argv=None) -> int:
         pool = oracle_pool(cache, scene, args.oracle_pool_seeds, args.oracle_pool_size,
                            pd.concat(held_out, ignore_index=True).drop_duplicates())
         print(f"oracle pool: {pool['combo_id'].nunique()} lines, {time.perf_counter() - started:.0f} s", flush=True)
+    if args.lookahead:
+        truth_lines = pq.read_table(args.truth_dataset).to_pandas()
+        truth_lines = truth_lines[truth_lines["primary"]].reset_index(drop=True)
+
+        def score(grown: pd.DataFrame) -> int:
+            net, = train(dataset(cache, grown, config["split"]), scene, config["training"], out / "models" / tag,
+                         ("nn_classifier",))
+            return combos_agreement(truth_lines, omega_given_shape(outcome_probabilities(net, truth_lines)))["wrong_band"]
+        looked = []
     for k in range(args.rounds + 1):
         frame = dataset(cache, samples, config["split"])
         models = train(frame, scene, config["training"], out / "models" / tag)
@@ -375,13 +441,20 @@ def main(argv=None) -> int:
                                                                   "new_lines_wrong": picks_wrong(trained, new)}))
         print(f"adaptive round {k}: {len(samples)} combinations, {time.perf_counter() - started:.0f} s", flush=True)
         if k < args.rounds:
-            if oracle:
+            if args.lookahead:
+                samples, tried = lookahead_round(scene, samples, models[CLASSIFIERS.index("nn_classifier")], pool,
+                                                 args.per_round, k + 1, args.lookahead, score, args.seed)
+                looked += tried
+                print(pd.DataFrame(tried).to_string(index=False), flush=True)
+            elif oracle:
                 samples = oracle_round(scene, samples, models[CLASSIFIERS.index("nn_classifier")], pool,
                                        args.per_round, k + 1, explore,
                                        args.oracle_score == "band")
             else:
                 samples, _ = next_round_samples(scene, samples, models, k + 1, 10**9, frame)
     write_round_samples(samples, path)
+    if args.lookahead:
+        pd.DataFrame(looked).to_csv(out / f"lookahead_{name}.csv", index=False)
 
     for size in sorted({*args.random, *args.random_beyond}):
         frame = dataset(cache, draw.iloc[:size], config["split"])
