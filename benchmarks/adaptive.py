@@ -123,6 +123,10 @@ class SweepCache:
         key = json.dumps({k: round(float(values[k]), 12) for k in PHYSICAL_COLUMNS}, sort_keys=True)
         return self.dir / (hashlib.sha1(key.encode()).hexdigest()[:16] + ".parquet")
 
+    def has(self, combo) -> bool:
+        """Whether this combination's sweep is cached (rows() would not solve it)."""
+        return self._path({k: float(combo[k]) for k in PHYSICAL_COLUMNS}).exists()
+
     def rows(self, combo) -> pd.DataFrame:
         values = {k: float(combo[k]) for k in PHYSICAL_COLUMNS}
         path = self._path(values)
@@ -137,6 +141,20 @@ class SweepCache:
                 r.update(scene=self.scene.name, combo_id=0, paper_index=None, shard=0)
             write_parquet_atomic(records_to_table(records), path)
         return pq.read_table(path, schema=SHARD_SCHEMA).to_pandas()
+
+
+def solver_args(config: dict) -> dict:
+    """The workflow's solver settings as budmap.continuation.sweep_branches takes them (the paper
+    preset's protocol does not pass folds)."""
+    solver = config["solver"]
+    return dict(preset=solver["preset"], follow_folds=solver["follow_folds"] and solver["preset"] != "paper",
+                label_policy=solver["label_policy"], work_budget=solver["fold_work_budget"])
+
+
+def read_truth_lines(path: Path) -> pd.DataFrame:
+    """The primary rows of a truth dataset (the default run's, on the paper combinations)."""
+    truth = pq.read_table(path).to_pandas()
+    return truth[truth["primary"]].reset_index(drop=True)
 
 
 def dataset(cache: SweepCache, samples: pd.DataFrame, split: dict) -> pd.DataFrame:
@@ -264,8 +282,9 @@ def lookahead_batches(scene, samples: pd.DataFrame, model, pool: pd.DataFrame, n
     varied, ids = free_lines(scene, samples, pool)
     errors = line_errors(model, pool)[ids].astype(float)
     units, solved = unit_coordinates(scene, varied), unit_coordinates(scene, samples)
-    batches = [("oracle0", spread_picks(errors / scene.c0_per_nm.steps, units, solved, n, 0.0, spacing(scene))),
-               ("oracle0.5", spread_picks(errors / scene.c0_per_nm.steps, units, solved, n, 0.5, spacing(scene))),
+    score = errors / scene.c0_per_nm.steps
+    batches = [("oracle0", spread_picks(score, units, solved, n, 0.0, spacing(scene))),
+               ("oracle0.5", spread_picks(score, units, solved, n, 0.5, spacing(scene))),
                ("uniform", rng.choice(len(varied), size=n, replace=False))]
     wrong = np.flatnonzero(errors > 0)
     for j in range(k - 3):
@@ -390,13 +409,9 @@ def main(argv=None) -> int:
         raise SystemExit(f"--lookahead {args.lookahead}: needs --oracle-pool-seeds, the band score and at least 3 batches")
 
     scene, config = load_scene(args)
-    solver = config["solver"]
-    follow = solver["follow_folds"] and solver["preset"] != "paper"
-    solver_args = dict(preset=solver["preset"], follow_folds=follow, label_policy=solver["label_policy"],
-                       work_budget=solver["fold_work_budget"])
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    cache = SweepCache(out, scene, solver_args)
+    cache = SweepCache(out, scene, solver_args(config))
     tag = f"{scene.name}_{scene.c0_per_nm.steps}_seed{args.seed}" + ("_shared" if args.initial_from_random else "") \
         + ("" if args.explore is None else f"_explore{args.explore:g}")
     beyond = max(args.random_beyond, default=0)
@@ -424,9 +439,9 @@ def main(argv=None) -> int:
         pool = oracle_pool(cache, scene, args.oracle_pool_seeds, args.oracle_pool_size,
                            pd.concat(held_out, ignore_index=True).drop_duplicates())
         print(f"oracle pool: {pool['combo_id'].nunique()} lines, {time.perf_counter() - started:.0f} s", flush=True)
+    truth_lines = None  # read once: early for the look-ahead, which scores on it, else after training
     if args.lookahead:
-        truth_lines = pq.read_table(args.truth_dataset).to_pandas()
-        truth_lines = truth_lines[truth_lines["primary"]].reset_index(drop=True)
+        truth_lines = read_truth_lines(args.truth_dataset)
 
         def score(grown: pd.DataFrame) -> int:
             net, = train(dataset(cache, grown, config["split"]), scene, config["training"], out / "models" / tag,
@@ -475,13 +490,12 @@ def main(argv=None) -> int:
         at = config["figures"]["at"][scene.name]
         t = time.perf_counter()
         steps = args.slice_tensions or config["figures"]["truth_slice"]["tension_steps"]
-        records = solve_slice(scene, at, steps, workers=1, **solver_args)
+        records = solve_slice(scene, at, steps, workers=1, **solver_args(config))
         write_parquet_atomic(records_to_table(records), slice_path)
         print(f"truth slice solved in {time.perf_counter() - t:.0f} s -> {slice_path}", flush=True)
     truths["slice"] = ("slice", read_slice(slice_path))
     if args.truth_dataset:
-        truth = pq.read_table(args.truth_dataset).to_pandas()
-        truths["combos"] = ("combos", truth[truth["primary"]].reset_index(drop=True))
+        truths["combos"] = ("combos", truth_lines if truth_lines is not None else read_truth_lines(args.truth_dataset))
 
     rows = []
     for arm, size, frame, models, extra in trained:

@@ -34,10 +34,9 @@ import pyarrow.parquet as pq
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from adaptive import ROOT, SweepCache, combos_agreement, dataset, load_scene, train  # noqa: E402
+from adaptive import ROOT, SweepCache, combos_agreement, dataset, load_scene, read_truth_lines, solver_args, train  # noqa: E402
 from folds import bootstrap_ratio  # noqa: E402
 
-from budmap.dataset import PHYSICAL_COLUMNS  # noqa: E402
 from budmap.models.portable import outcome_probabilities  # noqa: E402
 from budmap.truth import omega_given_shape  # noqa: E402
 
@@ -76,16 +75,11 @@ def main(argv=None) -> int:
     ns = argparse.Namespace(scene=args.scene, config=args.config, c0_steps=None, initial=50, rounds=1, per_round=50,
                             seed=0, explore=None)
     scene, config = load_scene(ns)
-    solver = config["solver"]
-    cache = SweepCache(args.out, scene, dict(preset=solver["preset"], follow_folds=solver["follow_folds"]
-                                             and solver["preset"] != "paper", label_policy=solver["label_policy"],
-                                             work_budget=solver["fold_work_budget"]))
-    truth = pq.read_table(args.truth_dataset).to_pandas()
-    truth = truth[truth["primary"]].reset_index(drop=True)
+    cache = SweepCache(args.out, scene, solver_args(config))
+    truth = read_truth_lines(args.truth_dataset)
 
     for (label, seed, samples), path in zip(designs, args.samples):
-        missing = sum(not cache._path({k: float(c[k]) for k in PHYSICAL_COLUMNS}).exists()
-                      for c in samples.to_dict("records"))
+        missing = sum(not cache.has(c) for c in samples.to_dict("records"))
         if missing:
             raise SystemExit(f"{path}: {missing} of its first {args.size} combinations are not solved in {cache.dir}")
 
