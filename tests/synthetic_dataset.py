@@ -3,14 +3,17 @@
 Omega where c0 exceeds a smooth threshold in (tension, radius, pressure); the continuation
 "fails" a little past it (non-converged rows, as in the real sweeps), where the neck has closed
 (outcome closed_neck) except on every seventh combination (unresolved); in the pressure scene,
-combinations above 2.7e-4 pN/nm^2 and the Laplace bound have no shape at all (no_equilibrium); profiles are smooth
-functions of the parameters with an overhang (r decreasing towards the pole) for omegas.
+combinations past the Laplace bound (budmap.groups.past_laplace_bound) have no shape at all
+(no_equilibrium); profiles are smooth functions of the parameters with an overhang (r decreasing
+towards the pole) for omegas.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
+from budmap.groups import past_laplace_bound
 
 N_POINTS = 50
 
@@ -44,8 +47,8 @@ def synthetic_dataset(n_combos: int = 80, n_c0: int = 25, seed: int = 0, scene: 
     rows = []
     for combo in range(n_combos):
         thr = omega_threshold_per_nm(tension[combo], radius[combo], pressure[combo]) * rigidity[combo] ** 0.3
-        # past the Laplace bound 2 tension / radius as well: no_equilibrium where the physics says so
-        no_equilibrium = bool(pressure[combo] > max(2.7e-4, 2.0 * tension[combo] / radius[combo]))
+        # no_equilibrium where the physics says so: past the Laplace bound and bending's slack
+        no_equilibrium = bool(past_laplace_bound(pressure[combo], tension[combo], radius[combo]))
         for step, c0 in enumerate(c0_grid):
             converged = bool(c0 < thr + 0.006) and not no_equilibrium
             omega = bool(c0 > thr)

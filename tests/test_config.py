@@ -210,7 +210,7 @@ def test_a_scene_file_alone_takes_every_other_key_from_the_default_config():
 
 
 def test_the_five_parameter_scene_file_runs_alone_and_holds_three_parameters_in_its_figures():
-    """config/five_parameters.yaml (the README's five-parameter scene), filled as the workflow
+    """config/five_parameters.yaml (the five-parameter scene), filled as the workflow
     fills a user's file: one scene varying five parameters, adaptive sampling, and a figure slice
     that fixes every parameter but tension, on the grid."""
     from budmap.config import held_parameters

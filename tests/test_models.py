@@ -239,7 +239,7 @@ def test_prediction_outside_training_range_warns(trained, frame):
     point = frame[frame["converged"]].head(1).copy()
     with warnings_none():
         loaded.predict_proba(point)
-    point["radius_nm"] = 5000.0
+    point["radius_nm"], point["pressure_pN_per_nm2"] = 5000.0, 0.0  # no pressure: not past the Laplace bound
     with pytest.warns(OutsideTrainingRange, match="radius_nm"):
         loaded.predict_proba(point)
     with pytest.warns(OutsideTrainingRange, match="radius_nm"):
@@ -331,7 +331,7 @@ def test_one_class_train_split_trains_and_says_so(frame, training):
     assert any("one class" in w for w in scores["warnings"])
     assert "omega" not in model.classes and not model.predict_proba(no_omega).any()
     assert scores["test"]["binary_hill_omega"] is None  # undefined without omega, not a made-up number
-    with pytest.raises(ValueError, match="one outcome only .'hill'"):
+    with pytest.raises(ValueError, match="one outcome only .'hill'. below the Laplace bound"):
         train.train_classifier(frame[frame["outcome"] == "hill"], FEATURES, "xgb", training, threads=1)
 
 
@@ -382,3 +382,24 @@ def test_fit_keeps_the_best_or_the_last_epoch(select_best):
     assert report.best_epoch == (0 if select_best else settings["max_epochs"] - 1)
     assert all(torch.equal(a, b) for a, b in zip(net.parameters(), kept))
     assert not all(torch.equal(a, b) for a, b in zip(weights[0], weights[-1]))  # training moved them
+
+
+@pytest.mark.parametrize("kind", ["xgb", "nn_classifier"])
+def test_no_equilibrium_is_the_laplace_rule_not_learned(trained, frame, kind):
+    """Past the measured Laplace bound (budmap.groups.past_laplace_bound: P > 2 L + a - b L^c +
+    margin) the synthetic dataset has no equilibrium, as the solver has none. The classifier never
+    learns those rows (its learned classes lack no_equilibrium, its sidecar holds the rule) and
+    answers them with certainty from the rule; every no_equilibrium row of the data is one the
+    rule fires on, so its recall is 1."""
+    from budmap.groups import past_laplace_bound
+
+    model, scores, path = trained[kind]
+    loaded = load_classifier(path)
+    assert "no_equilibrium" not in loaded.learned_classes and "no_equilibrium" in loaded.classes
+    assert loaded.rule is not None and scores["laplace_rule"]["contradicted_grid_points"] == 0
+    assert scores["laplace_rule"]["no_equilibrium_left_to_the_model"] == 0
+    fired = past_laplace_bound(frame["pressure_pN_per_nm2"], frame["tension_pN_per_nm"], frame["radius_nm"])
+    assert fired.any() and (frame.loc[fired, "outcome"] == "no_equilibrium").all()
+    proba = outcome_probabilities(loaded, frame[fired])
+    assert (proba["no_equilibrium"] == 1.0).all()
+    assert scores["validation"]["per_class"]["no_equilibrium"]["recall"] == 1.0  # (the test split has none)

@@ -195,9 +195,10 @@ def test_far_outside_is_spans_or_a_factor(value, ok):
 
 def test_units_slips_are_refused_unless_extrapolate(scene_dir, capsys):
     rc, _, err = run(scene_dir, capsys, c0="25")
-    assert rc == 2 and "--c0-per-nm 25 lies far outside" in err and "--extrapolate" in err
+    assert rc == 2 and "--c0-per-nm = 25 lies outside the range" in err and "a unit slip?" in err and "--extrapolate" in err
     rc, _, err = run(scene_dir, capsys, point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
-    assert rc == 2 and "--radius-nm 0.2 lies far outside" in err  # 0.2 um given as nm: 125x below 25 nm
+    assert rc == 2 and "--radius-nm = 0.2 lies outside the range" in err  # 0.2 um given as nm: 125x below 25 nm
+    assert "a unit slip?" in err and "raise --radius-nm to come inside it" in err
     rc, out, _ = run(scene_dir, capsys, "--extrapolate", point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
     assert rc == 0 and "omega onset" in out
 
@@ -323,3 +324,66 @@ def test_models_only_predict_loads_no_torch_xgboost_or_sklearn(scene_dir, tmp_pa
     assert "HEAVY []" in done.stdout
     onset_lines = [line for line in done.stdout.splitlines() if line.strip().startswith(("xgb", "nn_classifier"))]
     assert len(onset_lines) == 2
+
+
+# --- models on the groups: answers and refusals in group space (docs/groups.md) ---------------------
+
+
+@pytest.fixture(scope="module")
+def group_scene_dir(tmp_path_factory, scene_dir):
+    """The same synthetic scene's xgb and regressor_scaled, trained on the groups the pressure
+    scene varies (c0 r, c0 sqrt(kappa / tension), log10 L, P / 2L) instead of its parameters."""
+    from budmap.models.features import scene_features
+
+    features = list(scene_features(["tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"], FIXED, "groups"))
+    frame = pd.read_parquet(scene_dir / "dataset.parquet")
+    cfg = copy.deepcopy(yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["training"])
+    default = cfg["presets"]["default"]
+    default["xgb"]["n_estimators"], default["xgb"]["early_stopping_rounds"] = 100, 10
+    default["regressors"]["scaled"]["max_epochs"] = 30
+    root = tmp_path_factory.mktemp("group_results") / "pressure"
+    (root / "models").mkdir(parents=True)
+    (root / "metrics").mkdir()
+    model, scores = train.train_classifier(frame, features, "xgb", cfg, threads=1)
+    model.save(root / "models" / "xgb.ubj")
+    train.write_metrics(scores, root / "metrics" / "xgb.json", "pressure")
+    model, scores = train.train_regressor(frame, features, "scaled", cfg, threads=1)
+    model.save(root / "models" / "regressor_scaled.pt")
+    train.write_metrics(scores, root / "metrics" / "regressor_scaled.json", "pressure")
+    (root / "dataset.parquet").write_bytes((scene_dir / "dataset.parquet").read_bytes())
+    return root
+
+
+def test_a_radius_outside_the_box_at_trained_groups_is_answered(scene_dir, group_scene_dir, capsys):
+    """r = 1000 nm (the box is 25-500 nm) at 0.002 pN/nm: L = 0.002 x 1000^2 / 320 = 6.25, inside the
+    trained L range (0.006-117), and c0 up to 0.02 (c0 r <= 20, c0 sqrt(kappa / tension) <= 8, inside
+    the trained 0-34 and 0-9). The group models answer; the raw models refuse the radius."""
+    point = ("--radius-nm", "1000", "--tension-pN-per-nm", "0.002", "--pressure-pN-per-nm2", "0")
+    rc, out, err = run(group_scene_dir, capsys, c0="0:0.02:21", point=point)
+    assert rc == 0, err
+    assert "lies outside" not in err and "xgb" in out and "omega onset" in out
+    rc, _, err = run(scene_dir, capsys, c0="0:0.02:21", point=point)
+    assert rc == 2 and "--radius-nm = 1000 lies outside the range" in err
+
+
+def test_groups_outside_the_trained_range_are_refused_by_name(group_scene_dir, capsys):
+    """r = 1000 nm at 0.15 pN/nm: L = 0.15 x 1000^2 / 320 = 468.75 (printed 468.7), far past the trained L range;
+    the message names L by its formula, its value, and the flags that move it."""
+    point = ("--radius-nm", "1000", "--tension-pN-per-nm", "0.15", "--pressure-pN-per-nm2", "0")
+    rc, _, err = run(group_scene_dir, capsys, c0="0:0.03:31", point=point)
+    assert rc == 2
+    assert "L = tension r^2 / kappa = 468.7 lies outside the range xgb was trained on" in err
+    assert "lower --tension-pN-per-nm or --radius-nm" in err and "--extrapolate" in err
+
+
+def test_past_the_laplace_bound_the_rule_answers_not_a_model(group_scene_dir, capsys, tmp_path):
+    """r = 200 nm, 0.01 pN/nm, 3e-4 pN/nm^2: P / 2L = 3e-4 x 200 / (2 x 0.01) = 3, three times the
+    Laplace bound (L = 1.25, P = 7.5 against P_max = 2.5 + 0.25 - 0.35 x 1.25^0.35 = 2.37): no
+    equilibrium at any c0, stated with the bound's numbers, every probability the rule's."""
+    point = ("--radius-nm", "200", "--tension-pN-per-nm", "0.01", "--pressure-pN-per-nm2", "3e-4")
+    table = tmp_path / "p.csv"
+    rc, out, err = run(group_scene_dir, capsys, "--probabilities-out", str(table), point=point)
+    assert rc == 0, err
+    assert "no equilibrium at any c0" in out and "2 tension / r = 1e-4" in out.replace("0.0001", "1e-4")
+    proba = pd.read_csv(table)
+    assert (proba["no_equilibrium"] == 1.0).all()

@@ -296,8 +296,8 @@ run_logged(main, SimpleNamespace(log=[{str(log)!r}]))
 
 def test_a_scene_past_the_laplace_bound_fails_in_training_with_the_reason_in_its_log(tmp_path: Path):
     """Every grid point of this scene lies far past the Laplace bound (pressure 0.01 pN/nm^2
-    against 2 tension / radius <= 3e-5): each solves to no_equilibrium, and the classifier
-    cannot be trained on one outcome. The job fails, Snakemake points at its log, and that log
+    against 2 tension / radius <= 3e-5): each solves to no_equilibrium, the Laplace rule decides
+    every one, and no classifier is left to train. The job fails, Snakemake points at its log, and that log
     names the reason; the solved dataset is kept."""
     repo = copy_repo(tmp_path / "repo")
     scene = {
@@ -313,8 +313,8 @@ def test_a_scene_past_the_laplace_bound_fails_in_training_with_the_reason_in_its
     assert done.returncode != 0
     assert "results/far/logs/train_xgb.log" in done.stdout + done.stderr
     log = (repo / "results" / "far" / "logs" / "train_xgb.log").read_text()
-    assert "job failed: ValueError: the train split holds one outcome only ('no_equilibrium')" in log
-    assert "past the Laplace bound (pressure above 2 tension / radius)" in log
+    assert "job failed: ValueError: every grid point of the train split lies past the Laplace bound" in log
+    assert "(pressure above 2 tension / radius" in log and "nothing to classify" in log
     frame = read_dataset(repo / "results" / "far" / "dataset.parquet")
     assert len(frame) == 16 and set(frame["outcome"]) == {"no_equilibrium"}
 

@@ -15,6 +15,7 @@ from budmap.config import (
     validate_config,
 )
 from budmap.dataset import LABEL_POLICIES
+from budmap.models.features import scene_features
 from budmap.sampling import adaptive, round_sizes, scene_shard_sizes, shard_rounds
 from budmap.presets import get_preset
 from budmap.truth import check_slice, default_slice
@@ -186,8 +187,20 @@ REGRESSORS = sorted(TRAINING_PRESET["regressors"])
 
 
 def model_features(wildcards):
-    """c0 followed by the scene's varied parameters (budmap.config.Scene.features)."""
-    return list(SCENES[wildcards.scene].features)
+    """What the scene's models learn on (training.features: the groups it varies, or c0 and its
+    varied parameters; budmap.models.features.scene_features)."""
+    scene = SCENES[wildcards.scene]
+    return list(scene_features(scene.vary, scene.fixed, TRAINING["features"]))
+
+
+def regressor_features(wildcards):
+    """What regressor {variant} learns on: the scene's model features, but the physical
+    parameters for one that predicts coordinates in nm (the paper's: the groups hold no length).
+    """
+    target = TRAINING_PRESET["regressors"][wildcards.variant].get("target", "nm")
+    scene = SCENES[wildcards.scene]
+    kind = "raw" if target == "nm" else TRAINING["features"]
+    return list(scene_features(scene.vary, scene.fixed, kind))
 
 
 def training_params(wildcards):
@@ -275,7 +288,7 @@ def truth_slice_runtime(wildcards, threads):
 def figure_targets():
     """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
     names = [f"data_phase_map_{p}" for p in LABEL_POLICIES]
-    names += ["example_shapes", "truth_slice", "onset_map"]
+    names += ["example_shapes", "truth_slice", "onset_map", "collapse"]
     names += [f"model_phase_map_{c}" for c in CLASSIFIER_FILES]
     names += [f"regression_errors_{v}" for v in REGRESSORS]
     targets = expand(

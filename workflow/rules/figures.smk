@@ -210,6 +210,32 @@ rule plot_onset_map:
         "../scripts/plot_onset_map.py"
 
 
+rule plot_collapse:
+    input:
+        dataset="results/{scene}/dataset.parquet",
+    output:
+        png=report(
+            "results/{scene}/figures/collapse.png",
+            caption="../report/collapse.rst",
+            category="Collapse in the groups",
+            subcategory="{scene}",
+            labels={"scene": "{scene}", "figure": "collapse"},
+        ),
+        pdf="results/{scene}/figures/collapse.pdf",
+    log:
+        "results/{scene}/logs/plot_collapse.log",
+    conda:
+        "../../envs/figures.yaml"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=10,
+    params:
+        scene=scene_dict,
+    script:
+        "../scripts/plot_collapse.py"
+
+
 rule plot_regression_errors:
     input:
         model="results/{scene}/models/regressor_{variant}.pt",

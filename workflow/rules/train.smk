@@ -81,7 +81,7 @@ rule train_regressor:
         mem_mb=TRAINING["memory_mb"],
         runtime=TRAINING_PRESET["runtime_minutes"],
     params:
-        features=model_features,
+        features=regressor_features,
         training=training_params,
     script:
         "../scripts/train_regressor.py"

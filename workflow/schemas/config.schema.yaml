@@ -95,6 +95,15 @@ properties:
     default: {}
     properties:
       preset: {description: Name of the preset in `presets` that the workflow trains., type: string, default: default}
+      features:
+        description: >-
+          What the models learn on. `groups`: the dimensionless groups the shapes depend on (c0 r,
+          log10 of tension r^2 / kappa, the pressure over the Laplace bound, the rigidity ratio, the
+          Gaussian-modulus step; budmap.groups), only those the scene varies; the shapes depend on
+          the radius only through them, so the models answer at any radius whose groups were
+          trained (docs/groups.md). `raw`: c0 followed by the scene's varied parameters as they are.
+        enum: [groups, raw]
+        default: groups
       seed: {description: Seed of weights, shuffling, resampling and XGBoost., type: integer, minimum: 0, default: 23}
       threads: {description: Threads per training job (XGBoost n_jobs, torch.set_num_threads)., type: integer, minimum: 1, default: 1}
       memory_mb: {description: Memory request of a training job (MB)., type: integer, minimum: 100, default: 4000}

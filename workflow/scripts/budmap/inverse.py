@@ -48,6 +48,7 @@ from scipy.stats import qmc
 
 from .contour import Contour, fit_offset, polyline_distances_batch
 from .helfrich import LAM, PSI, H, L, X, Y, Problem
+from .groups import past_laplace_bound
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .shapes import dense_samples, label_of
@@ -57,9 +58,6 @@ REQUIRED_COLUMNS = ("r_nm", "z_nm")
 MIN_POINTS = 10
 REGRESSOR_FILE = "regressor_scaled.pt"
 CONFIDENCE = 0.95
-LAPLACE_SLACK = 1.35
-"""Proposals with pressure above this times 2 tension / radius are dropped: the largest ratio at
-which the solver found any shape on the paper's combinations is 1.31 (README, Laplace bound)."""
 MAX_JUMP_FRACTION = 0.4
 """A step between consecutive observed points longer than this fraction of the profile's extent
 means the points are not in order along the contour."""
@@ -162,9 +160,10 @@ class SearchSpace:
 def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
     """The scene of a models dir and its regressor's path, or ProfileError naming what is missing.
 
-    The free parameters are the regressor sidecar's features; their ranges, the fixed values and
-    the c0 grid come from the sidecar's `scene` entry when it has one, else from the provenance
-    of the dataset the models were trained on (results/{scene}/dataset.parquet, beside models/).
+    The free parameters are c0 and the scene's varied ones (whatever the regressor learnt on: raw
+    parameters or groups); their ranges, the fixed values and the c0 grid come from the sidecar's
+    `scene` entry when it has one, else from the provenance of the dataset the models were
+    trained on (results/{scene}/dataset.parquet, beside models/).
     """
     models_dir = Path(models_dir)
     if not models_dir.is_dir():
@@ -176,9 +175,6 @@ def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
         raise ProfileError(f"--models-dir {models_dir}: missing {missing} (the scaled shape regressor proposes "
                            "candidates; train it with the workflow's train_regressor rule)")
     meta = json.loads(side.read_text())
-    features = list(meta.get("features", []))
-    if not features or features[0] != "c0_per_nm":
-        raise ProfileError(f"{side}: features {features} do not start with c0_per_nm")
     scene = meta.get("scene")
     if scene is None:
         dataset = models_dir.parent / "dataset.parquet"
@@ -189,14 +185,19 @@ def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
 
         scene = read_provenance(dataset)["scene"]
     vary = scene["vary"]
-    absent = [f for f in features[1:] if f not in vary]
+    names = ["c0_per_nm", *vary]
+    from .models.features import FeatureScaler
+
+    inputs = FeatureScaler.from_json(meta["scaler"]).inputs if "scaler" in meta else tuple(meta.get("features", ()))
+    absent = [f for f in inputs if f not in names and f not in scene["fixed"]]
     if absent:
-        raise ProfileError(f"{side}: features {absent} are not varied by scene {scene.get('name')!r} ({list(vary)})")
+        raise ProfileError(f"{side}: the regressor reads {absent}, which scene {scene.get('name')!r} neither varies "
+                           f"({list(vary)}) nor fixes")
     c0 = scene["c0_per_nm"]
-    low = np.array([c0["min"]] + [vary[f]["min"] for f in features[1:]], float)
-    high = np.array([c0["max"]] + [vary[f]["max"] for f in features[1:]], float)
+    low = np.array([c0["min"]] + [vary[f]["min"] for f in names[1:]], float)
+    high = np.array([c0["max"]] + [vary[f]["max"] for f in names[1:]], float)
     grid = np.linspace(c0["min"], c0["max"], int(c0["steps"]))
-    return SearchSpace(scene.get("name", models_dir.parent.name), tuple(features), low, high,
+    return SearchSpace(scene.get("name", models_dir.parent.name), tuple(names), low, high,
                        {k: float(v) for k, v in scene["fixed"].items()}, grid), reg
 
 
@@ -316,10 +317,10 @@ class Search:
         sp = self.space
         theta = sp.low + u * (sp.high - sp.low)
         frame = pd.DataFrame(theta, columns=list(sp.names))
-        if "pressure_pN_per_nm2" in frame:
+        if "pressure_pN_per_nm2" in frame:  # past the Laplace bound there is no shape to propose
             full = frame.assign(**{k: v for k, v in sp.fixed.items() if k not in frame})
-            bound = 2.0 * full["tension_pN_per_nm"] / full["radius_nm"]
-            keep = (full["pressure_pN_per_nm2"] <= LAPLACE_SLACK * bound).to_numpy()
+            keep = ~past_laplace_bound(full["pressure_pN_per_nm2"].to_numpy(), full["tension_pN_per_nm"].to_numpy(),
+                                       full["radius_nm"].to_numpy(), full["kappa_pN_nm"].to_numpy())
             frame, u = frame[keep].reset_index(drop=True), u[keep]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the scene's box may reach a little past the train split's
@@ -663,8 +664,9 @@ def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_of
     from .models.io import load_regressor
 
     regressor = load_regressor(reg_path)
-    if list(regressor.features) != list(space.names):
-        raise ProfileError(f"{reg_path}: features {regressor.features} differ from the scene's {list(space.names)}")
+    absent = [f for f in regressor.inputs if f not in space.names and f not in space.fixed]
+    if absent:
+        raise ProfileError(f"{reg_path}: the regressor reads {absent}, which the scene neither varies nor fixes")
     return Search(obs, space, preset, fit_offset, budget, seed).run(regressor, read_library(Path(models_dir), space))
 
 

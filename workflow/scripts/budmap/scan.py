@@ -23,14 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from budmap.models.features import C0_FEATURES, GROUP_FEATURES
 from budmap.outcomes import SHAPE_OUTCOMES  # a profile is predicted only there
 
 UNSURE = (0.1, 0.9)
 """Probabilities between these are 'unsure': they bound an onset's uncertainty."""
 FAR_SPANS = 2.0
-"""A value more than this many range spans outside a model's training range is refused."""
+"""A value more than this many range spans outside a model's training range looks like a unit slip."""
 FAR_FACTOR = 10.0
-"""... and so is a positive parameter more than this factor below (above) a positive range."""
+"""... and so does a positive parameter more than this factor below (above) a positive range."""
 
 
 def parse_c0_grid(text: str, flag: str = "--c0-per-nm") -> np.ndarray:
@@ -238,19 +239,67 @@ def far_outside(value: float, low: float, high: float) -> bool:
     return low > 0 and value > 0 and (value < low / FAR_FACTOR or value > high * FAR_FACTOR)
 
 
-def check_ranges(values: Mapping[str, np.ndarray], ranges: Mapping[str, tuple[float, float]], flags: Mapping[str, str],
-                 model: str) -> list[str]:
-    """The refusals for values far outside a model's training ranges (empty: none)."""
-    out = []
-    for name, (lo, hi) in ranges.items():
-        if name not in values:
+RANGE_SLACK = 0.025
+"""How far past a trained range's ends (as a fraction of its span) a value still counts as inside:
+the range is the train split's smallest and largest value, samples of the scene's grid, whose
+steps are 3.4% of the span in the paper's scenes (30 points)."""
+
+
+def _describe_feature(name: str, flags: Mapping[str, str]) -> tuple[str, str]:
+    """(what the feature is, which flags move it), for messages: a group by its formula."""
+    if name not in GROUP_FEATURES:
+        return flags.get(name, name), flags.get(name, name)
+    feature = GROUP_FEATURES[name]
+    movers = [flags[c] for c in feature.inputs if c in flags and c != "c0_per_nm"]
+    what = "L = tension r^2 / kappa" if name == "log10_tension_group" else f"{name} ({feature.text})"
+    return what, " or ".join(movers) or "the scene's fixed parameters"
+
+
+def _shown(name: str, value: float) -> float:
+    """A feature value as people read it: log10 L as L itself."""
+    return 10.0**value if name == "log10_tension_group" else value
+
+
+@dataclass(frozen=True)
+class RangeCheck:
+    """A model's answer on a grid against its trained ranges (range_refusals)."""
+
+    refusals: list[str]  # features outside their range that refuse the whole point
+    outside_c0: np.ndarray  # grid points whose c0 feature lies outside its range: not answered
+    c0_message: str  # what the first such grid point is, for the messages ("" if none)
+
+
+def range_refusals(features, values, ranges: Mapping[str, tuple[float, float]], flags: Mapping[str, str],
+                   model: str) -> RangeCheck:
+    """What predict refuses of a model's answer on a grid. values: (n_grid, n_features) feature
+    values (budmap.models.features).
+
+    A value counts as inside a trained range up to RANGE_SLACK of its span past either end. A
+    feature other than C0_FEATURES outside its range refuses the point (its value is the same on
+    every grid point): the message names the feature (a group by its formula), its value, the
+    range and the flags that move it. A grid point whose c0 feature lies outside its range is
+    not answered: at a radius beyond the trained box, c0 r leaves the range long before c0
+    leaves the scene's grid."""
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    outside_c0 = np.zeros(len(values), dtype=bool)
+    out, c0_message = [], ""
+    for j, name in enumerate(features):
+        lo, hi = ranges[name]
+        slack = RANGE_SLACK * (hi - lo) + 1e-9 * max(abs(hi), 1e-300)
+        bad = (values[:, j] < lo - slack) | (values[:, j] > hi + slack)
+        if not bad.any():
             continue
-        v = np.atleast_1d(np.asarray(values[name], dtype=float))
-        bad = [x for x in v if far_outside(float(x), lo, hi)]
-        if bad:
-            out.append(f"{flags.get(name, name)} {bad[0]:g} lies far outside the range {model} was trained on "
-                       f"[{lo:g}, {hi:g}] (more than {FAR_SPANS:g} spans, or a factor {FAR_FACTOR:g}, away: a unit slip?)")
-    return out
+        what, movers = _describe_feature(name, flags)
+        v = float(values[bad, j][0])
+        shown = [_shown(name, x) for x in (v, lo, hi)]
+        slip = " (a unit slip?)" if far_outside(*shown) else ""
+        text = f"{what} = {shown[0]:.4g} lies outside the range {model} was trained on [{shown[1]:.4g}, {shown[2]:.4g}]{slip}"
+        if name in C0_FEATURES:
+            outside_c0 |= bad
+            c0_message = c0_message or text
+            continue
+        out.append(f"{text}: {'lower' if v > hi else 'raise'} {movers} to come inside it")
+    return RangeCheck(out, outside_c0, c0_message)
 
 
 def check_fixed(given: Mapping[str, float], fixed: Mapping[str, float], flags: Mapping[str, str], scene: str) -> list[str]:

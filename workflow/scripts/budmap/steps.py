@@ -69,20 +69,36 @@ def initial_shape(params: MembraneParams, preset: SolverPreset, deadline: float)
     return Point(0.0, last)
 
 
+def past_bound(params: MembraneParams) -> bool:
+    """Whether the pressure exceeds the Laplace bound 2 tension / radius, or the bound as measured
+    with bending (budmap.groups.past_laplace_bound: under tension the start's branch ends a little
+    below 2 tension / radius)."""
+    from budmap import groups
+
+    m = params
+    return bool(m.pressure_pN_per_nm2 > m.laplace_pressure_pN_per_nm2 or groups.past_laplace_bound(
+        m.pressure_pN_per_nm2, m.tension_pN_per_nm, m.radius_nm, m.kappa_pN_nm, m.rigidity_ratio,
+        m.gaussian_modulus_step))
+
+
 def no_initial_shape(params: MembraneParams, result: ShapeResult) -> str:
     """Why a sweep has no start: the failed solve at c0 = 0, and whether the pressure is past the
-    Laplace bound (MembraneParams.laplace_pressure_pN_per_nm2), where no equilibrium is expected."""
+    Laplace bound (past_bound), where no equilibrium is expected."""
     reason = f"no shape at c0 = 0: {result.status.value}: {result.message}"
     bound = params.laplace_pressure_pN_per_nm2
     if params.pressure_pN_per_nm2 > bound:
         reason += (f"; pressure_pN_per_nm2 = {params.pressure_pN_per_nm2:.4g} exceeds 2 tension / radius = "
                    f"{bound:.4g}, the most a patch closed into a sphere can hold (Laplace): no equilibrium expected")
+    elif past_bound(params):
+        reason += (f"; pressure_pN_per_nm2 = {params.pressure_pN_per_nm2:.4g} is below 2 tension / radius = {bound:.4g} "
+                   "but past the bound with bending (budmap.groups.pressure_group_max: under tension the branch "
+                   "from the flat membrane ends a little below it): no equilibrium expected")
     return reason
 
 
 def no_start_end(params: MembraneParams) -> TraceEnd:
     """How a sweep with no shape at c0 = 0 ended: at the Laplace bound, or for another reason."""
-    return TraceEnd.LAPLACE if params.pressure_pN_per_nm2 > params.laplace_pressure_pN_per_nm2 else TraceEnd.NO_START
+    return TraceEnd.LAPLACE if past_bound(params) else TraceEnd.NO_START
 
 
 @dataclass

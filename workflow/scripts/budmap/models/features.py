@@ -1,6 +1,9 @@
 """Model inputs and targets taken from a dataset frame, and the scaler fitted on the train split.
 
-A scene's features are c0_per_nm followed by its varied parameters (budmap.config.Scene.features).
+A model reads frames of physical-unit columns (its `inputs`) and learns on its `features`,
+computed from them (FEATURES): either the scene's varied parameters as they are (`raw`: c0_per_nm
+followed by them, budmap.config.Scene.features) or the dimensionless groups they enter the
+shape equations through (`groups`, budmap.groups): config `training.features`, scene_features.
 Features are scaled to [0, 1] with the train split's minimum and maximum; the same minimum and
 maximum are the model's training ranges, stored beside it and checked at prediction.
 """
@@ -9,10 +12,12 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+
+from budmap import groups
 
 SPLITS = ("train", "validation", "test")
 N_PROFILE_POINTS = 50
@@ -20,6 +25,152 @@ N_PROFILE_POINTS = 50
 
 class OutsideTrainingRange(UserWarning):
     """A prediction was asked for a point outside the ranges the model was trained on."""
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A model feature computed from physical columns (`inputs`), with its name for people."""
+
+    inputs: tuple[str, ...]
+    compute: object  # (frame-like of the inputs) -> array
+    text: str
+
+    def __call__(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(self.compute(*(columns[name] for name in self.inputs)), dtype=float)
+
+
+FEATURE_KINDS = ("groups", "raw")
+"""config training.features: the dimensionless groups (default) or the physical parameters."""
+
+GROUP_FEATURES = {
+    "curvature_group": Feature(("c0_per_nm", "radius_nm"), groups.curvature_group, "c0 r"),
+    "curvature_bending_length": Feature(
+        ("c0_per_nm", "tension_pN_per_nm", "kappa_pN_nm"), groups.curvature_bending_length,
+        "c0 l, l = sqrt(kappa / tension) the bending length"),
+    "log10_tension_group": Feature(
+        ("tension_pN_per_nm", "radius_nm", "kappa_pN_nm"),
+        lambda t, r, k: np.log10(groups.tension_group(t, r, k)), "log10 L, L = tension r^2 / kappa"),
+    "pressure_group": Feature(("pressure_pN_per_nm2", "radius_nm", "kappa_pN_nm"), groups.pressure_group,
+                              "P = pressure r^3 / kappa"),
+    "laplace_fraction": Feature(("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm"), groups.laplace_fraction,
+                                "P / 2L = pressure r / (2 tension), the Laplace bound's fraction"),
+    "edge_group": Feature(("edge_steepness", "radius_nm"), groups.edge_group, "edge width / r = R0^2 / (2 g r^2)"),
+}
+"""The groups a model may learn on (budmap.groups); every other feature name is a physical column."""
+
+C0_FEATURES = ("c0_per_nm", "curvature_group", "curvature_bending_length")
+"""Features that grow with c0 at fixed other parameters, and move along a c0 grid: XGBoost's
+monotone constraint holds on each of them (budmap.models.xgb), and predict leaves a grid point
+whose value lies outside its trained range unanswered instead of refusing the whole point."""
+
+PRESSURE_FEATURE = "laplace_fraction"
+"""How a scene that varies the pressure (or the radius or tension with a pressure) gives it to
+group models: as the Laplace bound's fraction P / 2L (docs/groups.md compares it with P)."""
+
+
+def feature_inputs(features: Sequence[str]) -> tuple[str, ...]:
+    """The physical columns that features are computed from, in first-use order."""
+    out: list[str] = []
+    for name in features:
+        for column in GROUP_FEATURES[name].inputs if name in GROUP_FEATURES else (name,):
+            if column not in out:
+                out.append(column)
+    return tuple(out)
+
+
+def feature_values(frame: pd.DataFrame, features: Sequence[str], fixed: Mapping[str, float] | None = None) -> np.ndarray:
+    """(n, len(features)) float matrix of the features of each row of a physical-unit frame; an
+    input column the frame lacks takes its value in `fixed` (the scene's fixed parameters)."""
+    fixed = dict(fixed or {})
+    missing = [c for c in feature_inputs(features) if c not in frame.columns and c not in fixed]
+    if missing:
+        raise ValueError(f"frame lacks the column(s) {missing} the features {list(features)} are computed from")
+    columns = {c: (frame[c].to_numpy(dtype=float) if c in frame.columns else np.full(len(frame), float(fixed[c])))
+               for c in feature_inputs(features)}
+    out = np.empty((len(frame), len(features)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j, name in enumerate(features):
+            out[:, j] = GROUP_FEATURES[name](columns) if name in GROUP_FEATURES else columns[name]
+    return out
+
+
+def scene_features(vary: Sequence[str], fixed: Mapping[str, float], kind: str = "groups") -> tuple[str, ...]:
+    """A scene's model features. raw: c0_per_nm followed by its varied parameters, in config order
+    (budmap.config.Scene.features). groups: the groups its varied parameters move, and only those
+    (a scene models only what it varies): curvature_group always; curvature_bending_length and
+    log10_tension_group where it varies tension, radius or kappa (c0 in the bending length
+    sqrt(kappa / tension) as well as in r: where the omega onset lies in c0 r depends on L, and
+    trees split on one feature at a time: docs/groups.md); the pressure (PRESSURE_FEATURE) where it varies the pressure,
+    or the radius, tension or kappa with a nonzero fixed pressure; rigidity_ratio and
+    gaussian_modulus_step where varied; edge_group only where it varies edge_steepness (the
+    radius moves it too, but the shapes barely feel it: docs/groups.md)."""
+    vary = list(vary)
+    if kind == "raw":
+        return ("c0_per_nm", *vary)
+    if kind != "groups":
+        raise ValueError(f"training.features must be one of {list(FEATURE_KINDS)}, got {kind!r}")
+    moved = set(vary)
+    out = ["curvature_group"]
+    if moved & {"tension_pN_per_nm", "radius_nm", "kappa_pN_nm"}:
+        out += ["curvature_bending_length", "log10_tension_group"]
+    has_pressure = "pressure_pN_per_nm2" in moved or float(fixed.get("pressure_pN_per_nm2", 0.0)) != 0.0
+    if has_pressure and moved & {"pressure_pN_per_nm2", "radius_nm", "tension_pN_per_nm", "kappa_pN_nm"}:
+        out.append(PRESSURE_FEATURE)
+    out += [name for name in ("rigidity_ratio", "gaussian_modulus_step") if name in moved]
+    if "edge_steepness" in moved:
+        out.append("edge_group")
+    return tuple(out)
+
+
+LAPLACE_INPUTS = ("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm", "kappa_pN_nm", "rigidity_ratio",
+                  "gaussian_modulus_step")
+"""The columns the no-equilibrium rule reads (budmap.groups.past_laplace_bound)."""
+
+
+def laplace_rule(train_rows: pd.DataFrame) -> dict | None:
+    """The no-equilibrium rule a classifier trained on these rows applies before its own answer
+    (sidecar entry `laplace_rule`): the measured bound's fit and margin, and the rule's inputs
+    that the rows hold constant (filled where a frame leaves them out); None where no row has a
+    pressure, so that the rule can never fire."""
+    if "pressure_pN_per_nm2" not in train_rows.columns or not (train_rows["pressure_pN_per_nm2"] > 0).any():
+        return None
+    fixed = {}
+    for column in LAPLACE_INPUTS:
+        values = train_rows[column].to_numpy(dtype=float)
+        if values.size and np.all(values == values[0]):
+            fixed[column] = float(values[0])
+    return {"bound_fit": list(groups.BOUND_FIT), "margin": float(groups.BOUND_MARGIN), "fixed": fixed}
+
+
+def past_bound(frame: pd.DataFrame, rule: Mapping | None) -> np.ndarray:
+    """Rows where `rule` (laplace_rule) says no equilibrium exists: all False without a rule."""
+    if rule is None:
+        return np.zeros(len(frame), dtype=bool)
+    fixed = rule.get("fixed", {})
+    missing = [c for c in LAPLACE_INPUTS if c not in frame.columns and c not in fixed]
+    if missing:
+        raise ValueError(f"frame lacks the column(s) {missing} the no-equilibrium rule reads")
+    col = {c: frame[c].to_numpy(dtype=float) if c in frame.columns else np.full(len(frame), fixed[c])
+           for c in LAPLACE_INPUTS}
+    return groups.past_laplace_bound(*(col[c] for c in LAPLACE_INPUTS), bound_fit=tuple(rule["bound_fit"]),
+                                     margin=rule["margin"])
+
+
+def with_rule(learned: np.ndarray, fired: np.ndarray, learned_classes: Sequence[str],
+              classes: Sequence[str]) -> np.ndarray:
+    """(n, len(classes)) probabilities: the learned ones (n, len(learned_classes)) in their columns,
+    and certainty of no_equilibrium on the rows where the rule fired."""
+    out = np.zeros((len(fired), len(classes)))
+    if len(learned_classes):
+        cols = [list(classes).index(c) for c in learned_classes]
+        out[np.ix_(~fired, cols)] = learned
+    out[fired, list(classes).index("no_equilibrium")] = 1.0
+    return out
+
+
+def feature_text(name: str) -> str:
+    """A feature as people read it: a group's formula, a physical column's name."""
+    return f"{name} ({GROUP_FEATURES[name].text})" if name in GROUP_FEATURES else name
 
 
 def converged_rows(
@@ -30,7 +181,7 @@ def converged_rows(
     primary_only keeps one row per combination x c0 point (the primary branch): extra traced
     branches repeat the same features with another shape, which no function of the features fits.
     """
-    required = [*features, "converged", "omega", "label", "split", "combo_id"]
+    required = [*feature_inputs(features), "converged", "omega", "label", "split", "combo_id"]
     if need_profiles:
         required += ["r_nm", "z_nm"]
     _require_columns(frame, required)
@@ -57,10 +208,10 @@ def _checked_rows(rows: pd.DataFrame, features: Sequence[str], what: str, kind: 
         raise ValueError(f"split column holds {bad_split}; expected only {list(SPLITS)}")
     if (rows["split"] == "train").sum() == 0:
         raise ValueError(f"dataset has no {kind} train rows")
-    values = rows[list(features)].to_numpy(dtype=float)
+    values = feature_values(rows, features)
     if not np.isfinite(values).all():
-        bad = [f for f in features if not np.isfinite(rows[f].to_numpy(dtype=float)).all()]
-        raise ValueError(f"feature column(s) {bad} hold non-finite values in {kind} rows")
+        bad = [f for j, f in enumerate(features) if not np.isfinite(values[:, j]).all()]
+        raise ValueError(f"feature(s) {bad} hold non-finite values in {kind} rows")
     return rows
 
 
@@ -69,7 +220,7 @@ def outcome_rows(frame: pd.DataFrame, features: Sequence[str]) -> pd.DataFrame:
     physical (budmap.outcomes.PHYSICAL_OUTCOMES; unresolved points are never trained on)."""
     from budmap.outcomes import PHYSICAL_OUTCOMES
 
-    _require_columns(frame, [*features, "outcome", "split", "combo_id"])
+    _require_columns(frame, [*feature_inputs(features), "outcome", "split", "combo_id"])
     keep = frame["outcome"].isin(PHYSICAL_OUTCOMES)
     if "primary" in frame.columns:
         keep &= frame["primary"].astype(bool)
@@ -98,18 +249,32 @@ def profiles(rows: pd.DataFrame) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FeatureScaler:
-    """Min-max scaling of named physical features; the fitted range is the training range."""
+    """Min-max scaling of named features (physical columns or groups, FEATURES); the fitted range is
+    the training range. `fixed`: the inputs the features are computed from that are constant in
+    the train split and not features themselves (the scene's fixed parameters, kappa_pN_nm for
+    the groups), used where a frame lacks them."""
 
     features: tuple[str, ...]
     minimum: tuple[float, ...]
     maximum: tuple[float, ...]
+    fixed: Mapping[str, float] = field(default_factory=dict)
 
     @classmethod
     def fit(cls, train_rows: pd.DataFrame, features: Sequence[str]) -> "FeatureScaler":
         from sklearn.preprocessing import MinMaxScaler
 
-        sk = MinMaxScaler().fit(train_rows[list(features)].to_numpy(dtype=float))
-        return cls(tuple(features), tuple(map(float, sk.data_min_)), tuple(map(float, sk.data_max_)))
+        sk = MinMaxScaler().fit(feature_values(train_rows, features))
+        fixed = {}
+        for column in feature_inputs(features):
+            values = train_rows[column].to_numpy(dtype=float)
+            if column not in features and values.size and np.all(values == values[0]):
+                fixed[column] = float(values[0])
+        return cls(tuple(features), tuple(map(float, sk.data_min_)), tuple(map(float, sk.data_max_)), fixed)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The physical columns the features are computed from."""
+        return feature_inputs(self.features)
 
     def _scale_and_offset(self) -> tuple[np.ndarray, np.ndarray]:
         """MinMaxScaler's scale_ and min_ for this range (a zero span scales by 1), written out so
@@ -120,14 +285,21 @@ class FeatureScaler:
         scale = 1.0 / span
         return scale, -low * scale
 
+    def values(self, frame: pd.DataFrame) -> np.ndarray:
+        """(n, n_features) unscaled feature values of a physical-unit frame (ValueError naming a
+        missing column or a non-finite feature)."""
+        try:
+            values = feature_values(frame, self.features, self.fixed)
+        except ValueError as err:
+            raise ValueError(f"prediction frame: {err}") from None
+        if not np.isfinite(values).all():
+            bad = [f for j, f in enumerate(self.features) if not np.isfinite(values[:, j]).all()]
+            raise ValueError(f"prediction frame holds non-finite values of the feature(s) {bad}")
+        return values
+
     def transform(self, frame: pd.DataFrame, warn: bool = True) -> np.ndarray:
         """Scaled (n, n_features) float32 matrix; warns when a row lies outside the training ranges."""
-        missing = [name for name in self.features if name not in frame.columns]
-        if missing:
-            raise ValueError(f"prediction frame lacks the feature column(s) {missing}")
-        values = frame[list(self.features)].to_numpy(dtype=float)
-        if not np.isfinite(values).all():
-            raise ValueError("prediction frame holds non-finite feature values")
+        values = self.values(frame)
         if warn:
             self.warn_outside(values)
         scale, offset = self._scale_and_offset()
@@ -148,11 +320,13 @@ class FeatureScaler:
             )
 
     def to_json(self) -> dict:
-        return {"features": list(self.features), "minimum": list(self.minimum), "maximum": list(self.maximum)}
+        return {"features": list(self.features), "minimum": list(self.minimum), "maximum": list(self.maximum),
+                "fixed": dict(self.fixed)}
 
     @classmethod
     def from_json(cls, data: Mapping) -> "FeatureScaler":
-        return cls(tuple(data["features"]), tuple(map(float, data["minimum"])), tuple(map(float, data["maximum"])))
+        return cls(tuple(data["features"]), tuple(map(float, data["minimum"])), tuple(map(float, data["maximum"])),
+                   {k: float(v) for k, v in (data.get("fixed") or {}).items()})
 
 
 @dataclass(frozen=True)

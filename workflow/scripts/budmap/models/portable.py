@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from budmap.models.features import N_PROFILE_POINTS, FeatureScaler, TargetTransform
-from budmap.outcomes import SHAPE_OUTCOMES
+from budmap.models.features import N_PROFILE_POINTS, FeatureScaler, TargetTransform, past_bound, with_rule
+from budmap.outcomes import OUTCOMES, SHAPE_OUTCOMES
 
 SIDECAR_SUFFIX = ".meta.json"
 PORTABLE_SUFFIX = ".npz"
@@ -78,7 +78,13 @@ class ScaledModel:
 
     @property
     def features(self) -> list[str]:
+        """What the model learnt on: physical columns or groups (budmap.models.features)."""
         return list(self.scaler.features)
+
+    @property
+    def inputs(self) -> list[str]:
+        """The physical columns a frame gives it (a scene's fixed ones may be left out)."""
+        return list(self.scaler.inputs)
 
     @property
     def training_ranges(self) -> dict[str, tuple[float, float]]:
@@ -112,32 +118,52 @@ def probabilities(logits: np.ndarray, multiclass: bool) -> np.ndarray:
 
 
 class OutcomeClassifier(ScaledModel):
-    """Outcome probabilities over `classes` (meta["classes"]); P(omega) for the binary interface."""
+    """Outcome probabilities over `classes`; P(omega) for the binary interface.
+
+    The network or trees answer over `learned_classes` (meta["classes"]). A sidecar with a
+    `laplace_rule` (budmap.models.features.laplace_rule) decides the rows past the Laplace bound
+    first: they are no_equilibrium with certainty, and the model is not asked there (it never
+    learnt them); `classes` then holds no_equilibrium too, in budmap.outcomes order."""
+
+    @property
+    def learned_classes(self) -> tuple[str, ...]:
+        return tuple(self.meta.get("classes", BINARY_CLASSES))
+
+    @property
+    def rule(self) -> dict | None:
+        return self.meta.get("laplace_rule")
 
     @property
     def classes(self) -> tuple[str, ...]:
-        return tuple(self.meta.get("classes", BINARY_CLASSES))
+        learned = self.learned_classes
+        if self.rule is None or "no_equilibrium" in learned:
+            return learned
+        return tuple(o for o in OUTCOMES if o in learned or o == "no_equilibrium")
 
     @property
     def multiclass(self) -> bool:
         return "classes" in self.meta
 
     def predict_outcome_scaled(self, x: np.ndarray) -> np.ndarray:
+        """(n, len(learned_classes)) probabilities of scaled feature rows: the model alone."""
         raise NotImplementedError
 
-    def predict_scaled(self, x: np.ndarray) -> np.ndarray:
-        """P(omega) of each scaled row (0 where the model never saw an omega)."""
-        if "omega" not in self.classes:
-            return np.zeros(len(x))
-        return self.predict_outcome_scaled(x)[:, self.classes.index("omega")]
-
     def predict_outcome_proba(self, frame: pd.DataFrame) -> np.ndarray:
-        """(n, len(classes)) outcome probabilities of each row (physical-unit columns)."""
-        return self.predict_outcome_scaled(self.scaler.transform(frame))
+        """(n, len(classes)) outcome probabilities of each row (physical-unit columns; warns
+        outside the training ranges)."""
+        fired = past_bound(frame, self.rule)
+        rest = frame[~fired] if fired.any() else frame
+        learned = (self.predict_outcome_scaled(self.scaler.transform(rest)) if len(rest)
+                   else np.zeros((0, len(self.learned_classes))))
+        if self.rule is None:
+            return learned
+        return with_rule(learned, fired, self.learned_classes, self.classes)
 
     def predict_proba(self, frame: pd.DataFrame) -> np.ndarray:
-        """Omega probability of each row (physical-unit columns; warns outside the training ranges)."""
-        return self.predict_scaled(self.scaler.transform(frame))
+        """Omega probability of each row (0 where the model never saw an omega)."""
+        if "omega" not in self.classes:
+            return np.zeros(len(frame))
+        return self.predict_outcome_proba(frame)[:, self.classes.index("omega")]
 
 
 class ShapeRegressor(ScaledModel):

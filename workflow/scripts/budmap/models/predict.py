@@ -40,6 +40,7 @@ FLAGS = {
 C0_FLAG = "--c0-per-nm"
 FLAG_OF = {c: f for c, (f, _) in FLAGS.items()} | {"c0_per_nm": C0_FLAG}
 CLASSIFIER_FILES = ("xgb.ubj", "xgb.json", "nn_classifier.pt")
+NOT_SERVED = ("regressor_paper",)
 SHORT_GRID = 5
 """Grids this short also print each classifier's P(omega) at every c0."""
 
@@ -132,7 +133,9 @@ def run_predict(args: argparse.Namespace) -> int:
     if not models_dir.is_dir():
         raise ValueError(f"--models-dir {models_dir} is not a directory")
     classifiers = [models_dir / n for n in CLASSIFIER_FILES if (models_dir / n).exists()]
-    regressors = sorted(models_dir.glob("regressor_*.pt"))
+    # regressor_paper is the paper's comparison (its figure and metrics), not an answer: it learns
+    # coordinates in nm on the physical parameters, and collapses on the rigidity scene
+    regressors = sorted(p for p in models_dir.glob("regressor_*.pt") if p.stem not in NOT_SERVED)
     if not classifiers and not regressors:
         raise ValueError(f"--models-dir {models_dir} holds no models ({', '.join(CLASSIFIER_FILES)}, regressor_*.pt)")
     scene, fixed = _scene_of(args, models_dir)
@@ -146,13 +149,34 @@ def run_predict(args: argparse.Namespace) -> int:
     models = [(p, _load(p, regressor=False)) for p in classifiers] + [(p, _load(p, regressor=True)) for p in regressors]
     frame = pd.DataFrame({name: np.full(len(grid), value, dtype=float) for name, value in point.items()})
     frame["c0_per_nm"] = grid
+    from budmap.models.features import past_bound
+
     for path, model in models:
-        missing = [FLAG_OF.get(f, f) for f in model.features if f not in frame.columns]
+        missing = [FLAG_OF.get(f, f) for f in model.inputs if f not in frame.columns and f not in model.scaler.fixed]
         if missing:
             raise ValueError(f"the model {path} needs {missing}")
-        far = scan.check_ranges({f: frame[f].to_numpy() for f in model.features}, model.training_ranges, FLAG_OF, model.name)
-        if far and not args.extrapolate:
-            raise ValueError("; ".join(far) + " (--extrapolate to predict anyway)")
+    # past the Laplace bound the rule answers (no equilibrium at any c0), whatever the ranges
+    past = any(past_bound(frame, getattr(m, "rule", None)).any() for _, m in models)
+    refusals, not_answered, c0_message = {}, np.zeros(len(grid), dtype=bool), ""
+    for path, model in models:
+        if past:
+            break
+        check = scan.range_refusals(model.features, model.scaler.values(frame), model.training_ranges, FLAG_OF, model.name)
+        for text in check.refusals:  # one message per feature: the models of a scene share their ranges
+            refusals.setdefault(text.split(" lies outside")[0].split(" = ")[0], text)
+        if hasattr(model, "predict_proba"):
+            not_answered |= check.outside_c0
+            c0_message = c0_message or check.c0_message
+    if refusals and not args.extrapolate:
+        raise ValueError("; ".join(refusals.values()) + " (--extrapolate to predict anyway)")
+    if not_answered.any() and not args.extrapolate:
+        if not_answered.all():
+            raise ValueError(f"{C0_FLAG} {args.c0}: no c0 of the grid is inside the trained range here: {c0_message} "
+                             "(--extrapolate to predict anyway)")
+        kept = ~not_answered
+        _warn(f"c0 outside {grid[kept][0]:.5g} .. {grid[kept][-1]:.5g} 1/nm is not answered ({c0_message} from "
+              f"c0 = {grid[not_answered][0]:.5g} 1/nm; --extrapolate to answer there): the grid is cut to that span")
+        grid, frame = grid[kept], frame[kept].reset_index(drop=True)
 
     step = f" (step {np.diff(grid)[0]:.3g})" if len(grid) > 1 else ""
     where = ", ".join(f"{FLAG_OF.get(k, k).lstrip('-')} {v:g}" + (" (fixed)" if k in fixed and k not in given else "")
@@ -160,6 +184,8 @@ def run_predict(args: argparse.Namespace) -> int:
     print(f"scene '{scene or '?'}': {where}; c0 {grid[0]:g} .. {grid[-1]:g} 1/nm, {len(grid)} point(s){step}")
     print(f"  (r = {point['radius_nm']:g} nm is the microparticle radius: flat patch radius {2 * point['radius_nm']:g} nm, "
           f"domain radius {6 * point['radius_nm']:g} nm)")
+    if past:
+        print(no_equilibrium_text(point))
 
     table_rows, profiles, refused = [], [], []
     no_shape = np.zeros(len(grid), dtype=bool)
@@ -247,6 +273,21 @@ def run_predict(args: argparse.Namespace) -> int:
         pd.concat(table_rows, ignore_index=True).to_csv(args.probabilities_out, index=False)
         print(f"outcome probabilities written to {args.probabilities_out}")
     return 0
+
+
+def no_equilibrium_text(point) -> str:
+    """Why a point past the Laplace bound has no shape, in its numbers."""
+    from budmap import groups
+    from budmap.params import laplace_pressure_pN_per_nm2
+
+    r, kappa = point["radius_nm"], point.get("kappa_pN_nm", 320.0)
+    L = groups.tension_group(point["tension_pN_per_nm"], r, kappa)
+    p_max = float(groups.pressure_group_max(L)) * kappa / r**3
+    bound = laplace_pressure_pN_per_nm2(point["tension_pN_per_nm"], r)
+    return (f"no equilibrium at any c0: the pressure {point['pressure_pN_per_nm2']:.4g} pN/nm^2 exceeds the most this "
+            f"patch holds, {p_max:.4g} pN/nm^2 (the Laplace bound 2 tension / r = {bound:.4g}, what a patch closing "
+            "into a sphere of radius r holds on tension, corrected for bending as measured: budmap.groups); the "
+            "classifiers are not asked (lower the pressure, or raise the tension)")
 
 
 def _report_refused(refused) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -20,7 +21,22 @@ from sklearn.neighbors import KNeighborsClassifier, KNeighborsRegressor
 from sklearn.utils.class_weight import compute_sample_weight
 
 from budmap.models import metrics, nets
-from budmap.models.features import SPLITS, FeatureScaler, TargetTransform, converged_rows, outcome_codes, outcome_rows, profiles
+from budmap.models.features import (
+    C0_FEATURES,
+    GROUP_FEATURES,
+    SPLITS,
+    FeatureScaler,
+    OutsideTrainingRange,
+    TargetTransform,
+    converged_rows,
+    feature_inputs,
+    laplace_rule,
+    outcome_codes,
+    outcome_rows,
+    past_bound,
+    profiles,
+    with_rule,
+)
 from budmap.models.io import TorchClassifier, TorchRegressor, XGBoostClassifier
 from budmap.models.xgb import check_xgb_settings, fit_xgb
 from budmap.outcomes import PHYSICAL_OUTCOMES
@@ -75,30 +91,46 @@ def train_classifier(
         check_xgb_settings(model_settings)
     seed = int(training["seed"])
     rows = outcome_rows(frame, features)
-    idx = _split(rows)
-    present = set(rows["outcome"].iloc[idx["train"]])
+    # no_equilibrium past the Laplace bound is decided by the rule (budmap.groups), never learnt:
+    # the model trains on the other rows and is scored with the rule in front of it
+    rule = laplace_rule(rows)
+    fired = past_bound(rows, rule)
+    contradicted = rows.loc[fired & (rows["outcome"] != "no_equilibrium").to_numpy()]
+    learn = rows[~fired].reset_index(drop=True)
+    idx = _split(learn)
+    present = set(learn["outcome"].iloc[idx["train"]])
     classes = tuple(c for c in PHYSICAL_OUTCOMES if c in present)
     if len(classes) < 2:
-        hint = (": every combination of the train split lies past the Laplace bound (pressure above 2 tension / "
-                "radius); widen the tension or radius range, or lower the pressure") if classes == ("no_equilibrium",) else ""
-        raise ValueError(f"the train split holds one outcome only ({classes[0]!r}): nothing to classify{hint}")
-    scaler = FeatureScaler.fit(rows.iloc[idx["train"]], features)
-    x = scaler.transform(rows, warn=False)
+        if not classes:
+            raise ValueError("every grid point of the train split lies past the Laplace bound (pressure above 2 tension / "
+                             "radius, budmap.groups.past_laplace_bound): nothing to classify; widen the tension or radius "
+                             "range, or lower the pressure")
+        raise ValueError(f"the train split holds one outcome only ({classes[0]!r}) below the Laplace bound: "
+                         "nothing to classify")
+    scaler = FeatureScaler.fit(learn.iloc[idx["train"]], features)
+    x = scaler.transform(learn, warn=False)
     # validation/test rows of an outcome the train split lacks cannot be predicted: scored as missed
-    y = outcome_codes(rows, classes)
-    unseen = rows["outcome"].map({c: i for i, c in enumerate(classes)}).isna().to_numpy()
-    warnings_ = _class_warnings(classes, rows, unseen)
+    y = outcome_codes(learn, classes)
+    unseen = learn["outcome"].map({c: i for i, c in enumerate(classes)}).isna().to_numpy()
+    warnings_ = _class_warnings(classes, learn, unseen)
+    if len(contradicted):
+        warnings_.append("the Laplace rule (budmap.groups.past_laplace_bound) says no_equilibrium on "
+                         f"{len(contradicted)} grid point(s) of {contradicted['combo_id'].nunique()} combination(s) "
+                         f"where the solver found {sorted(set(contradicted['outcome']))}: scored as the rule's errors")
     keep = {s: i[~unseen[i]] for s, i in idx.items()}
     xt, yt, xv, yv = x[keep["train"]], y[keep["train"]], x[keep["validation"]], y[keep["validation"]]
     weights = compute_sample_weight("balanced", yt)
     started = time.perf_counter()
     meta = {"preset": settings["name"], "settings": model_settings, "seed": seed, "classes": list(classes)}
+    if rule is not None:
+        meta["laplace_rule"] = rule
     if kind == "xgb":
         if model_settings.get("monotone_increasing_in_c0") and classes != ("hill", "omega"):
             warnings_.append("monotone_increasing_in_c0 not applied: the outcome is not monotone in c0 "
                              "(omega gives way to closed_neck as c0 grows)")
             model_settings = model_settings | {"monotone_increasing_in_c0": False}
-        booster = fit_xgb(xt, yt, xv, yv, model_settings, seed, threads, sample_weight=weights)
+        c0_columns = tuple(j for j, name in enumerate(features) if name in C0_FEATURES)
+        booster = fit_xgb(xt, yt, xv, yv, model_settings, seed, threads, sample_weight=weights, c0_columns=c0_columns)
         best = getattr(booster, "best_iteration", None) if model_settings.get("early_stopping_rounds") else None
         fit_report = {"best_iteration": best, "threads": int(threads)}
         model = XGBoostClassifier("xgb", scaler, booster, meta | {"fit": fit_report})
@@ -140,19 +172,43 @@ def train_classifier(
         model = TorchClassifier("nn_classifier", scaler, net, meta | {"fit": fit_report})
     seconds = time.perf_counter() - started
     model.meta["train_seconds"] = seconds
-    out = _header(kind, features, training, settings, rows, idx, threads)
-    out |= {"classes": list(classes), "train_seconds": seconds, "fit": fit_report, "warnings": warnings_}
-    out["outcome_counts"] = {s: rows["outcome"].iloc[i].value_counts().to_dict() for s, i in idx.items()}
+    # scores over every labelled grid point, the rule's included, in the served classes
+    served = model.classes
+    all_idx = _split(rows)
+    y_all = outcome_codes(rows, served)
+    unseen_all = rows["outcome"].map({c: i for i, c in enumerate(served)}).isna().to_numpy()
+    out = _header(kind, features, training, settings, rows, all_idx, threads)
+    out |= {"classes": list(served), "learned_classes": list(classes), "train_seconds": seconds, "fit": fit_report,
+            "warnings": warnings_}
+    out["laplace_rule"] = None if rule is None else rule | {
+        "grid_points": int(fired.sum()), "combinations": int(rows.loc[fired, "combo_id"].nunique()),
+        "contradicted_grid_points": int(len(contradicted)),
+        "no_equilibrium_left_to_the_model": int(((rows["outcome"] == "no_equilibrium").to_numpy() & ~fired).sum())}
+    out["outcome_counts"] = {s: rows["outcome"].iloc[i].value_counts().to_dict() for s, i in all_idx.items()}
     for w in warnings_:
         log.warning(w)
     knn = KNeighborsClassifier(n_neighbors=min(int(training["knn_neighbors"]), len(yt))).fit(xt, yt)
     prior = np.bincount(yt, minlength=len(classes)) / len(yt)
+    x_rows = np.zeros((len(rows), x.shape[1]), dtype=np.float32)
+    x_rows[~fired] = x
+
+    def served_proba(learned: np.ndarray, i: np.ndarray) -> np.ndarray:
+        """Learned-class probabilities of rows i (every row; those past the bound ignored) with the rule."""
+        return learned if rule is None else with_rule(learned[~fired[i]], fired[i], classes, served)
+
     for split in ("validation", "test"):
-        out[split] = _scores(y, unseen, idx[split], model.predict_outcome_scaled(x[idx[split]]), classes)
+        i = all_idx[split]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", OutsideTrainingRange)
+            proba = model.predict_outcome_proba(rows.iloc[i]) if len(i) else np.zeros((0, len(served)))
+        out[split] = _scores(y_all, unseen_all, i, proba, served)
     out["reference"] = {
-        "no_skill": {s: _scores(y, unseen, idx[s], np.tile(prior, (len(idx[s]), 1)), classes) for s in ("validation", "test")},
+        "no_skill": {s: _scores(y_all, unseen_all, all_idx[s], served_proba(np.tile(prior, (len(all_idx[s]), 1)), all_idx[s]),
+                                served) for s in ("validation", "test")},
         f"knn_{int(training['knn_neighbors'])}": {
-            s: _scores(y, unseen, idx[s], _knn_proba(knn, x[idx[s]], len(classes)), classes) for s in ("validation", "test")
+            s: _scores(y_all, unseen_all, all_idx[s],
+                       served_proba(_knn_proba(knn, x_rows[all_idx[s]], len(classes)), all_idx[s]), served)
+            for s in ("validation", "test")
         },
     }
     out["no_skill_prior"] = dict(zip(classes, map(float, prior)))
@@ -198,8 +254,12 @@ def train_regressor(
     model_settings = dict(settings["regressors"][variant])
     nets.check_settings(model_settings, f"regressor {variant}")
     target = model_settings.get("target", "nm")
-    if target != "nm" and "radius_nm" not in features:
-        raise ValueError(f"regressor target {target!r} scales by radius_nm, which is not a feature: {list(features)}")
+    if target != "nm" and "radius_nm" not in feature_inputs(features):
+        raise ValueError(f"regressor target {target!r} scales by radius_nm, which no feature reads: {list(features)}")
+    if target == "nm" and "radius_nm" not in features and any(f in GROUP_FEATURES for f in features):
+        raise ValueError(f"regressor target 'nm' (coordinates in nm) cannot be learned from the groups {list(features)}: "
+                         "they hold no length; give it the physical parameters (training.features: raw) or "
+                         "target radius_standardised")
     seed = int(training["seed"])
     flat = float(training["flat_height_nm"])
     rows = converged_rows(frame, features, need_profiles=True)

@@ -48,17 +48,18 @@ def fit_xgb(
     seed: int,
     threads: int,
     sample_weight: np.ndarray | None = None,
+    c0_columns: tuple[int, ...] = (0,),
 ) -> xgb.XGBClassifier:
     """Fit on the scaled train split; validation AUPRC (two classes) or log loss (more) drives early
     stopping when it is configured. y: class indices 0..k-1. sample_weight (multi-class) replaces
-    the binary scale_pos_weight."""
+    the binary scale_pos_weight. c0_columns: the features that grow with c0 (C0_FEATURES)."""
     check_xgb_settings(settings)
     params = dict(settings)
     early = params.pop("early_stopping_rounds", None)
     if params.pop("monotone_increasing_in_c0", False):
-        # c0 is the first feature (Scene.features): omega never turns back into a hill as c0 grows
-        # along a combination's sweep, so the model may not either.
-        params["monotone_constraints"] = tuple([1] + [0] * (x_train.shape[1] - 1))
+        # omega never turns back into a hill as c0 grows along a combination's sweep, so the model
+        # may not either: increasing in every feature that grows with c0 makes it so.
+        params["monotone_constraints"] = tuple(int(j in c0_columns) for j in range(x_train.shape[1]))
     multiclass = len(np.unique(y_train)) > 2
     if early is not None and len(np.unique(y_val)) < 2 and not multiclass:
         # AUPRC is undefined on a one-class validation split: train the full n_estimators instead.
