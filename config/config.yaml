@@ -128,7 +128,7 @@ training:
       nn_classifier:
         layers: [{dense: 64}, {dense: 64}, {dense: 64}, {dropout: 0.1}]
         activation: silu
-        learning_rate: 0.003
+        learning_rate: 0.01 # peak of the one-cycle schedule (docs/groups.md: 0.003 gave a lower band on 3 seeds)
         weight_decay: 0.0001
         batch_size: 256
         max_epochs: 300
