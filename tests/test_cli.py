@@ -54,7 +54,7 @@ def test_follow_folds_defaults_to_the_librarys_rule():
 )
 def test_options_that_need_fold_passing_are_errors_without_it(tmp_path, capsys, extra, match):
     out = tmp_path / "rows.parquet"
-    argv = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--steps", "2", "--out", str(out), *extra]
+    argv = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--c0-per-nm", "0:0.07:2", "--out", str(out), *extra]
     assert cli.main(argv) == 2
     assert match in capsys.readouterr().err
     assert not out.exists()  # refused before any work
@@ -65,7 +65,7 @@ def test_sweep_console_says_why_nothing_converged(tmp_path, capsys):
     console line says so (before, only the Parquet message column did)."""
     out = tmp_path / "rows.parquet"
     argv = ["sweep", "--radius-nm", "200", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "1e-3",
-            "--steps", "3", "--out", str(out)]
+            "--c0-per-nm", "0:0.07:3", "--out", str(out)]
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     first = printed.splitlines()[0]

@@ -86,8 +86,10 @@ def test_c0_grid_forms():
     np.testing.assert_allclose(scan.parse_c0_grid("0:0.07:100"), np.linspace(0, 0.07, 100))
     np.testing.assert_allclose(scan.parse_c0_grid("0.01, 0.02,0.03"), [0.01, 0.02, 0.03])
     np.testing.assert_allclose(scan.parse_c0_grid("0.03"), [0.03])
+    np.testing.assert_allclose(scan.parse_c0_grid("0.03:0.03:1"), [0.03])
     for bad, why in (("0:0.07", "start:stop:count"), ("0:0.07:2.5", "count must be an integer"), ("0.02,0.01", "increase"),
-                     ("-0.01", ">= 0"), ("nan", "finite"), ("0.1:0.05:3", "stop >= start"), ("abc", "abc")):
+                     ("-0.01", ">= 0"), ("nan", "finite"), ("0.1:0.05:3", "stop >= start"), ("abc", "abc"),
+                     ("0:0.07:1", "one point cannot span 0 .. 0.07")):
         with pytest.raises(ValueError, match=f"--c0-per-nm.*{why}"):
             scan.parse_c0_grid(bad)
 
@@ -104,6 +106,10 @@ def test_onset_interpolates_and_brackets():
     assert scan.classifier_onset(c0, pd.DataFrame({"hill": np.ones(6), "omega": np.zeros(6)})).c0_per_nm is None
     back = np.array([0.0, 0.0, 0.9, 0.2, 0.9, 1.0])
     assert "not monotone" in scan.classifier_onset(c0, pd.DataFrame({"hill": 1 - back, "omega": back})).note
+    # omega giving way to a closed neck is the usual order, not a return: no note
+    usual = pd.DataFrame({"hill": [1, 1, 0, 0, 0, 0.0], "omega": [0, 0, 1, 1, 0, 0.0],
+                          "closed_neck": [0, 0, 0, 0, 1, 1.0]})
+    assert scan.classifier_onset(c0, usual).note == ""
 
 
 class MultiClass:
@@ -387,3 +393,26 @@ def test_past_the_laplace_bound_the_rule_answers_not_a_model(group_scene_dir, ca
     assert "no equilibrium at any c0" in out and "2 tension / r = 1e-4" in out.replace("0.0001", "1e-4")
     proba = pd.read_csv(table)
     assert (proba["no_equilibrium"] == 1.0).all()
+
+
+def test_disagreeing_classifiers_are_said_so():
+    """Onsets 0.0145 and 0.0152 on a grid of step 0.0007 differ by one step: no warning; 0.0145
+    against 0.0160 (two steps) or against none: a warning naming both."""
+    from budmap.models.predict import classifiers_disagree
+
+    grid = np.linspace(0.0, 0.0693, 100)  # step 0.0007
+    on = lambda v: (scan.Onset(v), None)  # noqa: E731
+    assert classifiers_disagree({"xgb": on(0.0145), "nn_classifier": on(0.0151)}, grid) == ""
+    assert "differ by more than one grid step" in classifiers_disagree({"xgb": on(0.0145), "nn_classifier": on(0.0160)}, grid)
+    text = classifiers_disagree({"xgb": on(None), "nn_classifier": on(0.0145)}, grid)
+    assert "nn_classifier finds the omega onset at 0.0145" in text and "xgb no omega" in text
+    assert classifiers_disagree({"xgb": on(0.0145)}, grid) == ""
+
+
+def test_the_best_classifier_leads_and_the_preview_has_no_word_of_its_own(scene_dir, capsys):
+    rc, out, _ = run(scene_dir, capsys)
+    assert rc == 0
+    lines = [line.strip() for line in out.splitlines() if line.strip().startswith(("xgb", "nn_classifier"))]
+    assert len(lines) == 2 and "(best by test scores)" in lines[0] and "best" not in lines[1]
+    preview = [line for line in out.splitlines() if "preview of the shape at the onset" in line]
+    assert all("hill" not in line and "omega" not in line for line in preview)

@@ -98,8 +98,9 @@ properties:
       features:
         description: >-
           What the models learn on. `groups`: the dimensionless groups the shapes depend on (c0 r,
-          log10 of tension r^2 / kappa, the pressure over the Laplace bound, the rigidity ratio, the
-          Gaussian-modulus step; budmap.groups), only those the scene varies; the shapes depend on
+          c0 sqrt(kappa / tension), log10 of tension r^2 / kappa, the pressure over the Laplace
+          bound, the rigidity ratio, the Gaussian-modulus step; budmap.groups), only those the
+          scene varies; the shapes depend on
           the radius only through them, so the models answer at any radius whose groups were
           trained (docs/groups.md). `raw`: c0 followed by the scene's varied parameters as they are.
         enum: [groups, raw]
@@ -149,7 +150,7 @@ properties:
           tree_method: {type: string, enum: [hist, approx, exact], default: hist}
           max_bin: {type: integer, minimum: 2, default: 256}
           early_stopping_rounds: {description: "Stop when validation AUPRC has not improved for this many rounds; null trains all n_estimators (the paper).", type: [integer, "null"], minimum: 1, default: null}
-          monotone_increasing_in_c0: {description: "Constrain the omega probability to grow with c0 (c0 is the first feature); the paper: false.", type: boolean, default: false}
+          monotone_increasing_in_c0: {description: "Constrain the omega probability to grow with c0 (on every feature that grows with it: c0, c0 r, c0 sqrt(kappa / tension)); a hill/omega model only; the paper: false.", type: boolean, default: false}
       net:
         description: A PyTorch MLP and its training (Adam(W), minibatches, early stopping, best weights restored).
         type: object

@@ -35,8 +35,9 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--kappa-pN-nm", type=float, default=KAPPA0_PN_NM, help=f"membrane bending rigidity, pN nm (default {KAPPA0_PN_NM:g})")
     p.add_argument("--edge-steepness", type=float, default=20.0, help="tanh steepness g of the patch edge in area units (default 20)")
     p.add_argument("--gaussian-modulus-step", type=float, default=0.0, help="Gaussian-modulus jump on the patch, in units of kappa (default 0)")
-    p.add_argument("--c0-max", type=float, default=0.07, help="largest preferred curvature of the patch, 1/nm (default 0.07)")
-    p.add_argument("--steps", type=int, default=100, help="c0 grid points from 0 to --c0-max inclusive (default 100)")
+    p.add_argument("--c0-per-nm", dest="c0", default="0:0.07:100", metavar="GRID",
+                   help="the patch's preferred curvatures, 1/nm, as budmap predict takes them: start:stop:count "
+                   "(count points, ends included), a comma list or one value (default 0:0.07:100)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help=f"solver preset (default {DEFAULT_PRESET}); 'paper' runs the paper's protocol")
     p.add_argument("--follow-folds", action=argparse.BooleanOptionalAction, default=None,
                    help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds); "
@@ -49,18 +50,12 @@ def _add_sweep_parser(sub) -> None:
 
 
 def _sweep(args) -> int:
-    import math
-
-    import numpy as np
-
     from .continuation import default_follow_folds, sweep_branches
     from .dataset import FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
     from .folds import fold_records
+    from .scan import parse_c0_grid
 
-    if args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    if not math.isfinite(args.c0_max) or args.c0_max < 0:
-        raise ValueError(f"--c0-max must be finite and >= 0, got {args.c0_max}")
+    grid = parse_c0_grid(args.c0)
     follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
     if not follow_folds:
         why = "--no-follow-folds" if args.follow_folds is False else f"--preset {args.preset} (no fold passing)"
@@ -78,7 +73,6 @@ def _sweep(args) -> int:
         edge_steepness=args.edge_steepness,
         gaussian_modulus_step=args.gaussian_modulus_step,
     )
-    grid = np.linspace(0.0, args.c0_max, args.steps) if args.steps > 1 else np.array([args.c0_max])
     records, folds = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
     write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]

@@ -49,7 +49,9 @@ def parse_c0_grid(text: str, flag: str = "--c0-per-nm") -> np.ndarray:
             if not (math.isfinite(start) and math.isfinite(stop)) or stop < start:
                 raise ValueError("start and stop must be finite with stop >= start")
             n = int(count)
-            grid = np.linspace(start, stop, n) if n > 1 else np.array([start])
+            if n == 1 and stop != start:
+                raise ValueError(f"one point cannot span {start:g} .. {stop:g}: give a count >= 2, or the one c0 alone")
+            grid = np.linspace(start, stop, n)
         else:
             grid = np.array([float(v) for v in text.split(",")])
     except ValueError as err:
@@ -79,9 +81,12 @@ class Onset:
         return text + (f"; {self.note}" if self.note else "")
 
 
-def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, what: str) -> Onset:
+def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, what: str,
+                back: np.ndarray | None = None) -> Onset:
     """The first grid point where margin >= 0 (the outcome is the most probable), interpolated
-    where the margin crosses 0 from the grid point before; the bracket from `probability`."""
+    where the margin crosses 0 from the grid point before; the bracket from `probability`.
+    back: grid points where what came before the onset returns (default: margin < 0); any past
+    the onset are noted as "not monotone"."""
     c0 = np.asarray(c0, dtype=float)
     margin = np.asarray(margin, dtype=float)
     p = np.asarray(probability, dtype=float)
@@ -95,7 +100,8 @@ def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, wha
     sure_after = np.flatnonzero(p[i:] >= UNSURE[1])
     low = float(c0[sure_before[-1]]) if sure_before.size else None
     high = float(c0[i + sure_after[0]]) if sure_after.size else None
-    if np.any(margin[i:] < 0):
+    returns = margin < 0 if back is None else np.asarray(back, dtype=bool)
+    if np.any(returns[i:]):
         note = (note + "; " if note else "") + f"not monotone: {what} gives way again at higher c0"
     return Onset(value, low, high, note)
 
@@ -133,8 +139,11 @@ def no_shape_margin(proba: pd.DataFrame) -> np.ndarray | None:
 
 
 def classifier_onset(c0, proba: pd.DataFrame) -> Onset:
-    """Omega onset from one classifier's outcome probabilities (budmap.models.portable.outcome_probabilities)."""
-    return first_onset(c0, omega_margin(proba), proba["omega"].to_numpy(dtype=float), "omega")
+    """Omega onset from one classifier's outcome probabilities (budmap.models.portable.outcome_probabilities).
+    Past it, omega giving way to an outcome without a shape (the neck closing) is the usual order;
+    only a hill coming back is noted."""
+    hill_back = most_probable(proba) == "hill"
+    return first_onset(c0, omega_margin(proba), proba["omega"].to_numpy(dtype=float), "omega", back=hill_back)
 
 
 def no_shape_onset(c0, proba: pd.DataFrame) -> Onset:

@@ -133,8 +133,8 @@ def run_predict(args: argparse.Namespace) -> int:
     if not models_dir.is_dir():
         raise ValueError(f"--models-dir {models_dir} is not a directory")
     classifiers = [models_dir / n for n in CLASSIFIER_FILES if (models_dir / n).exists()]
-    # regressor_paper is the paper's comparison (its figure and metrics), not an answer: it learns
-    # coordinates in nm on the physical parameters, and collapses on the rigidity scene
+    # regressor_paper is the paper's comparison (its figure and metrics), not an answer: the
+    # paper's architecture, which collapses on the rigidity scene
     regressors = sorted(p for p in models_dir.glob("regressor_*.pt") if p.stem not in NOT_SERVED)
     if not classifiers and not regressors:
         raise ValueError(f"--models-dir {models_dir} holds no models ({', '.join(CLASSIFIER_FILES)}, regressor_*.pt)")
@@ -192,7 +192,9 @@ def run_predict(args: argparse.Namespace) -> int:
     omega_onsets = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", OutsideTrainingRange)
-        cls_models = [(p, m) for p, m in models if hasattr(m, "predict_proba")]
+        # the best classifier (by its test scores, as the maps pick it) leads
+        cls_models = sorted(((p, m) for p, m in models if hasattr(m, "predict_proba")),
+                            key=lambda pm: -scan.classifier_score(_metrics(models_dir, pm[1].name)))
         reg_models = [(p, m) for p, m in models if not hasattr(m, "predict_proba")]
         if cls_models:
             print("omega onset (where omega becomes the most probable outcome; unsure where 0.1 < P(omega) < 0.9):")
@@ -202,7 +204,8 @@ def run_predict(args: argparse.Namespace) -> int:
             problem = scan.metrics_problem(metrics, classifier=True)
             onset = scan.classifier_onset(grid, proba)
             omega_onsets[model.name] = (onset, metrics)
-            print(f"  {model.name:<16} {onset.describe()}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
+            lead = " (best by test scores)" if len(cls_models) > 1 and path == cls_models[0][0] else ""
+            print(f"  {model.name + lead:<16} {onset.describe()}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
             if len(grid) <= SHORT_GRID:
                 print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
             gone = scan.no_shape_onset(grid, proba)
@@ -213,6 +216,9 @@ def run_predict(args: argparse.Namespace) -> int:
         if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
             print("  (binary classifiers: they cannot say where no open shape exists; --verify asks the solver)")
 
+        disagreement = classifiers_disagree(omega_onsets, grid)
+        if disagreement:
+            _warn(disagreement)
         solver = None
         if args.verify:
             solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
@@ -240,11 +246,16 @@ def run_predict(args: argparse.Namespace) -> int:
                     why = "no open shape here (" + ("solver" if solver is not None and not solver["has_shape"][i] else "classifier") + ")"
                 else:
                     why = scan.implausible(r[i], z[i], point["radius_nm"])
-                if i == at:
-                    height, neck = scan.bud_size(r[i], z[i])
-                    neck_text = "no neck (a hill)" if neck is None else f"neck radius {neck:.1f} nm"
-                    tag = f"  [REFUSED: {why}]" if why else (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else "")
-                    print(f"  shape at the onset from {model.name} (c0 = {c0:.5g}): height {height:.1f} nm, {neck_text}{tag}")
+                if i == at and solver is None:  # with --verify the solver's own shape is printed
+                    if why:
+                        print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): refused ({why})")
+                    else:
+                        height, neck = scan.bud_size(r[i], z[i])
+                        # the classifier says hill or omega; the preview only measures
+                        neck_text = "" if neck is None else f", narrowest radius {neck:.1f} nm"
+                        tag = f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""
+                        print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): height "
+                              f"{height:.1f} nm{neck_text} (--verify for the solver's){tag}")
                 if why:
                     refused.append((model.name, c0, why))
                 elif not failing or args.include_failing_models:
@@ -273,6 +284,26 @@ def run_predict(args: argparse.Namespace) -> int:
         pd.concat(table_rows, ignore_index=True).to_csv(args.probabilities_out, index=False)
         print(f"outcome probabilities written to {args.probabilities_out}")
     return 0
+
+
+def classifiers_disagree(onsets, grid) -> str:
+    """A warning where the classifiers' omega onsets differ by more than one grid step, or one
+    finds an omega and another does not ("" where they agree, or with one classifier)."""
+    import numpy as np
+
+    found = {name: onset.c0_per_nm for name, (onset, _) in onsets.items()}
+    if len(found) < 2:
+        return ""
+    step = float(np.min(np.diff(grid))) if len(grid) > 1 else 0.0
+    with_omega = {n: v for n, v in found.items() if v is not None}
+    if with_omega and len(with_omega) < len(found):
+        none = [n for n, v in found.items() if v is None]
+        return (f"the classifiers disagree: {', '.join(f'{n} finds the omega onset at {v:.5g} 1/nm' for n, v in with_omega.items())}, "
+                f"{', '.join(none)} no omega on this grid; --verify asks the solver")
+    if len(with_omega) > 1 and max(with_omega.values()) - min(with_omega.values()) > step:
+        text = ", ".join(f"{n} {v:.5g}" for n, v in with_omega.items())
+        return f"the classifiers' omega onsets differ by more than one grid step ({text} 1/nm); --verify asks the solver"
+    return ""
 
 
 def no_equilibrium_text(point) -> str:
