@@ -80,6 +80,13 @@ def test_summaries_by_hand():
 
     assert cli.folds_summary([]) == "0 folds"
     assert cli.folds_summary([Fold()]) == "1 fold(s): upper at c0 = 0.0304 1/nm"
-    rows = [{"c0_per_nm": c, "converged": c < 0.02, "omega": (c > 0.01) if c < 0.02 else None, "status": "converged" if c < 0.02 else "max_nodes",
+    rows = [{"c0_per_nm": c, "converged": c < 0.02, "omega": (c > 0.01) if c < 0.02 else None,
+             "label": ("omega" if c > 0.01 else "hill") if c < 0.02 else None, "height_nm": 10.0, "neck_radius_nm": 5.0,
+             "max_psi_deg": 95.0, "status": "converged" if c < 0.02 else "max_nodes",
              "message": "" if c < 0.02 else "mesh limit"} for c in (0.0, 0.01, 0.015, 0.02, 0.03)]
     assert cli.sweep_summary(rows) == "3/5 grid points converged (1 omega); no shape from c0 = 0.02 1/nm: max_nodes: mesh limit"
+    # with outcomes (a real sweep's rows), the end reads as predict --verify reads it; verbose adds the solver's words
+    for r in rows:
+        r["outcome"] = "closed_neck" if not r["converged"] else r["label"]
+    assert cli.sweep_summary(rows).endswith("no shape from c0 = 0.02 1/nm: closed_neck, the neck closes past the snap-through")
+    assert cli.sweep_summary(rows, verbose=True).endswith("the neck closes past the snap-through: max_nodes: mesh limit")

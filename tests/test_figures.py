@@ -272,7 +272,7 @@ def test_held_parameters_are_the_others_in_config_order_and_need_the_plane():
 def test_five_parameter_scene_holds_every_other_parameter(frame, tmp_path):
     """Tension x radius x pressure x rigidity ratio x Gaussian-modulus step: the plane frame holds
     the three besides tension and radius at their values, the model phase map names them in its
-    panels' titles, and the data phase map's 3D panel names the two it projects over."""
+    panels' titles, and the data phase map's panel in the groups names the three it projects over."""
     grid = plane_frame(FIVE, 100.0, FIVE_HELD, points=7)
     assert len(grid) == 49 and (grid["radius_nm"] == 100.0).all()
     for name, value in FIVE_HELD.items():
@@ -285,7 +285,7 @@ def test_five_parameter_scene_holds_every_other_parameter(frame, tmp_path):
     assert "p = 0.00015 pN/nm²" in title and "δ = 0.6" in title and "Δκ_G = -0.5 κ" in title, title
     render(fig, tmp_path, "model_five")
     fig = plot_data_phase_map(data, FIVE, "five")
-    assert "D) tension, c0, p; projected over δ, Δκ_G" in fig.axes[3].get_title()
+    assert "D) every radius in the groups: c0 r against L; projected over p, δ, Δκ_G" in fig.axes[3].get_title()
     render(fig, tmp_path, "data_five")
 
 

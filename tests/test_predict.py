@@ -6,6 +6,7 @@ and values far outside the trained range are errors naming the value."""
 from __future__ import annotations
 
 import copy
+import re
 import json
 import sys
 from pathlib import Path
@@ -221,7 +222,10 @@ def test_a_parameter_the_scene_fixes_is_an_error_naming_its_value(scene_dir, cap
 def test_summary_is_short_and_profiles_go_to_out(scene_dir, capsys, tmp_path):
     rc, out, err = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0")
     assert rc == 0 and len(out.splitlines()) < 15  # a summary, not a row per c0
-    assert "xgb" in out and "nn_classifier" in out and "unsure over" in out and "domain radius 1200 nm" in out
+    assert "xgb" in out and "nn_classifier" in out and "domain radius 1200 nm" in out
+    assert "unsure over" not in out  # internals behind --verbose
+    rc, verbose, _ = run(scene_dir, capsys, "--pressure-pN-per-nm2", "0", "--verbose")
+    assert rc == 0 and "unsure over" in verbose
     csv = tmp_path / "p.csv"
     probs = tmp_path / "probs.csv"
     # the tiny fixture regressor (30 epochs) need not beat its kNN reference; the metrics gate has
@@ -297,10 +301,11 @@ def test_verify_reports_the_solvers_onset_and_writes_its_shapes(scene_dir, capsy
     csv = tmp_path / "p.csv"
     rc, out, _ = run(scene_dir, capsys, "--verify", "--refine", "4", "--out", str(csv), c0="0,0.02,0.022,0.024,0.026,0.028")
     assert rc == 0
-    solver_line = next(line for line in out.splitlines() if line.startswith("solver"))
-    assert "last hill 0.024, first omega 0.026 1/nm" in solver_line
-    refined = next(line for line in out.splitlines() if "refined" in line)
-    assert "last hill 0.024, first omega 0.0245 1/nm" in refined
+    lines = out.splitlines()
+    solver = lines.index(next(line for line in lines if line.startswith("solver (--verify")))
+    assert lines[solver + 1].strip() == "omega onset: last hill 0.024, first omega 0.026 1/nm"
+    assert lines[solver + 2].strip() == "refined (4 steps between): last hill 0.024, first omega 0.0245 1/nm"
+    assert lines[solver + 3].strip().startswith("the bud at its first omega (c0 = 0.0245 1/nm): height")
     table = pd.read_csv(csv)
     assert "solver" in set(table["model"])
 
@@ -416,3 +421,35 @@ def test_the_best_classifier_leads_and_the_preview_has_no_word_of_its_own(scene_
     assert len(lines) == 2 and "(best by test scores)" in lines[0] and "best" not in lines[1]
     preview = [line for line in out.splitlines() if "preview of the shape at the onset" in line]
     assert all("hill" not in line and "omega" not in line for line in preview)
+
+
+def test_sweep_and_verify_answer_the_newcomers_question_in_the_same_words(scene_dir, capsys, tmp_path):
+    """A 150 nm particle at 0.02 pN/nm, no pressure, patch as rigid as the membrane, c0 0..0.07 in
+    100 points (the issue's question): the solver's last hill is at 0.0141414 and first omega at
+    0.0148485 1/nm; past 0.0155556 the neck closes; branch 3, reached past the folds, holds omega
+    buds from 0.0056566 to 0.0084848 1/nm at about twice the primary hill's energy. budmap sweep
+    prints it without pandas, and predict --verify reads the end of the open shapes in the same
+    words, with refined brackets."""
+    point = ["--radius-nm", "150", "--tension-pN-per-nm", "0.02", "--pressure-pN-per-nm2", "0"]
+    assert main(["sweep", *point, "--c0-per-nm", "0:0.07:100", "--out", str(tmp_path / "rows.parquet")]) == 0
+    swept = capsys.readouterr().out.splitlines()
+    assert "omega onset: last hill 0.0141414, first omega 0.0148485 1/nm" in swept
+    end = next(line for line in swept if line.startswith("no shape from c0 = 0.0155556 1/nm"))
+    assert end.endswith("closed_neck, the neck closes past the snap-through")
+    branch = next(line for line in swept if line.strip().startswith("branch 3: omega from c0 = 0.0056566 to 0.0084848 1/nm"))
+    energy, primary = (float(v) for v in re.findall(r"energy (\d+) pN nm against the primary shape's (\d+)", branch)[0])
+    assert energy > 1.5 * primary
+    rc, out, _ = run(scene_dir, capsys, "--verify", c0="0:0.07:100", point=tuple(point))
+    assert rc == 0
+    lines = [line.strip() for line in out.splitlines()]
+    assert end in lines and branch.strip() in lines
+    refined = lines[lines.index(end) + 1]
+    assert refined.startswith("refined (10 steps between): last shape 0.015")
+
+
+def test_tension_zero_is_refused_by_the_models_with_the_reason(group_scene_dir, capsys):
+    rc, _, err = run(group_scene_dir, capsys, point=("--radius-nm", "100", "--tension-pN-per-nm", "0",
+                                                     "--pressure-pN-per-nm2", "0"))
+    assert rc == 2
+    assert "a tensionless membrane has L = tension r^2 / kappa = 0, outside the range" in err
+    assert "budmap sweep --tension-pN-per-nm 0" in err

@@ -364,3 +364,27 @@ def test_large_patch_edge_is_resolved_where_the_paper_settings_are_not():
     ours = sweep(params, grid, "balanced", follow_folds=False)[10]
     assert ours["converged"]
     assert ours["height_nm"] == pytest.approx(13.5, abs=0.5)
+
+
+def test_a_tensionless_membrane_solves_and_is_the_limit_of_small_tension():
+    """Tension 0 is physical (the equations hold with lam = 0 at the clamp; nothing divides by it).
+    At c0 = 0 without pressure the flat membrane is the exact solution; over c0 the shapes are the
+    limit of vanishing tension: at 1e-6 pN/nm (L = 3e-5 at r = 100 nm) every label agrees and the
+    profiles differ by under 0.1 nm."""
+    grid = np.linspace(0.0, 0.05, 26)
+    rows = {}
+    for tension in (0.0, 1e-6):
+        records = [r for r in sweep(MembraneParams(radius_nm=100.0, tension_pN_per_nm=tension), grid) if r["primary"]]
+        rows[tension] = sorted(records, key=lambda r: r["step"])
+    zero, small = rows[0.0], rows[1e-6]
+    assert zero[0]["converged"] and np.max(np.abs(zero[0]["z_nm"])) == 0.0
+    assert [r["label"] for r in zero] == [r["label"] for r in small]
+    assert any(r["label"] == "omega" for r in zero)
+    both = [(a, b) for a, b in zip(zero, small) if a["converged"] and b["converged"]]
+    assert len(both) >= 4
+    assert max(np.max(np.abs(np.asarray(a["z_nm"]) - np.asarray(b["z_nm"]))) for a, b in both) < 0.1
+
+
+def test_negative_tension_is_refused_by_name():
+    with pytest.raises(ValueError, match="tension_pN_per_nm must be >= 0, got -0.01"):
+        MembraneParams(radius_nm=100.0, tension_pN_per_nm=-0.01)

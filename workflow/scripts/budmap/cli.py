@@ -44,6 +44,8 @@ def _add_sweep_parser(sub) -> None:
                    "default: on, except with --preset paper (the workflow's default, solver.follow_folds)")
     p.add_argument("--label-policy", default=None, choices=LABEL_POLICIES,
                    help="with fold passing: which solution labels a grid point with several (default first)")
+    p.add_argument("--verbose", action="store_true", help="the solver's status and message where the shapes end")
+    p.add_argument("--table", action="store_true", help="also print every grid point: outcome, height, neck, other branches")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
     p.add_argument("--folds-out", type=Path, default=None, help="with fold passing: also write the folds found to this Parquet file")
     p.set_defaults(handler=_sweep)
@@ -53,7 +55,7 @@ def _sweep(args) -> int:
     from .continuation import default_follow_folds, sweep_branches
     from .dataset import FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
     from .folds import fold_records
-    from .scan import parse_c0_grid
+    from .scan import parse_c0_grid, solver_report
 
     grid = parse_c0_grid(args.c0)
     follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
@@ -76,27 +78,47 @@ def _sweep(args) -> int:
     records, folds = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
     write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]
-    print(sweep_summary(primary) + f"; wrote {len(records)} rows to {args.out}")
+    print(sweep_summary(primary, args.verbose) + f"; wrote {len(records)} rows to {args.out}")
     if follow_folds:
         print(folds_summary(folds))
+    for line in solver_report(records, args.verbose):
+        print(line)
+    if args.table:
+        print(sweep_table(records))
     if args.folds_out is not None:
         rows = [{**params.as_dict(), **fold} for fold in fold_records(folds)]
         write_parquet_atomic(records_to_table(rows, _without_keys(FOLD_SCHEMA)), args.folds_out)
     return 0
 
 
-def sweep_summary(primary: list[dict]) -> str:
-    """'n/N grid points converged (k omega)', and why the first grid point without a shape has none
-    (its failure message: the Laplace bound, a closing neck, ...): the console says what the
-    Parquet `message` column says."""
+def sweep_summary(primary: list[dict], verbose: bool = False) -> str:
+    """'n/N grid points with a shape (k omega)', and why the first grid point without a shape has
+    none, in the words predict --verify uses (budmap.scan.SolverOnset.end_text: the outcome there;
+    the solver's status and message with verbose, or where the rows have no outcome)."""
+    from .scan import solver_onset
+
     n_ok = sum(bool(r["converged"]) for r in primary)
     n_omega = sum(bool(r["omega"]) for r in primary)
     line = f"{n_ok}/{len(primary)} grid points converged ({n_omega} omega)"
-    failed = sorted((r for r in primary if not r["converged"]), key=lambda r: r["c0_per_nm"])
-    if failed:
-        first = failed[0]
-        line += f"; no shape from c0 = {first['c0_per_nm']:.5g} 1/nm: {first['status']}: {first['message']}"
+    onset = solver_onset(primary)
+    if onset.no_shape_per_nm is not None:
+        line += f"; no shape from c0 = {onset.no_shape_per_nm:.5g} 1/nm: {onset.end_text(verbose)}"
     return line
+
+
+def sweep_table(records: list[dict]) -> str:
+    """Every grid point's primary row, and how many other branches hold a shape there."""
+    import pandas as pd
+
+    frame = pd.DataFrame(records)
+    extra = frame[~frame["primary"] & frame["converged"]].groupby("step").size()
+    rows = frame[frame["primary"]].sort_values("step")
+    table = pd.DataFrame({
+        "c0_per_nm": rows["c0_per_nm"].round(6).to_numpy(), "outcome": rows["outcome"].to_numpy(),
+        "height_nm": rows["height_nm"].round(1).to_numpy(), "neck_radius_nm": rows["neck_radius_nm"].round(1).to_numpy(),
+        "max_psi_deg": rows["max_psi_deg"].round(0).to_numpy(),
+        "other_branches": extra.reindex(rows["step"].to_numpy(), fill_value=0).to_numpy()})
+    return table.to_string(index=False)
 
 
 def folds_summary(folds) -> str:

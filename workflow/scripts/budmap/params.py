@@ -68,11 +68,11 @@ class MembraneParams:
             if not math.isfinite(value):
                 raise ValueError(f"{f.name} must be finite, got {value!r}")
             object.__setattr__(self, f.name, float(value))
-        positive = ("radius_nm", "tension_pN_per_nm", "rigidity_ratio", "kappa_pN_nm", "edge_steepness")
+        positive = ("radius_nm", "rigidity_ratio", "kappa_pN_nm", "edge_steepness")
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("pressure_pN_per_nm2", "c0_per_nm"):
+        for name in ("tension_pN_per_nm", "pressure_pN_per_nm2", "c0_per_nm"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 

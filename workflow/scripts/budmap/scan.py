@@ -72,12 +72,15 @@ class Onset:
     high_per_nm: float | None = None  # first grid c0 surely past it (None: unsure up to the grid's end)
     note: str = ""
 
-    def describe(self) -> str:
+    def describe(self, verbose: bool = True) -> str:
+        """The onset; with verbose, where the model is unsure (0.1 < P < 0.9) around it."""
         if self.c0_per_nm is None:
             return self.note or "none on this grid"
-        lo = "<" if self.low_per_nm is None else f"{self.low_per_nm:.5g}"
-        hi = ">" if self.high_per_nm is None else f"{self.high_per_nm:.5g}"
-        text = f"{self.c0_per_nm:.5g} 1/nm (unsure over {lo} .. {hi})"
+        text = f"{self.c0_per_nm:.5g} 1/nm"
+        if verbose:
+            lo = "<" if self.low_per_nm is None else f"{self.low_per_nm:.5g}"
+            hi = ">" if self.high_per_nm is None else f"{self.high_per_nm:.5g}"
+            text += f" (unsure over {lo} .. {hi})"
         return text + (f"; {self.note}" if self.note else "")
 
 
@@ -171,7 +174,8 @@ class SolverOnset:
     max_psi_deg: float | None
     last_shape_per_nm: float | None  # highest c0 with a checked shape
     no_shape_per_nm: float | None  # first c0 without one (past it the solver finds none)
-    no_shape_reason: str = ""
+    no_shape_reason: str = ""  # the solver's status and message there
+    no_shape_outcome: str = ""  # its outcome (budmap.outcomes), where the rows have one
 
     @property
     def onset_per_nm(self) -> float | None:
@@ -183,7 +187,7 @@ class SolverOnset:
             return self.first_omega_per_nm
         return 0.5 * (self.last_hill_per_nm + self.first_omega_per_nm)
 
-    def describe(self) -> str:
+    def describe(self, verbose: bool = True) -> str:
         if self.first_omega_per_nm is None:
             text = "no omega"
             if self.last_shape_per_nm is not None:
@@ -193,8 +197,64 @@ class SolverOnset:
             text = (f"last hill {hill}, first omega {self.first_omega_per_nm:.6g} 1/nm: bud height "
                     f"{self.height_nm:.1f} nm, neck radius {self.neck_radius_nm:.1f} nm, max |psi| {self.max_psi_deg:.0f} deg")
         if self.no_shape_per_nm is not None:
-            text += f"; no shape from c0 = {self.no_shape_per_nm:.5g} 1/nm ({self.no_shape_reason})"
+            text += f"; no shape from c0 = {self.no_shape_per_nm:.5g} 1/nm ({self.end_text(verbose)})"
         return text
+
+    def end_text(self, verbose: bool = False) -> str:
+        """Why the open shapes end, in the same words wherever it is printed (budmap sweep,
+        predict --verify): the outcome there, and the solver's status and message with verbose
+        (the Laplace bound's message always: it is the physical reason)."""
+        words = END_WORDS.get(self.no_shape_outcome)
+        if words is None or verbose or self.no_shape_outcome == "no_equilibrium":
+            return self.no_shape_reason if words is None else f"{words}: {self.no_shape_reason}"
+        return words
+
+
+END_WORDS = {
+    "closed_neck": "closed_neck, the neck closes past the snap-through",
+    "no_equilibrium": "no_equilibrium, past the Laplace bound",
+    "unresolved": "unresolved, the solver found no shape here (not known why; --verbose for its status)",
+}
+"""The outcomes without an open shape (budmap.outcomes), as the solver's end of the open shapes reads."""
+
+
+@dataclass(frozen=True)
+class OmegaBranch:
+    """A traced branch besides the primary that holds omegas (a metastable bud coexisting with
+    the primary shape): where, its neck and energy at its first omega, the primary's energy there."""
+
+    branch_id: int
+    c0_from_per_nm: float
+    c0_to_per_nm: float
+    neck_radius_nm: float
+    energy_pN_nm: float
+    primary_energy_pN_nm: float | None  # None: the primary branch has no shape at that c0
+
+    def describe(self) -> str:
+        against = ("" if self.primary_energy_pN_nm is None
+                   else f" against the primary shape's {self.primary_energy_pN_nm:.0f}")
+        return (f"branch {self.branch_id}: omega from c0 = {self.c0_from_per_nm:.5g} to {self.c0_to_per_nm:.5g} 1/nm, "
+                f"neck radius {self.neck_radius_nm:.1f} nm and energy {self.energy_pN_nm:.0f} pN nm{against} "
+                f"at {self.c0_from_per_nm:.5g}")
+
+
+def coexisting_omega_branches(records) -> list[OmegaBranch]:
+    """The branches other than the primary one with checked omega shapes (a sweep with fold
+    passing: budmap.folds), in order of their first omega's c0."""
+    frame = records if isinstance(records, pd.DataFrame) else pd.DataFrame(list(records))
+    if "branch_id" not in frame.columns or "primary" not in frame.columns or frame.empty:
+        return []
+    primary = frame[frame["primary"].astype(bool)].set_index("step")
+    extra = frame[~frame["primary"].astype(bool) & frame["converged"].astype(bool) & (frame["label"] == "omega")]
+    out = []
+    for branch, rows in extra.groupby("branch_id"):
+        rows = rows.sort_values("c0_per_nm")
+        first = rows.iloc[0]
+        base = primary.loc[first["step"]] if first["step"] in primary.index else None
+        energy = (float(base["energy_pN_nm"]) if base is not None and bool(base["converged"]) else None)
+        out.append(OmegaBranch(int(branch), float(first["c0_per_nm"]), float(rows["c0_per_nm"].iloc[-1]),
+                               float(first["neck_radius_nm"]), float(first["energy_pN_nm"]), energy))
+    return sorted(out, key=lambda b: b.c0_from_per_nm)
 
 
 def primary_rows(records) -> pd.DataFrame:
@@ -220,14 +280,52 @@ def solver_onset(records) -> SolverOnset:
     last_shape = float(c0[shapes[-1]]) if shapes.size else None
     failed = np.flatnonzero(~ok)
     no_shape = reason = None
+    outcome = ""
     if failed.size:
         j = int(failed[0])
         no_shape, reason = float(c0[j]), f"{rows['status'].iloc[j]}: {rows['message'].iloc[j]}"
+        outcome = str(rows["outcome"].iloc[j]) if "outcome" in rows.columns else ""
     if first is None:
-        return SolverOnset(last_hill, None, None, None, None, last_shape, no_shape, reason or "")
+        return SolverOnset(last_hill, None, None, None, None, last_shape, no_shape, reason or "", outcome)
     row = rows.iloc[first]
     return SolverOnset(last_hill, float(c0[first]), float(row["height_nm"]), float(row["neck_radius_nm"]),
-                       float(row["max_psi_deg"]), last_shape, no_shape, reason or "")
+                       float(row["max_psi_deg"]), last_shape, no_shape, reason or "", outcome)
+
+
+def solver_report(records, verbose: bool = False, refined: SolverOnset | None = None,
+                  refined_end: SolverOnset | None = None, refine: int = 0) -> list[str]:
+    """What a sweep found, in lines a user reads (budmap sweep and predict --verify print the
+    same): the omega onset and the bud there, where the open shapes end and why, and the
+    coexisting omega buds on other branches. refined / refined_end: sweeps on a finer bracket
+    round the onset / the end (refine steps between)."""
+    onset = solver_onset(records)
+    lines = []
+    if onset.first_omega_per_nm is None:
+        lines.append("omega onset: no omega on this grid" + (
+            f" (last shape, a hill, at c0 = {onset.last_shape_per_nm:.6g} 1/nm)" if onset.last_shape_per_nm is not None else ""))
+    else:
+        hill = "none" if onset.last_hill_per_nm is None else f"{onset.last_hill_per_nm:.6g}"
+        lines.append(f"omega onset: last hill {hill}, first omega {onset.first_omega_per_nm:.6g} 1/nm")
+        at = onset
+        if refined is not None and refined.first_omega_per_nm is not None:
+            hill = "none" if refined.last_hill_per_nm is None else f"{refined.last_hill_per_nm:.6g}"
+            lines.append(f"  refined ({refine} steps between): last hill {hill}, first omega {refined.first_omega_per_nm:.6g} 1/nm")
+            at = refined
+        lines.append(f"  the bud at its first omega (c0 = {at.first_omega_per_nm:.6g} 1/nm): height {at.height_nm:.1f} nm, "
+                     f"neck radius {at.neck_radius_nm:.1f} nm, max |psi| {at.max_psi_deg:.0f} deg")
+    if onset.no_shape_per_nm is None:
+        lines.append("open shapes up to the grid's last c0")
+    else:
+        last = "" if onset.last_shape_per_nm is None else f" (last shape at {onset.last_shape_per_nm:.6g})"
+        lines.append(f"no shape from c0 = {onset.no_shape_per_nm:.6g} 1/nm{last}: {onset.end_text(verbose)}")
+        if refined_end is not None and refined_end.no_shape_per_nm is not None and refined_end.last_shape_per_nm is not None:
+            lines.append(f"  refined ({refine} steps between): last shape {refined_end.last_shape_per_nm:.6g}, "
+                         f"none from {refined_end.no_shape_per_nm:.6g} 1/nm")
+    branches = coexisting_omega_branches(records)
+    if branches:
+        lines.append("coexisting omega buds on other branches (metastable: reached past a fold, not from the flat membrane):")
+        lines += ["  " + b.describe() for b in branches]
+    return lines
 
 
 def refine_grid(grid: np.ndarray, low: float, high: float, points: int) -> np.ndarray:

@@ -65,7 +65,10 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
                         help=f"solver preset for --verify (default {DEFAULT_PRESET})")
     parser.add_argument("--refine", type=int, default=10,
-                        help="with --verify: steps of a second sweep between the solver's last hill and first omega (0: none; default 10)")
+                        help="with --verify: steps of finer sweeps between the solver's last hill and first omega, and "
+                        "between its last shape and the first grid point without one (0: none; default 10)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="also print where each classifier is unsure, and the solver's status and message where the shapes end")
     parser.add_argument("--extrapolate", action="store_true", help="predict even far outside the models' training ranges")
     parser.add_argument("--include-failing-models", action="store_true",
                         help="also write profiles from models that fail their own test metrics (with a warning)")
@@ -155,6 +158,11 @@ def run_predict(args: argparse.Namespace) -> int:
         missing = [FLAG_OF.get(f, f) for f in model.inputs if f not in frame.columns and f not in model.scaler.fixed]
         if missing:
             raise ValueError(f"the model {path} needs {missing}")
+    if point["tension_pN_per_nm"] == 0.0 and any("log10_tension_group" in m.features for _, m in models):
+        lo, hi = next(m.training_ranges["log10_tension_group"] for _, m in models if "log10_tension_group" in m.features)
+        raise ValueError(f"--tension-pN-per-nm 0: a tensionless membrane has L = tension r^2 / kappa = 0, outside the "
+                         f"range the models were trained on [{10**lo:.4g}, {10**hi:.4g}] (they learn log10 L); the "
+                         "equations hold at tension 0 and the solver answers there: budmap sweep --tension-pN-per-nm 0")
     # past the Laplace bound the rule answers (no equilibrium at any c0), whatever the ranges
     past = any(past_bound(frame, getattr(m, "rule", None)).any() for _, m in models)
     refusals, not_answered, c0_message = {}, np.zeros(len(grid), dtype=bool), ""
@@ -197,7 +205,8 @@ def run_predict(args: argparse.Namespace) -> int:
                             key=lambda pm: -scan.classifier_score(_metrics(models_dir, pm[1].name)))
         reg_models = [(p, m) for p, m in models if not hasattr(m, "predict_proba")]
         if cls_models:
-            print("omega onset (where omega becomes the most probable outcome; unsure where 0.1 < P(omega) < 0.9):")
+            print("omega onset (where omega becomes the most probable outcome" +
+                  ("; unsure where 0.1 < P(omega) < 0.9):" if args.verbose else "):"))
         for path, model in cls_models:
             proba = outcome_probabilities(model, frame)
             metrics = _metrics(models_dir, model.name)
@@ -205,12 +214,12 @@ def run_predict(args: argparse.Namespace) -> int:
             onset = scan.classifier_onset(grid, proba)
             omega_onsets[model.name] = (onset, metrics)
             lead = " (best by test scores)" if len(cls_models) > 1 and path == cls_models[0][0] else ""
-            print(f"  {model.name + lead:<16} {onset.describe()}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
+            print(f"  {model.name + lead:<16} {onset.describe(args.verbose)}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
             if len(grid) <= SHORT_GRID:
                 print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
             gone = scan.no_shape_onset(grid, proba)
             if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
-                print(f"  {'':<16} no open shape: {gone.describe()}")
+                print(f"  {'':<16} no open shape: {gone.describe(args.verbose)}")
             no_shape |= ~np.isin(scan.most_probable(proba), list(scan.SHAPE_OUTCOMES))
             table_rows.append(proba.assign(model=model.name, c0_per_nm=grid))
         if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
@@ -218,7 +227,7 @@ def run_predict(args: argparse.Namespace) -> int:
 
         disagreement = classifiers_disagree(omega_onsets, grid)
         if disagreement:
-            _warn(disagreement)
+            _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
         solver = None
         if args.verify:
             solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
@@ -264,9 +273,10 @@ def run_predict(args: argparse.Namespace) -> int:
     for w in {str(w.message) for w in caught if issubclass(w.category, OutsideTrainingRange)}:
         _warn(w)
     if solver is not None:
-        print(f"solver (--verify, preset {args.preset}, fold passing on this grid, not followed past the snap-through): {solver['onset'].describe()}")
-        if solver.get("refined") is not None:
-            print(f"  refined ({args.refine} steps between): {solver['refined'].describe()}")
+        print(f"solver (--verify, preset {args.preset}, fold passing, as budmap sweep):")
+        for line in scan.solver_report(solver["records"], args.verbose, solver["refined"], solver["refined_end"],
+                                       args.refine):
+            print("  " + line)
         for name, (onset, _) in omega_onsets.items():
             print(f"  {name}: {_agreement(onset, solver['refined'] or solver['onset'], grid)}")
     _report_refused(refused)
@@ -299,10 +309,10 @@ def classifiers_disagree(onsets, grid) -> str:
     if with_omega and len(with_omega) < len(found):
         none = [n for n, v in found.items() if v is None]
         return (f"the classifiers disagree: {', '.join(f'{n} finds the omega onset at {v:.5g} 1/nm' for n, v in with_omega.items())}, "
-                f"{', '.join(none)} no omega on this grid; --verify asks the solver")
+                f"{', '.join(none)} no omega on this grid")
     if len(with_omega) > 1 and max(with_omega.values()) - min(with_omega.values()) > step:
         text = ", ".join(f"{n} {v:.5g}" for n, v in with_omega.items())
-        return f"the classifiers' omega onsets differ by more than one grid step ({text} 1/nm); --verify asks the solver"
+        return f"the classifiers' omega onsets differ by more than one grid step ({text} 1/nm)"
     return ""
 
 
@@ -348,31 +358,32 @@ def _agreement(onset, solver, grid) -> str:
 
 
 def _verify(params, grid, preset: str, refine: int):
-    """The solver's sweep over the grid (fold passing, the default, not followed on past the
-    snap-through), its onset, and a second sweep on a finer bracket round the onset.
-    Returns ({onset, refined, has_shape}, profile frames)."""
+    """The solver's sweep over the grid with fold passing, as `budmap sweep` runs it (its end
+    reads the same), its onset, and sweeps on finer brackets round the onset and round the end
+    of the open shapes. Returns ({onset, refined, refined_end, records, has_shape}, profile frames)."""
     import numpy as np
     import pandas as pd
 
     from budmap import scan
     from budmap.continuation import sweep
 
-    # The onset and where the shapes end need no resolving of the fate past a snap-through
-    # (budmap.folds RESOLVE_*: the 200 nm, 0.05 pN/nm sweep takes 9.0 CPU s with it, 3.2 without);
-    # grid points above the last shape are "no shape found" either way, and get no profile
-    records = sweep(params, grid, preset, resolve=False)
+    records = sweep(params, grid, preset)
     rows = scan.primary_rows(records)
     onset = scan.solver_onset(rows)
     has_shape = np.zeros(len(grid), dtype=bool)
     step = rows.set_index("step")["converged"].astype(bool)
     has_shape[step.index.to_numpy()] = step.to_numpy()
-    refined = None
+    refined = refined_end = None
     if refine and onset.last_hill_per_nm is not None and onset.first_omega_per_nm is not None:
         fine = scan.refine_grid(np.asarray(grid), onset.last_hill_per_nm, onset.first_omega_per_nm, refine)
-        refined = scan.solver_onset(sweep(params, fine, preset))
+        refined = scan.solver_onset(sweep(params, fine, preset, resolve=False))
+    if refine and onset.last_shape_per_nm is not None and onset.no_shape_per_nm is not None:
+        fine = scan.refine_grid(np.asarray(grid), onset.last_shape_per_nm, onset.no_shape_per_nm, refine)
+        refined_end = scan.solver_onset(sweep(params, fine, preset, resolve=False))
     frames = [
         pd.DataFrame({"model": "solver", "c0_per_nm": row["c0_per_nm"], "point": range(len(row["r_nm"])),
                       "r_nm": row["r_nm"], "z_nm": row["z_nm"]})
         for _, row in rows.iterrows() if row["converged"]
     ]
-    return {"onset": onset, "refined": refined, "has_shape": has_shape}, frames
+    return {"onset": onset, "refined": refined, "refined_end": refined_end, "records": records,
+            "has_shape": has_shape}, frames

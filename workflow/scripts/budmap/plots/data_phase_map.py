@@ -1,4 +1,5 @@
-"""The solver's own phase map (paper Fig. 3 and 4): c0 against tension, three radius panels, 3D view."""
+"""The solver's own phase map (paper Fig. 3 and 4): c0 against tension, three radius panels, and
+every grid point in the groups the shapes depend on."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ from matplotlib.colors import Normalize
 
 from budmap.config import Scene, held_parameters
 from budmap.dataset import FOLD_SCHEMA, LABEL_POLICIES, above_snap_through, primary_mask
-from budmap.params import laplace_pressure_pN_per_nm2
+from budmap import groups
+from budmap.params import KAPPA0_PN_NM, laplace_pressure_pN_per_nm2
 from budmap.plots.common import axis_label, normalise, symbol, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
@@ -44,9 +46,9 @@ def plot_data_phase_map(
     policy: str = "first",
     folds=None,
 ):
-    """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, plus 3D.
-    Every row is drawn: the panels project over the parameters they have no axis for (the 3D one
-    has one for the first parameter besides tension and radius, and names the rest).
+    """Four panels: omega 'x' / hill dots coloured by radius, per normalised-radius bin, and every
+    grid point in the groups (c0 r against L, budmap.groups). Every row is drawn: the panels
+    project over the parameters they have no axis for (D names them).
 
     One point per grid point: the solution `policy` picks (budmap.dataset.primary_mask) where the
     trace found several. Red rings mark grid points whose label the other policy would change.
@@ -76,7 +78,7 @@ def plot_data_phase_map(
 
     fig = plt.figure(figsize=(13, 10.5), layout="constrained")
     axes = [fig.add_subplot(2, 2, i + 1) for i in range(3)]
-    ax3d = fig.add_subplot(2, 2, 4, projection="3d")
+    axes_d = fig.add_subplot(2, 2, 4)
     for i, ax in enumerate(axes):
         lo, hi = radius_bins[i], radius_bins[i + 1]
         # the last bin is closed so the largest radius is drawn
@@ -111,32 +113,25 @@ def plot_data_phase_map(
         ax.set_title(f"{'ABC'[i]}) normalised radius in [{lo:g}, {hi:g}{closing}")
         ax.legend(loc="upper left", fontsize=8, markerscale=1.5)
 
-    # 3D: tension, c0 and the first of the others (radius when there is none); colour stays radius
-    z_name = others[0] if others else "radius_nm"
-    z = dataset[z_name].to_numpy()
-    for mask, marker, label, size in ((hill, ".", "hill", 4), (omega, "x", "omega", 14)):
-        ax3d.scatter(
-            tension[mask], c0[mask], z[mask], c=radius[mask], cmap=cmap, norm=cnorm,
-            marker=marker, s=size, label=label, rasterized=True, alpha=0.6 if label == "hill" else 1.0,
-        )
-    # rasterized like every marker layer: tens of thousands of vector squares made the PDF 2.5 MB
-    ax3d.scatter(tension[failed], c0[failed], z[failed], marker="s", s=3, color="0.75", alpha=0.3, label="failed",
-                 rasterized=True)
-    if no_equilibrium.any():
-        ax3d.scatter(tension[no_equilibrium], c0[no_equilibrium], z[no_equilibrium], marker="s", s=3, color="0.9",
-                     alpha=0.3, label="no equilibrium", rasterized=True)
-    if past_snap.any():
-        ax3d.scatter(tension[past_snap], c0[past_snap], z[past_snap], marker="s", s=3, color=PAST_SNAP_STYLE["facecolors"],
-                     alpha=0.3, label="above the snap-through", rasterized=True)
-    ax3d.set_xlabel(axis_label("tension_pN_per_nm", short=True))
-    ax3d.set_ylabel(axis_label("c0_per_nm", short=True))
-    ax3d.set_zlabel(axis_label(z_name, short=True))
-    projected = ", ".join(symbol(name) for name in others[1:])
-    ax3d.set_title(f"D) tension, c0, {symbol(z_name)}; projected over {projected} (colour: radius)" if projected
-                   else "D) all four parameters (colour: radius)")
-    ax3d.legend(loc="upper left", fontsize=8)
+    # D: every grid point in the groups the shapes depend on (budmap.groups): the radius panels
+    # collapse onto one, and what still spreads at one L is the other parameters' doing
+    ax_g = axes_d
+    kappa = dataset["kappa_pN_nm"].to_numpy() if "kappa_pN_nm" in dataset else np.full(len(dataset), KAPPA0_PN_NM)
+    L = groups.tension_group(tension, radius, kappa)
+    c0r = groups.curvature_group(c0, radius)
+    # coloured by label, not radius: radii that share their groups share their labels
+    for mask, marker, label, size, colour in ((hill, ".", "hill", 5, "tab:blue"), (omega, "x", "omega", 14, "tab:red")):
+        ax_g.scatter(L[mask], c0r[mask], color=colour, marker=marker, s=size, linewidths=0.6,
+                     label=f"{label} ({mask.sum()})", rasterized=True, alpha=0.6)
+    ax_g.set_xscale("log")
+    ax_g.set_xlabel(r"$L = \lambda r^2/\kappa$")
+    ax_g.set_ylabel(r"$c_0\, r$")
+    projected = ", ".join(symbol(name) for name in others)
+    ax_g.set_title("D) every radius in the groups: c0 r against L" + (f"; projected over {projected}" if projected else "")
+                   + "\n(hill blue, omega red, whatever the radius)")
+    ax_g.legend(loc="upper left", fontsize=8, markerscale=1.5)
 
-    bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes + [ax3d], shrink=0.6)
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=axes, shrink=0.6)
     bar.set_label(axis_label("radius_nm"))
     n_combos = dataset["combo_id"].nunique() if "combo_id" in dataset else "?"
     several = int((everything.groupby(["combo_id", "step"])["converged"].sum() > 1).sum())

@@ -17,9 +17,15 @@ def pick_examples(dataset):
     pinch-off); with none that clear, the omega with the narrowest neck for its bud. (An omega
     by the label alone, max |psi| just past 90 degrees, can be a flat mesa whose "neck" is wider
     than the patch.) The hill is the last hill before it in the same sweep, or else the converged
-    hill nearest in c0; with no omega, the hill that bends most.
+    hill nearest in c0; with no omega, the hill that bends most. Both from the primary rows (the
+    shapes that label the grid points) where they hold one: the other traced branches include the
+    unstable shapes between folds, such as a hill with a spike at its pole.
     """
     good = dataset[dataset["converged"].astype(bool)]
+    if "primary" in good.columns:
+        primary = good[good["primary"].astype(bool)]
+        if primary["omega"].astype(bool).any() and (~primary["omega"].astype(bool)).any():
+            good = primary
     is_omega = good["omega"].astype(bool)
     hills, omegas = good[~is_omega], good[is_omega]
     omegas = omegas[np.isfinite(omegas["neck_radius_nm"].to_numpy(dtype=float))]

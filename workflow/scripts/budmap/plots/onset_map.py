@@ -69,7 +69,8 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         ax.contourf(grid["tension"], grid["radius"], np.isnan(grid["omega"]).astype(float), levels=[0.5, 1.5],
                     colors="none", hatches=["xx"])
         ax.fill([], [], facecolor="none", hatch="xx", edgecolor="k", label=f"no omega up to c0 = {c_hi:g} 1/nm")
-    fig.colorbar(filled, ax=ax, label=r"omega onset $c_0$ (1/nm), " + classifier.name)
+    # two scales in one panel, kept apart: the contours' on the right, the points' below
+    fig.colorbar(filled, ax=ax, location="right", label=r"filled contours: omega onset $c_0$ (1/nm), " + classifier.name)
     has = solver["onset_per_nm"].notna().to_numpy()
     if has.any():
         predicted = classifier_onsets_at(classifier, scene, solver.loc[has, params])
@@ -83,7 +84,8 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         if (~found).any():
             ax.scatter(solver.loc[has, "tension_pN_per_nm"][~found], solver.loc[has, "radius_nm"][~found], marker="x",
                        color="m", s=22, label=f"solver has an omega, {classifier.name} none ({(~found).sum()})")
-        fig.colorbar(sc, ax=ax, label=r"onset error, classifier - solver (1/nm); "
+        fig.colorbar(sc, ax=ax, location="bottom", shrink=0.8,
+                     label=r"points: onset error, classifier - solver (1/nm, red: classifier late); "
                      f"one c0 step = {step:.2g}")
         inside = np.abs(error[found]) <= step
         ax.set_title(f"A) omega onset{where}; solver points at their own parameters:\n"

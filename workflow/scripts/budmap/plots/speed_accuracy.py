@@ -38,7 +38,9 @@ def plot_speed_accuracy(table: pd.DataFrame, default_preset: str):
         colour = colours(i % 10)
         # NaN compares False: a preset with nothing to compare is listed, not drawn
         drawable = row.seconds_per_step > 0 and row.median_error_nm > 0
-        label = f"{row.preset}: labels agree {_percent(row.label_agreement, 1)}, {_percent(row.fraction_converged, 0)} converged"
+        # grid points without a shape are mostly past a snap-through, where none exists: not failures
+        label = (f"{row.preset}: labels agree {_percent(row.label_agreement, 1)}, "
+                 f"{_percent(row.fraction_converged, 0)} of grid points with a shape")
         if not drawable:
             off_axis.append(f"{row.preset} ({row.seconds_per_step:.3g} s/step, error {row.median_error_nm:g} nm)")
             continue
