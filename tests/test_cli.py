@@ -90,3 +90,15 @@ def test_summaries_by_hand():
         r["outcome"] = "closed_neck" if not r["converged"] else r["label"]
     assert cli.sweep_summary(rows).endswith("no shape from c0 = 0.02 1/nm: closed_neck, the neck closes past the snap-through")
     assert cli.sweep_summary(rows, verbose=True).endswith("the neck closes past the snap-through: max_nodes: mesh limit")
+
+
+def test_sweep_table_prints_a_row_per_grid_point(tmp_path, capsys):
+    out = tmp_path / "rows.parquet"
+    argv = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--c0-per-nm", "0:0.06:4", "--table",
+            "--out", str(out)]
+    assert cli.main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.split()[:2] == ["c0_per_nm", "outcome"])
+    rows = lines[header + 1:header + 5]
+    assert len(rows) == 4 and float(rows[0].split()[0]) == 0.0 and rows[0].split()[1] == "hill"
+    assert "other_branches" in lines[header]

@@ -542,3 +542,19 @@ def test_onset_map_of_a_five_parameter_scene_renders(frame, tmp_path):
     fig = plot_onset_map(FiveClassifier("exact"), five_frame(frame), FIVE, "five", FIVE_HELD, points=12)
     assert "p = 0.00015 pN/nm², δ = 0.6, Δκ_G = -0.5 κ" in fig.axes[0].get_title()
     render(fig, tmp_path, "onset_five")
+
+
+def test_example_shapes_come_from_the_primary_shapes():
+    """A primary hill and omega, and on another branch a hill that bends more (an unstable shape
+    between folds, such as the rigidity run's hill with a spike at its pole): the primary ones are
+    drawn."""
+    def row(step, branch, primary, label, psi):
+        r = np.linspace(0, 1800, 50)
+        return {"combo_id": 0, "step": step, "branch_id": branch, "primary": primary, "c0_per_nm": 0.01 * step,
+                "converged": True, "omega": label == "omega", "label": label, "max_psi_deg": psi,
+                "neck_radius_nm": 120.0 if label == "omega" else np.nan,
+                "r_nm": np.concatenate([np.linspace(0, 300, 20), np.linspace(295, 120, 10), np.linspace(130, 1800, 20)])
+                if label == "omega" else r, "z_nm": np.linspace(400, 0, 50)}
+    frame = pd.DataFrame([row(1, 0, True, "hill", 40.0), row(2, 0, True, "omega", 120.0), row(1, 3, False, "hill", 75.0)])
+    hill, omega = pick_examples(frame)
+    assert bool(hill["primary"]) and hill["max_psi_deg"] == 40.0 and bool(omega["primary"])
