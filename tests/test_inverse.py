@@ -28,7 +28,7 @@ if str(ROOT / "workflow" / "scripts") not in sys.path:
 from budmap import inverse  # noqa: E402
 from budmap.cli import main as cli_main  # noqa: E402
 from budmap.folds import trace_branches  # noqa: E402
-from budmap.inverse import Budget, ProfileError, Search, SearchSpace, check_profile, contour_nm, synthetic_profile  # noqa: E402
+from budmap.inverse import Budget, ProfileError, Search, SearchSpace, check_profile, contour_nm, read_profile, synthetic_profile  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
 from budmap.presets import get_preset  # noqa: E402
 
@@ -103,6 +103,8 @@ def test_round_trip_hill(traced):
     assert fit["chi2"] <= fit["chi2_threshold"]
     assert all(_inside(fit, params).values()), (fit["intervals"], params)
     assert fit["label"] == "hill" and fit["branch"] == 0
+    assert all(fit["range_fraction"][n] >= 0.9 for n in fit["not_determined"])
+    assert all(fit["range_fraction"][n] < 0.9 for n in NAMES if n not in fit["not_determined"])
 
 
 def test_omega_on_fold_branch(traced):
@@ -135,6 +137,47 @@ def test_profile_outside_the_ranges(traced):
     assert fit["rms_nm"] > 10.0
     assert set(fit["closest"]) == set(NAMES)
     assert "no parameter set" in fit["message"]
+    # what a user needs to tell "nothing fits" from "nothing found", and the noise the data need:
+    # chi2 scales as 1 / sigma^2, so the best fit is consistent from sigma sqrt(chi2 / bound)
+    per_seed = fit["best_chi2_per_seed"]
+    assert per_seed and min(per_seed.values()) == pytest.approx(fit["chi2"]) and fit["n_solves"] > 0
+    assert fit["sigma_consistent_nm"] == pytest.approx(np.sqrt(fit["chi2"] / fit["chi2_threshold"]))
+    assert fit["birge_ratio"] == pytest.approx(np.sqrt(fit["chi2"] / 100))
+    assert f"becomes consistent at sigma {fit['sigma_consistent_nm']:.3g} nm" in fit["message"]
+
+
+def test_a_flat_profile_claims_no_consistent_set(traced):
+    """A profile 0.8 nm tall at sigma 1 nm (under 3 sigma): a flat membrane fits it, so no set is
+    claimed, whatever the solver's flat hills reach; the message says why."""
+    r = np.linspace(0.0, 300.0, 60)
+    frame = pd.DataFrame({"r_nm": r, "z_nm": 0.8 * np.exp(-(r / 100.0) ** 2)})
+    obs = check_profile(frame, 1.0)
+    assert "less than 3 sigma" in obs.flatness()
+    fit = Search(obs, SPACE, "balanced", budget=FAST).run(_proposer(traced, -1.0)).to_json()
+    assert fit["flat_profile"] and not fit["consistent"] and fit["intervals"] is None
+    assert "no consistent set is claimed" in fit["message"]
+    micrometres = check_profile(pd.DataFrame({"r_nm": r, "z_nm": 0.05 * np.exp(-(r / 100.0) ** 2)}), 1.0)
+    assert "is z in micrometres?" in micrometres.flatness()
+
+
+def test_a_bad_cell_is_named_as_the_file_has_it(tmp_path):
+    path = tmp_path / "obs.csv"
+    text = "r_nm,z_nm\n" + "\n".join(f"{r},{z}" for r, z in zip(_good()["r_nm"], _good()["z_nm"]))
+    lines = text.split("\n")
+    lines[5] = lines[5].split(",")[0] + ",nan"
+    lines[8] = lines[8].split(",")[0] + ",1;5"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ProfileError, match=r"column z_nm has .* \(first at row 4: 'nan'\)"):
+        check_profile(read_profile(path), 1.0)
+
+
+def test_sigma_auto_and_bad_sigma_text():
+    from budmap.inverse_cli import _sigma
+
+    assert _sigma("auto") is None and _sigma("1.5") == 1.5
+    for bad in ("abc", "0", "-1", "nan"):
+        with pytest.raises(ValueError, match="--sigma-nm"):
+            _sigma(bad)
 
 
 # ----------------------------------------------------------------------------- bad input

@@ -63,11 +63,22 @@ MAX_JUMP_FRACTION = 0.4
 means the points are not in order along the contour."""
 
 
+UNDETERMINED_FRACTION = 0.9
+"""An interval over this fraction of its parameter's range: the profile does not determine it."""
+EDGE_FRACTION = 0.01
+"""A best value within this fraction of the range from either end sits at the range's edge."""
+
+
 class ProfileError(ValueError):
     """The observed profile cannot be used; the message names the problem."""
 
 
 # --------------------------------------------------------------------------- input checks
+
+
+FLAT_SIGMAS = 3.0
+"""A profile less tall than this many sigma (its z range) is indistinguishable from the flat
+membrane: it determines no parameter, and no consistent set is claimed from it."""
 
 
 @dataclass(frozen=True)
@@ -80,13 +91,29 @@ class Observation:
     def n(self) -> int:
         return int(self.r_nm.size)
 
+    @property
+    def height_nm(self) -> float:
+        return float(np.ptp(self.z_nm))
+
+    def flatness(self) -> str:
+        """Why this profile is too flat to say anything ("" when it is not)."""
+        if self.height_nm >= FLAT_SIGMAS * self.sigma_nm:
+            return ""
+        text = (f"the profile is {self.height_nm:.3g} nm tall, less than {FLAT_SIGMAS:g} sigma "
+                f"({FLAT_SIGMAS * self.sigma_nm:.3g} nm): a flat membrane fits it within the noise")
+        if np.ptp(self.r_nm) > 100.0 * max(self.height_nm, 1e-12):
+            text += (f" (its r spans {np.ptp(self.r_nm):.4g} nm, over 100 times its height: is z in micrometres? "
+                     "give nanometres)")
+        return text
+
 
 def read_profile(path: str | Path) -> pd.DataFrame:
     path = Path(path)
     if not path.is_file():
         raise ProfileError(f"profile {path}: file not found")
     try:
-        return pd.read_csv(path, comment="#")
+        # read as text: a bad cell is then named as the file has it ('nan', '', '1,5')
+        return pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ProfileError(f"profile {path}: not a readable CSV ({exc})") from None
 
@@ -103,8 +130,8 @@ def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") 
         v = pd.to_numeric(frame[c], errors="coerce").to_numpy(dtype=float)
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
-            raise ProfileError(f"{where}: column {c} has {bad.size} NaN, inf or non-numeric value(s) "
-                               f"(first at row {bad[0]}: {frame[c].iloc[bad[0]]!r})")
+            raise ProfileError(f"{where}: column {c} has {bad.size} NaN, inf, empty or non-numeric value(s) "
+                               f"(first at row {bad[0]}: {str(frame[c].iloc[bad[0]])!r})")
         values[c] = v
     r, z = values["r_nm"], values["z_nm"]
     if r.size < MIN_POINTS:
@@ -112,7 +139,7 @@ def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") 
     neg = np.flatnonzero(r < 0)
     if neg.size:
         raise ProfileError(f"{where}: r_nm must be >= 0 (distance from the axis); {neg.size} negative value(s), "
-                           f"first at row {neg[0]}: {r[neg[0]]!r}")
+                           f"first at row {neg[0]}: {frame['r_nm'].iloc[neg[0]]}")
     if np.max(r) < 1.0:
         raise ProfileError(f"{where}: every r_nm is below 1 (max {np.max(r):.3g}): is it in micrometres? "
                            "give nanometres")
@@ -596,6 +623,15 @@ class InverseResult:
                                "this profile as far as the solver can tell"}
             return out
         where = {n: best.params.as_dict()[n] for n in sp.names}
+        out["best_chi2_per_seed"] = self.best_chi2_per_seed()
+        out["n_solves"] = s.n_solves
+        out |= self.noise_needed(best)
+        flat = s.obs.flatness()
+        if flat:
+            out |= {"best": None, "intervals": None, "range_fraction": None, "closest": where, "consistent": False,
+                    "n_consistent": 0, "flat_profile": True, "rms_nm": best.rms_nm, "chi2": best.chi2,
+                    "message": f"{flat}: it determines no parameter, and no consistent set is claimed"}
+            return out
         info = s.branch_info or {"branch": None}
         branch = info["branch"]
         summary = {"rms_nm": best.rms_nm, "chi2": best.chi2, "label": best.label, "outcome": best.label,
@@ -603,20 +639,44 @@ class InverseResult:
                    "branch_trace": info, "offset_nm": best.offset_nm,
                    "verified": bool(best.result.converged)}
         if not members:
+            seeds = ", ".join(f"{c:.1f}" for c in out["best_chi2_per_seed"].values())
             out |= {"best": None, "intervals": None, "range_fraction": None, "closest": where, **summary,
-                    "message": (f"no parameter set in the scene reproduces this profile: the smallest misfit found is "
-                                f"rms {best.rms_nm:.3g} nm (chi2 {best.chi2:.1f} against {s.threshold:.1f}) at "
-                                + ", ".join(f"{k} = {v:.4g}" for k, v in where.items()))}
+                    "message": (f"no parameter set in the scene reproduces this profile at sigma {s.obs.sigma_nm:g} nm: "
+                                f"the smallest misfit found is rms {best.rms_nm:.3g} nm (chi2 {best.chi2:.1f} against the "
+                                f"bound {s.threshold:.1f}; best per seed {seeds}; {s.n_solves} solves) at "
+                                + ", ".join(f"{k} = {v:.4g}" for k, v in where.items())
+                                + f". The best fit becomes consistent at sigma {out['sigma_consistent_nm']:.3g} nm")}
             return out
         vals = np.array([[m.params.as_dict()[n] for n in sp.names] for m in members])
         lo, hi = vals.min(axis=0), vals.max(axis=0)
+        fraction = {n: float((b - a) / (h - l)) for n, a, b, l, h in zip(sp.names, lo, hi, sp.low, sp.high)}
         out |= {"best": where,
                 "intervals": {n: [float(a), float(b)] for n, a, b in zip(sp.names, lo, hi)},
-                "range_fraction": {n: float((b - a) / (h - l)) for n, a, b, l, h in zip(sp.names, lo, hi, sp.low, sp.high)},
+                "range_fraction": fraction,
+                "not_determined": [n for n in sp.names if fraction[n] >= UNDETERMINED_FRACTION],
+                "best_at_range_edge": [n for n, l, h in zip(sp.names, sp.low, sp.high)
+                                       if min(where[n] - l, h - where[n]) <= EDGE_FRACTION * (h - l)],
                 **summary,
                 "labels_in_set": sorted({m.label for m in members}),
                 "message": f"{len(members)} solved parameter sets lie within the noise"}
         return out
+
+    def best_chi2_per_seed(self) -> dict[str, float]:
+        """The smallest chi2 reached from each seed of the search (Solved.family // 100): a user
+        tells "nothing fits" (every seed far off) from "nothing found" (one seed close)."""
+        out: dict[int, float] = {}
+        for m in self.search.solved:
+            seed = m.family // 100
+            out[seed] = min(out.get(seed, math.inf), m.chi2)
+        return {str(k): float(v) for k, v in sorted(out.items())}
+
+    def noise_needed(self, best: "Solved") -> dict:
+        """The noise at which the best fit becomes consistent (chi2 scales as 1 / sigma^2, the bound
+        does not): sigma x sqrt(chi2 / bound); and the Birge ratio sqrt(chi2 / dof), the factor that
+        brings the best fit's reduced chi2 to 1."""
+        s = self.search
+        return {"sigma_consistent_nm": float(s.obs.sigma_nm * math.sqrt(max(best.chi2, 0.0) / s.threshold)),
+                "birge_ratio": float(math.sqrt(max(best.chi2, 0.0) / s.dof))}
 
     def set_frame(self) -> pd.DataFrame:
         """The consistent set: one row per solved, checked parameter set."""
@@ -717,9 +777,12 @@ def truth_check(fit: dict, truth: dict | None) -> dict | None:
 
 
 def write_outputs(result: InverseResult, out: str | Path, set_out=None, figure=None, truth: dict | None = None,
-                  profile_name: str = "") -> dict:
-    """fit.json (and the set's Parquet and the figure when asked); returns the fit dictionary."""
+                  profile_name: str = "", note: str = "") -> dict:
+    """fit.json (and the set's Parquet and the figure when asked); returns the fit dictionary.
+    note: how the sigma searched at was chosen, where it is not the one given (fit["sigma_note"])."""
     fit = result.to_json()
+    if note:
+        fit["sigma_note"] = note
     if truth is not None:
         fit["truth"] = truth
         fit["truth_inside"] = truth_check(fit, truth)

@@ -25,7 +25,9 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     )
     p.add_argument("--models-dir", type=Path, required=True, help="results/{scene}/models (needs regressor_scaled.pt and its sidecar)")
     p.add_argument("--profile", type=Path, required=True, help="CSV with columns r_nm, z_nm, ordered from the pole outwards ('#' lines are comments)")
-    p.add_argument("--sigma-nm", type=float, required=True, help="noise of the traced points (nm, on r and on z)")
+    p.add_argument("--sigma-nm", required=True,
+                   help="noise of the traced points (nm, on r and on z), or 'auto': a first search at 1 nm estimates it "
+                   "(the Birge ratio: the noise at which the best fit's reduced chi2 is 1), a second gives the set there")
     p.add_argument("--out", type=Path, required=True, help="fit.json: best, intervals, range_fraction, rms_nm, label, branch, n_consistent, verified, seconds")
     p.add_argument("--set-out", type=Path, default=None, help="Parquet of the consistent set (one row per solved parameter set)")
     p.add_argument("--figure", type=Path, default=None, help="figure: profile over the best contour and the set's envelope, pairwise scatter of the set")
@@ -50,18 +52,62 @@ def read_truth(path: Path | None) -> dict | None:
     return truth
 
 
+def _sigma(text: str) -> float | None:
+    """The --sigma-nm value: None for 'auto'."""
+    import math
+
+    if str(text).strip().lower() == "auto":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--sigma-nm {text!r}: give a noise in nm (a number > 0) or 'auto'") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"--sigma-nm {text!r}: must be a finite number > 0, or 'auto'")
+    return value
+
+
 def run_infer(args: argparse.Namespace) -> int:
     from budmap.inverse import infer, read_profile, write_outputs
 
     truth = read_truth(args.truth)
-    result = infer(args.models_dir, read_profile(args.profile), args.sigma_nm, args.fit_offset, args.preset, seed=args.seed)
-    fit = write_outputs(result, args.out, args.set_out, args.figure, truth, str(args.profile))
+    sigma = _sigma(args.sigma_nm)
+    profile = read_profile(args.profile)
+    first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, args.preset, seed=args.seed)
+    fit = first.to_json()
+    result, note = first, ""
+    if sigma is None or (not fit["consistent"] and not fit.get("flat_profile") and fit.get("birge_ratio")):
+        # the noise the data need: the Birge ratio times the sigma searched at, where the best
+        # fit's reduced chi2 is 1; the set and intervals there come from a second search
+        needed = fit["birge_ratio"] * (1.0 if sigma is None else sigma)
+        if sigma is None:
+            note = f"sigma estimated from the data (auto): {needed:.3g} nm, the Birge ratio of a first search at 1 nm"
+        else:
+            print(fit["message"])
+            note = (f"at the noise these data need: sigma {needed:.3g} nm (the Birge ratio {fit['birge_ratio']:.3g} "
+                    f"times the given {sigma:g} nm), not the given sigma")
+        result = infer(args.models_dir, profile, needed, args.fit_offset, args.preset, seed=args.seed)
+    fit = write_outputs(result, args.out, args.set_out, args.figure, truth, str(args.profile), note)
+    if note:
+        print(note + ":")
     if fit["consistent"]:
         print(f"{fit['n_consistent']} consistent parameter set(s); best rms {fit['rms_nm']:.3g} nm "
               f"({fit['label']}, branch {fit['branch']}); {fit['seconds']:.1f} s")
         for name, (lo, hi) in fit["intervals"].items():
-            print(f"  {name}: best {fit['best'][name]:.5g}, [{lo:.5g}, {hi:.5g}] ({fit['range_fraction'][name]:.2f} of the range)")
+            edge = " (at the range's edge)" if name in fit["best_at_range_edge"] else ""
+            if name in fit["not_determined"]:
+                print(f"  {name}: not determined by this profile (the set spans [{lo:.5g}, {hi:.5g}], "
+                      f"{fit['range_fraction'][name]:.0%} of the range); best {fit['best'][name]:.5g}{edge}")
+            else:
+                print(f"  {name}: best {fit['best'][name]:.5g}{edge}, [{lo:.5g}, {hi:.5g}] "
+                      f"({fit['range_fraction'][name]:.2f} of the range)")
     else:
         print(fit["message"])
+    if fit.get("truth_inside") is not None:
+        inside = fit["truth_inside"]
+        print(f"truth ({args.truth}): inside the intervals for {sum(inside.values())} of {len(inside)} parameter(s)" +
+              "".join(f"; {n} = {truth[n]:.5g} {'inside' if ok else 'OUTSIDE'}" for n, ok in inside.items()))
+    elif truth is not None:
+        print(f"truth ({args.truth}): no intervals to check it against")
     print(f"wrote {args.out}")
     return 0

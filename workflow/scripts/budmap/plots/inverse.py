@@ -1,5 +1,6 @@
 """`budmap infer`'s figure: the observed points over the best solver contour and the contours of the
-consistent set (nm, equal aspect), and the set's pairwise scatter over the scene's ranges."""
+consistent set (nm, equal aspect), and the set's pairwise scatter, zoomed to the set (the scene's
+range edges dashed where they fall inside the view)."""
 
 from __future__ import annotations
 
@@ -53,8 +54,17 @@ def plot_fit(result, fit: dict, path: str | Path, truth: dict | None = None, tit
         a.plot(b[names[i]], b[names[j]], "k+", ms=9, label="best")
         if truth is not None and names[i] in truth and names[j] in truth:
             a.plot(truth[names[i]], truth[names[j]], "x", color="tab:red", ms=9, mew=2, label="truth")
-        a.set_xlim(lo[i], hi[i])
-        a.set_ylim(lo[j], hi[j])
+        # zoomed to the set (and the truth), padded; the scene's range edges drawn where they show
+        for k, setter, line in ((i, a.set_xlim, a.axvline), (j, a.set_ylim, a.axhline)):
+            shown = [vals[:, k].min(), vals[:, k].max(), b[names[k]]]
+            if truth is not None and names[k] in truth:
+                shown.append(truth[names[k]])
+            left, right = min(shown), max(shown)
+            pad = max(0.1 * (right - left), 0.01 * (hi[k] - lo[k]))
+            setter(max(lo[k] - pad, left - pad), min(hi[k] + pad, right + pad))
+            for edge in (lo[k], hi[k]):
+                if left - pad <= edge <= right + pad:
+                    line(edge, color="0.5", lw=0.8, ls="--")
         a.set_xlabel(axis_label(names[i], short=True), fontsize=8)
         a.set_ylabel(axis_label(names[j], short=True), fontsize=8)
         a.tick_params(labelsize=7)
