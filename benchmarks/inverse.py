@@ -2,10 +2,13 @@
 
 For each scene: combinations of the dataset's test split, grid points chosen (seeded) across hills
 and omegas, small and large patches, and omegas on fold branches (branch_id 2) where the dataset
-has them. Each truth is re-solved (budmap.folds.trace_branches on the scene's c0 grid; the shape at
-the row's step and branch), observed as budmap.inverse.synthetic_profile does (cropped to z > 10%
-of the bud height plus a skirt of a quarter of that arc length, 100-150 points, N(0, 1 nm^2) on r
-and on z), and inferred with budmap.inverse.infer (models loaded per profile, as the CLI does).
+has them. Each truth is re-solved with --truth-preset (default accurate, not the search's own
+preset: budmap.folds.trace_branches on the scene's c0 grid; the shape at the row's step and
+branch), observed in each of --kinds (observe: a micrograph's cropped, noisy, unordered trace; a
+polyline of 30-60 clicked points; the full domain), and inferred with budmap.inverse.infer
+(models loaded per profile, as the CLI does). Each row holds the truth and the truth's own chi2
+against its observation; the summary gives, per kind, the truth inside every interval among the
+cases whose truth is itself consistent, and the false "nothing reproduces".
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/inverse.py \
         --results benchmarks/out/inverse_models --cases 12 --out benchmarks/out/inverse.csv
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from budmap.contour import Contour
 from budmap.folds import trace_branches
 from budmap.inverse import Budget, contour_nm, infer, search_space, synthetic_profile
 from budmap.params import MembraneParams
@@ -74,6 +78,39 @@ def truth_contour(row, scene_grid: np.ndarray, preset: str):
     return None
 
 
+KINDS = ("micrograph", "polyline", "full")
+
+
+def observe(r: np.ndarray, z: np.ndarray, kind: str, sigma_nm: float, rng: np.random.Generator) -> pd.DataFrame:
+    """The observation of a truth contour as `kind`:
+
+    - micrograph: the visibly deformed part (z above 10% of the bud height plus a skirt of a
+      quarter of that arc length), 120 points, N(0, sigma^2) on r and z, in random order;
+    - polyline: the same part clicked at 30-60 points along it and interpolated linearly to 120
+      (chord errors on a curved bud), then the same noise and shuffle;
+    - full: the whole domain, 100-150 points in order, with the noise (the earlier benchmark's
+      cases)."""
+    if kind == "full":
+        return synthetic_profile(r, z, sigma_nm, int(rng.integers(100, 151)), rng, crop_fraction=0.0, skirt_fraction=0.0)
+    if kind == "micrograph":
+        obs = synthetic_profile(r, z, sigma_nm, 120, rng)
+    elif kind == "polyline":
+        clicks = synthetic_profile(r, z, 0.0, int(rng.integers(30, 61)), rng)  # exact points on the contour
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(clicks["r_nm"]), np.diff(clicks["z_nm"])))])
+        si = np.linspace(0.0, s[-1], 120)
+        ri, zi = np.interp(si, s, clicks["r_nm"]), np.interp(si, s, clicks["z_nm"])
+        obs = pd.DataFrame({"r_nm": np.abs(ri + rng.normal(0.0, sigma_nm, 120)), "z_nm": zi + rng.normal(0.0, sigma_nm, 120)})
+    else:
+        raise ValueError(f"kind {kind!r} not in {KINDS}")
+    return obs.sample(frac=1.0, random_state=int(rng.integers(1 << 31))).reset_index(drop=True)
+
+
+def truth_chi2(r: np.ndarray, z: np.ndarray, obs: pd.DataFrame, sigma_nm: float) -> float:
+    """The truth's own misfit: sum of squared distances of the observed points to its contour / sigma^2."""
+    near = Contour(r, z).nearest(obs["r_nm"].to_numpy(), obs["z_nm"].to_numpy())
+    return float(np.sum(near.distance_nm**2) / sigma_nm**2)
+
+
 EXAMPLE = dict(radius_nm=45.0, tension_pN_per_nm=0.02, c0_per_nm=0.0175)
 """The shipped example: an omega past two folds (branch 2), where a U coexists at the same parameters."""
 
@@ -115,7 +152,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", type=int, default=12, help="cases per scene")
     ap.add_argument("--sigma-nm", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--preset", default="balanced")
+    ap.add_argument("--preset", default="balanced", help="the search's solver preset")
+    ap.add_argument("--truth-preset", default="accurate",
+                    help="the preset the truth shapes are made with (not the search's: default accurate)")
+    ap.add_argument("--kinds", nargs="*", default=list(KINDS), choices=KINDS, help="kinds of observation per case")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out/inverse.csv"))
     args = ap.parse_args(argv)
     if args.example is not None:
@@ -129,7 +169,7 @@ def main(argv=None) -> int:
     results = []
     if args.out.exists():
         results = pd.read_csv(args.out).to_dict("records")  # resume: cases already done are kept
-    done = {(r["scene"], r["combo_id"], r["step"], r["branch_id"]) for r in results}
+    done = {(r["scene"], r["combo_id"], r["step"], r["branch_id"], r.get("kind", "full")) for r in results}
     for scene in args.scenes:
         models = args.results / scene / "models"
         frame = pd.read_parquet(args.results / scene / "dataset.parquet")
@@ -137,45 +177,74 @@ def main(argv=None) -> int:
         cases = pick_cases(frame, args.cases, np.random.default_rng(args.seed), args.first_step)  # per scene: resumable
         for _, row in cases.iterrows():
             key = (scene, int(row["combo_id"]), int(row["step"]), int(row["branch_id"]))
-            case_rng = np.random.default_rng([args.seed, *key[1:]])
-            if key in done or (args.only and ":".join(map(str, key)) not in args.only):
+            if args.only and ":".join(map(str, key)) not in args.only:
                 continue
-            truth = truth_contour(row, space.c0_grid, args.preset)
+            if all((*key, kind) in done for kind in args.kinds):
+                continue
+            truth = truth_contour(row, space.c0_grid, args.truth_preset)
             if truth is None:
-                print(f"{key}: the shape was not found again by the trace; skipped")
+                print(f"{key}: the shape was not found again by the {args.truth_preset} trace; skipped")
                 continue
             params, r, z, label = truth
-            obs = synthetic_profile(r, z, args.sigma_nm, int(case_rng.integers(100, 151)), case_rng)
-            load0 = os.getloadavg()[0]
-            t0, c0 = time.perf_counter(), time.process_time()
-            overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals)) if v is not None}
-            budget = Budget(**overrides)
-            fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
-            seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
-            true = {n: params.as_dict()[n] for n in space.names}
-            inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
-                      for n in space.names}
-            rec = {"scene": scene, "combo_id": key[1], "step": key[2], "branch_id": key[3], "label": label,
-                   "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
-                   "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
-                   "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
-                   "all_inside": all(inside.values()), "seconds": seconds, "cpu_seconds": cpu, "load_avg_1min": load0,
-                   "n_traces": fit["n_traces"], "n_solved": fit["n_solved"]}
-            for n in space.names:
-                rec[f"true_{n}"] = true[n]
-                rec[f"inside_{n}"] = inside[n]
-                rec[f"width_{n}"] = fit["range_fraction"][n] if fit["range_fraction"] else np.nan
-            results.append(rec)
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            pd.DataFrame(results).to_csv(args.out, index=False)
-            print(json.dumps({k: rec[k] for k in ("scene", "combo_id", "step", "branch_id", "label", "consistent",
-                                                   "found_label", "found_branch", "rms_nm", "all_inside", "seconds", "cpu_seconds",
-                                                   "load_avg_1min")}, default=str), flush=True)
+            for kind in args.kinds:
+                if (*key, kind) in done:
+                    continue
+                case_rng = np.random.default_rng([args.seed, *key[1:], KINDS.index(kind)])
+                obs = observe(r, z, kind, args.sigma_nm, case_rng)
+                results.append(_infer_case(models, obs, args, space, scene, key, kind, label, params,
+                                           truth_chi2(r, z, obs, args.sigma_nm)))
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                pd.DataFrame(results).to_csv(args.out, index=False)
     table = pd.DataFrame(results)
-    text = summary(table, args.sigma_nm)
+    text = summary(table, args.sigma_nm) + "\n\n" + by_kind(table)
     print(text)
     args.out.with_suffix(".md").write_text(text + "\n")
     return 0
+
+
+def _infer_case(models, obs, args, space, scene, key, kind, label, params, chi2_truth) -> dict:
+    """One inference of one observation, scored against its truth: a CSV row."""
+    load0 = os.getloadavg()[0]
+    t0, c0 = time.perf_counter(), time.process_time()
+    overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals)) if v is not None}
+    budget = Budget(**overrides)
+    fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    true = {n: params.as_dict()[n] for n in space.names}
+    inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
+              for n in space.names}
+    rec = {"scene": scene, "combo_id": key[1], "step": key[2], "branch_id": key[3], "kind": kind, "label": label,
+           "truth_chi2": chi2_truth,
+           "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
+           "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
+           "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
+           "all_inside": all(inside.values()), "seconds": seconds, "cpu_seconds": cpu, "load_avg_1min": load0,
+           "n_traces": fit["n_traces"], "n_solved": fit["n_solved"]}
+    for n in space.names:
+        rec[f"true_{n}"] = true[n]
+        rec[f"inside_{n}"] = inside[n]
+        rec[f"width_{n}"] = fit["range_fraction"][n] if fit["range_fraction"] else np.nan
+    print(json.dumps({k: rec[k] for k in ("scene", "combo_id", "step", "branch_id", "kind", "label", "consistent",
+                                           "truth_chi2", "chi2_threshold", "found_label", "rms_nm", "all_inside",
+                                           "seconds")}, default=str), flush=True)
+    return rec
+
+
+def by_kind(table: pd.DataFrame) -> str:
+    """Per kind of observation: cases, those whose truth is itself consistent (its chi2 within the
+    bound), the truth inside every interval among those, a false "nothing reproduces" (no set
+    although the truth is consistent), and the median seconds."""
+    if "kind" not in table.columns:
+        return ""
+    lines = ["| kind | scene | cases | truth consistent | truth inside every interval | false 'nothing reproduces' | median s |",
+             "| --- | --- | --: | --: | --: | --: | --: |"]
+    for (kind, scene), rows in table.groupby(["kind", "scene"]):
+        ok = rows["truth_chi2"] <= rows["chi2_threshold"]
+        inside = rows.loc[ok, "all_inside"].astype(bool)
+        false_none = int((ok & ~rows["consistent"].astype(bool)).sum())
+        lines.append(f"| {kind} | {scene} | {len(rows)} | {int(ok.sum())} | {int(inside.sum())} of {int(ok.sum())} | "
+                     f"{false_none} | {rows['seconds'].median():.1f} |")
+    return "\n".join(lines)
 
 
 def summary(table: pd.DataFrame, sigma: float) -> str:

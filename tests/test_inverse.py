@@ -196,14 +196,21 @@ def _good(n=30):
         (lambda f: f.assign(z_nm=f["z_nm"].where(f.index != 4, np.nan)), "NaN"),
         (lambda f: f.assign(r_nm=f["r_nm"].where(f.index != 7, np.inf)), "inf"),
         (lambda f: f.assign(r_nm=f["r_nm"] - 5.0), "negative"),
-        (lambda f: f.iloc[::-1].reset_index(drop=True), "ordered"),
-        (lambda f: f.sample(frac=1.0, random_state=3).reset_index(drop=True), "ordered"),
         (lambda f: f / 1000.0, "micrometres"),
     ],
 )
 def test_bad_profiles_are_refused(change, words):
     with pytest.raises(ProfileError, match=words):
         check_profile(change(_good()), 1.0)
+
+
+def test_points_in_any_order_are_the_same_observation():
+    """A micrograph trace's points come unordered, or clicked from the rim inwards: the misfit is
+    each point's distance to the contour, so the order does not matter and is not refused."""
+    good = _good()
+    for frame in (good.iloc[::-1].reset_index(drop=True), good.sample(frac=1.0, random_state=3).reset_index(drop=True)):
+        obs = check_profile(frame, 1.0)
+        assert obs.n == len(good) and sorted(obs.r_nm) == sorted(good["r_nm"])
 
 
 def test_bad_sigma_is_refused():
@@ -228,11 +235,11 @@ def test_cli_refuses_before_any_solve(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(budmap.solve, "solve_shape", boom)
     monkeypatch.setattr(inverse, "solve_shape", boom)
     profile = tmp_path / "obs.csv"
-    _good().iloc[::-1].to_csv(profile, index=False)
+    _good().assign(r_nm=lambda f: f["r_nm"] - 5.0).to_csv(profile, index=False)
     out = tmp_path / "fit.json"
     rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
     assert rc == 2 and not out.exists()
-    assert "ordered" in capsys.readouterr().err
+    assert "negative" in capsys.readouterr().err
     _good().to_csv(profile, index=False)
     rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
     assert rc == 2 and not out.exists()

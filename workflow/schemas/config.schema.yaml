@@ -288,7 +288,7 @@ properties:
       profiles:
         description: >-
           Observed profiles by name (the name becomes the output file name): CSV paths, relative
-          to the working directory, with columns r_nm, z_nm ordered from the pole outwards.
+          to the working directory, with columns r_nm, z_nm (points in any order).
         type: object
         default: {}
         propertyNames:

@@ -58,9 +58,6 @@ REQUIRED_COLUMNS = ("r_nm", "z_nm")
 MIN_POINTS = 10
 REGRESSOR_FILE = "regressor_scaled.pt"
 CONFIDENCE = 0.95
-MAX_JUMP_FRACTION = 0.4
-"""A step between consecutive observed points longer than this fraction of the profile's extent
-means the points are not in order along the contour."""
 
 
 UNDETERMINED_FRACTION = 0.9
@@ -143,16 +140,8 @@ def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") 
     if np.max(r) < 1.0:
         raise ProfileError(f"{where}: every r_nm is below 1 (max {np.max(r):.3g}): is it in micrometres? "
                            "give nanometres")
-    if not r[0] < r[-1]:
-        raise ProfileError(f"{where}: points are not ordered from the pole outwards: the first r_nm "
-                           f"({r[0]:.4g}) is not below the last ({r[-1]:.4g})")
-    extent = float(np.hypot(np.ptp(r), np.ptp(z)))
-    jumps = np.hypot(np.diff(r), np.diff(z))
-    worst = int(np.argmax(jumps))
-    if jumps[worst] > MAX_JUMP_FRACTION * extent:
-        raise ProfileError(f"{where}: points are not ordered along the contour from the pole outwards: rows "
-                           f"{worst} and {worst + 1} are {jumps[worst]:.4g} nm apart, more than "
-                           f"{MAX_JUMP_FRACTION:g} of the profile's extent ({extent:.4g} nm)")
+    # any order: the misfit is each point's distance to the solver's contour, as a traced
+    # micrograph gives its points (unordered, or clicked from the rim inwards)
     return Observation(r, z, float(sigma_nm))
 
 

@@ -19,12 +19,12 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "infer",
         help="every parameter set whose solver shape reproduces an observed profile within its noise",
         description="Find every parameter set of the models' scene (c0 always free) whose solver shape lies "
-        "within the noise of an observed profile (CSV r_nm, z_nm from the pole outwards): the surrogate "
+        "within the noise of an observed profile (CSV r_nm, z_nm, points in any order): the surrogate "
         "proposes, the solver decides. Consistent: chi2 = sum d_i^2 / sigma^2 (d_i: distance of point i to "
         "the solver contour) at most the 95%% quantile of chi-square with n points degrees of freedom.",
     )
     p.add_argument("--models-dir", type=Path, required=True, help="results/{scene}/models (needs regressor_scaled.pt and its sidecar)")
-    p.add_argument("--profile", type=Path, required=True, help="CSV with columns r_nm, z_nm, ordered from the pole outwards ('#' lines are comments)")
+    p.add_argument("--profile", type=Path, required=True, help="CSV with columns r_nm, z_nm, in any order ('#' lines are comments)")
     p.add_argument("--sigma-nm", required=True,
                    help="noise of the traced points (nm, on r and on z), or 'auto': a first search at 1 nm estimates it "
                    "(the Birge ratio: the noise at which the best fit's reduced chi2 is 1), a second gives the set there")
