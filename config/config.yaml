@@ -49,6 +49,7 @@ split:
 
 training:
   preset: default
+  compare_with_paper: false # true: also regressor_paper and its error figure (the paper's comparison)
   seed: 23
   threads: 1
   memory_mb: 4000

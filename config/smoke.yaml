@@ -62,6 +62,7 @@ figures:
 
 training:
   preset: smoke
+  compare_with_paper: true # the smoke run keeps the paper comparison tested
   seed: 23
   threads: 1
   memory_mb: 2000

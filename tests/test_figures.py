@@ -406,8 +406,9 @@ SMOKE_FIGURES = [
         "onset_map",
         "model_phase_map_xgb",
         "model_phase_map_nn_classifier",
-        "regression_errors_paper",
+        "regression_errors_paper",  # config/smoke.yaml: training.compare_with_paper true
         "regression_errors_scaled",
+        "collapse",
     )
 ] + ["results/figures/speed_accuracy.png"]
 

@@ -347,3 +347,23 @@ def test_readme_new_scene_runs_alone(tmp_path_factory):
     frame = read_dataset(repo / "results" / "gaussian" / "dataset.parquet")
     assert frame["combo_id"].nunique() == 5 and frame["step"].nunique() == 8
     assert (repo / "results" / "gaussian" / "figures" / "truth_slice.png").stat().st_size > 0
+
+
+@pytest.mark.workflow
+def test_the_paper_regressor_is_a_comparison_on_request(tmp_path: Path):
+    """The default targets train regressor_scaled only; training.compare_with_paper: true adds
+    regressor_paper and its error figure per scene (dry runs of the default config)."""
+    repo = copy_repo(tmp_path / "repo")
+    plain = snakemake(repo, "-n", "-j1", timeout=300)
+    assert plain.returncode == 0, plain.stderr[-3000:]
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)$", plain.stdout, flags=re.M))
+    assert counts["train_regressor"] == "2" and counts["plot_regression_errors"] == "2"
+    assert "regressor_paper" not in plain.stdout and "regressor_scaled" in plain.stdout
+    config = yaml.safe_load((repo / "config" / "config.yaml").read_text())
+    config["training"]["compare_with_paper"] = True
+    (repo / "config" / "paper.yaml").write_text(yaml.safe_dump(config))
+    compared = snakemake(repo, "-n", "-j1", "--configfile", "config/paper.yaml", timeout=300)
+    assert compared.returncode == 0, compared.stderr[-3000:]
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)$", compared.stdout, flags=re.M))
+    assert counts["train_regressor"] == "4" and counts["plot_regression_errors"] == "4"
+    assert "results/pressure/figures/regression_errors_paper.png" in compared.stdout

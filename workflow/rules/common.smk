@@ -183,7 +183,12 @@ if TRAINING["preset"] not in TRAINING["presets"]:
         f"{sorted(TRAINING['presets'])}"
     )
 TRAINING_PRESET = TRAINING["presets"][TRAINING["preset"]]
-REGRESSORS = sorted(TRAINING_PRESET["regressors"])
+# regressor_paper (the paper's architecture) only as a comparison, on request
+REGRESSORS = sorted(
+    v
+    for v in TRAINING_PRESET["regressors"]
+    if v != "paper" or TRAINING["compare_with_paper"]
+)
 
 
 def model_features(wildcards):

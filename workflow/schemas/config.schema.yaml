@@ -95,6 +95,13 @@ properties:
     default: {}
     properties:
       preset: {description: Name of the preset in `presets` that the workflow trains., type: string, default: default}
+      compare_with_paper:
+        description: >-
+          Also train the preset's `paper` regressor (the paper's architecture) and draw its error
+          figure, a comparison with the paper: off by default, since predict and infer never serve
+          it and it costs a training job per scene.
+        type: boolean
+        default: false
       features:
         description: >-
           What the models learn on. `groups`: the dimensionless groups the shapes depend on (c0 r,
