@@ -144,6 +144,9 @@ def test_profile_outside_the_ranges(traced):
     assert fit["sigma_consistent_nm"] == pytest.approx(np.sqrt(fit["chi2"] / fit["chi2_threshold"]))
     assert fit["birge_ratio"] == pytest.approx(np.sqrt(fit["chi2"] / 100))
     assert f"becomes consistent at sigma {fit['sigma_consistent_nm']:.3g} nm" in fit["message"]
+    # a noise of over a tenth of the profile's height is no trace's noise: then nothing fits
+    assert fit["profile_height_nm"] == pytest.approx(np.ptp(frame["z_nm"]))
+    assert fit["noise_plausible"] == (fit["birge_ratio"] <= 0.1 * fit["profile_height_nm"])
 
 
 def test_a_flat_profile_claims_no_consistent_set(traced):

@@ -60,6 +60,9 @@ REGRESSOR_FILE = "regressor_scaled.pt"
 CONFIDENCE = 0.95
 
 
+PLAUSIBLE_NOISE_FRACTION = 0.1
+"""A noise level above this fraction of the profile's height is no noise a trace has: a best fit
+that needs more fits nothing, and no set is reported at that noise."""
 UNDETERMINED_FRACTION = 0.9
 """An interval over this fraction of its parameter's range: the profile does not determine it."""
 EDGE_FRACTION = 0.01
@@ -664,8 +667,10 @@ class InverseResult:
         does not): sigma x sqrt(chi2 / bound); and the Birge ratio sqrt(chi2 / dof), the factor that
         brings the best fit's reduced chi2 to 1."""
         s = self.search
+        birge = math.sqrt(max(best.chi2, 0.0) / s.dof)
         return {"sigma_consistent_nm": float(s.obs.sigma_nm * math.sqrt(max(best.chi2, 0.0) / s.threshold)),
-                "birge_ratio": float(math.sqrt(max(best.chi2, 0.0) / s.dof))}
+                "birge_ratio": float(birge), "profile_height_nm": s.obs.height_nm,
+                "noise_plausible": bool(s.obs.sigma_nm * birge <= PLAUSIBLE_NOISE_FRACTION * s.obs.height_nm)}
 
     def set_frame(self) -> pd.DataFrame:
         """The consistent set: one row per solved, checked parameter set."""

@@ -68,7 +68,7 @@ def _sigma(text: str) -> float | None:
 
 
 def run_infer(args: argparse.Namespace) -> int:
-    from budmap.inverse import infer, read_profile, write_outputs
+    from budmap.inverse import PLAUSIBLE_NOISE_FRACTION, infer, read_profile, write_outputs
 
     truth = read_truth(args.truth)
     sigma = _sigma(args.sigma_nm)
@@ -76,10 +76,20 @@ def run_infer(args: argparse.Namespace) -> int:
     first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, args.preset, seed=args.seed)
     fit = first.to_json()
     result, note = first, ""
-    if sigma is None or (not fit["consistent"] and not fit.get("flat_profile") and fit.get("birge_ratio")):
+    needed = None if fit.get("birge_ratio") is None else fit["birge_ratio"] * (1.0 if sigma is None else sigma)
+    if (sigma is None or not fit["consistent"]) and needed is not None and not fit.get("noise_plausible", True):
+        # a best fit that needs a noise of a tenth of the profile's height fits nothing
+        print(fit["message"] if sigma is not None else "")
+        print(f"no fit at a plausible noise: the best fit found would need sigma {needed:.3g} nm, over "
+              f"{PLAUSIBLE_NOISE_FRACTION:.0%} of the profile's height ({fit['profile_height_nm']:.4g} nm): as far as "
+              "the search found, no parameter set of the scene makes this shape (a particle outside the scene's "
+              "ranges, or a shape the scene's physics does not hold)")
+        write_outputs(first, args.out, args.set_out, args.figure, truth, str(args.profile))
+        print(f"wrote {args.out}")
+        return 0
+    if sigma is None or (not fit["consistent"] and not fit.get("flat_profile") and needed is not None):
         # the noise the data need: the Birge ratio times the sigma searched at, where the best
         # fit's reduced chi2 is 1; the set and intervals there come from a second search
-        needed = fit["birge_ratio"] * (1.0 if sigma is None else sigma)
         if sigma is None:
             note = f"sigma estimated from the data (auto): {needed:.3g} nm, the Birge ratio of a first search at 1 nm"
         else:
