@@ -49,6 +49,7 @@ from scipy.stats import qmc
 from .contour import Contour, fit_offset, polyline_distances_batch
 from .helfrich import LAM, PSI, H, L, X, Y, Problem
 from .groups import past_laplace_bound
+from .models.features import LAPLACE_INPUTS, FeatureScaler
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .shapes import dense_samples, label_of
@@ -58,8 +59,6 @@ REQUIRED_COLUMNS = ("r_nm", "z_nm")
 MIN_POINTS = 10
 REGRESSOR_FILE = "regressor_scaled.pt"
 CONFIDENCE = 0.95
-
-
 PLAUSIBLE_NOISE_FRACTION = 0.1
 """A noise level above this fraction of the profile's height is no noise a trace has: a best fit
 that needs more fits nothing, and no set is reported at that noise."""
@@ -205,8 +204,6 @@ def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
         scene = read_provenance(dataset)["scene"]
     vary = scene["vary"]
     names = ["c0_per_nm", *vary]
-    from .models.features import FeatureScaler
-
     inputs = FeatureScaler.from_json(meta["scaler"]).inputs if "scaler" in meta else tuple(meta.get("features", ()))
     absent = [f for f in inputs if f not in names and f not in scene["fixed"]]
     if absent:
@@ -338,8 +335,8 @@ class Search:
         frame = pd.DataFrame(theta, columns=list(sp.names))
         if "pressure_pN_per_nm2" in frame:  # past the Laplace bound there is no shape to propose
             full = frame.assign(**{k: v for k, v in sp.fixed.items() if k not in frame})
-            keep = ~past_laplace_bound(full["pressure_pN_per_nm2"].to_numpy(), full["tension_pN_per_nm"].to_numpy(),
-                                       full["radius_nm"].to_numpy(), full["kappa_pN_nm"].to_numpy())
+            # every input the rule reads: it holds only where it was measured (delta 1, no Gaussian step)
+            keep = ~past_laplace_bound(*(full[c].to_numpy(dtype=float) for c in LAPLACE_INPUTS))
             frame, u = frame[keep].reset_index(drop=True), u[keep]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the scene's box may reach a little past the train split's
@@ -717,10 +714,7 @@ def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_of
     space, reg_path = search_space(models_dir)
     from .models.io import load_regressor
 
-    regressor = load_regressor(reg_path)
-    absent = [f for f in regressor.inputs if f not in space.names and f not in space.fixed]
-    if absent:
-        raise ProfileError(f"{reg_path}: the regressor reads {absent}, which the scene neither varies nor fixes")
+    regressor = load_regressor(reg_path)  # its inputs were checked against the scene by search_space
     return Search(obs, space, preset, fit_offset, budget, seed).run(regressor, read_library(Path(models_dir), space))
 
 

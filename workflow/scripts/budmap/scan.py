@@ -371,7 +371,7 @@ def _shown(name: str, value: float) -> float:
 class RangeCheck:
     """A model's answer on a grid against its trained ranges (range_refusals)."""
 
-    refusals: list[str]  # features outside their range that refuse the whole point
+    refusals: dict[str, str]  # feature -> why it refuses the whole point (outside its range)
     outside_c0: np.ndarray  # grid points whose c0 feature lies outside its range: not answered
     c0_message: str  # what the first such grid point is, for the messages ("" if none)
 
@@ -389,7 +389,7 @@ def range_refusals(features, values, ranges: Mapping[str, tuple[float, float]], 
     leaves the scene's grid."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
     outside_c0 = np.zeros(len(values), dtype=bool)
-    out, c0_message = [], ""
+    out, c0_message = {}, ""
     for j, name in enumerate(features):
         lo, hi = ranges[name]
         slack = RANGE_SLACK * (hi - lo) + 1e-9 * max(abs(hi), 1e-300)
@@ -405,7 +405,7 @@ def range_refusals(features, values, ranges: Mapping[str, tuple[float, float]], 
             outside_c0 |= bad
             c0_message = c0_message or text
             continue
-        out.append(f"{text}: {'lower' if v > hi else 'raise'} {movers} to come inside it")
+        out[name] = f"{text}: {'lower' if v > hi else 'raise'} {movers} to come inside it"
     return RangeCheck(out, outside_c0, c0_message)
 
 

@@ -170,8 +170,8 @@ def run_predict(args: argparse.Namespace) -> int:
         if past:
             break
         check = scan.range_refusals(model.features, model.scaler.values(frame), model.training_ranges, FLAG_OF, model.name)
-        for text in check.refusals:  # one message per feature: the models of a scene share their ranges
-            refusals.setdefault(text.split(" lies outside")[0].split(" = ")[0], text)
+        for name, text in check.refusals.items():  # one message per feature: a scene's models share their ranges
+            refusals.setdefault(name, text)
         if hasattr(model, "predict_proba"):
             not_answered |= check.outside_c0
             c0_message = c0_message or check.c0_message
@@ -319,9 +319,9 @@ def classifiers_disagree(onsets, grid) -> str:
 def no_equilibrium_text(point) -> str:
     """Why a point past the Laplace bound has no shape, in its numbers."""
     from budmap import groups
-    from budmap.params import laplace_pressure_pN_per_nm2
+    from budmap.params import KAPPA0_PN_NM, laplace_pressure_pN_per_nm2
 
-    r, kappa = point["radius_nm"], point.get("kappa_pN_nm", 320.0)
+    r, kappa = point["radius_nm"], point.get("kappa_pN_nm", KAPPA0_PN_NM)
     L = groups.tension_group(point["tension_pN_per_nm"], r, kappa)
     p_max = float(groups.pressure_group_max(L)) * kappa / r**3
     bound = laplace_pressure_pN_per_nm2(point["tension_pN_per_nm"], r)
