@@ -258,14 +258,6 @@ def held_values(wildcards):
     return {name: at[name] for name in held_parameters(SCENES[wildcards.scene])}
 
 
-def classifier_model(wildcards):
-    stem = f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[wildcards.classifier]}"
-    return {
-        "model": stem,
-        "sidecar": f"results/{wildcards.scene}/models/{wildcards.classifier}.meta.json",
-    }
-
-
 def all_classifiers(wildcards):
     return [
         f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[c]}"
@@ -273,12 +265,79 @@ def all_classifiers(wildcards):
     ] + [f"results/{wildcards.scene}/models/{c}.meta.json" for c in CLASSIFIER_FILES]
 
 
-def onset_map_inputs(wildcards):
-    """Every classifier and its metrics: the onset map draws the one with the best test scores."""
-    scene = wildcards.scene
+# Every figure plot_scene draws per scene: name -> (caption file, report category, labels).
+SCENE_FIGURES = {
+    **{
+        f"data_phase_map_{p}": (
+            "data_phase_map",
+            "Data phase maps",
+            {"figure": "data phase map", "label policy": p},
+        )
+        for p in LABEL_POLICIES
+    },
+    "example_shapes": (
+        "example_shapes",
+        "Example shapes",
+        {"figure": "example shapes"},
+    ),
+    "collapse": ("collapse", "Collapse in the groups", {"figure": "collapse"}),
+    **{
+        f"model_phase_map_{c}": (
+            "model_phase_map",
+            "Model phase maps",
+            {"figure": "model phase map", "model": c},
+        )
+        for c in CLASSIFIER_FILES
+    },
+    "onset_map": ("onset_map", "Onset maps", {"figure": "onset map"}),
+    **{
+        f"regression_errors_{v}": (
+            "regression_errors",
+            "Regression errors",
+            {"figure": "regression errors", "model": f"regressor_{v}"},
+        )
+        for v in REGRESSORS
+    },
+    "truth_slice": (
+        "truth_slice",
+        "Phase maps against the solver",
+        {"figure": "truth slice"},
+    ),
+}
+
+
+def scene_figure_outputs():
+    """plot_scene's outputs: {name}_png (in the report, with its caption) and {name}_pdf per figure.
+    Called in the rule itself, so the captions resolve against figures.smk's folder."""
+    out = {}
+    for name, (caption, category, labels) in SCENE_FIGURES.items():
+        out[f"{name}_png"] = report(
+            f"results/{{scene}}/figures/{name}.png",
+            caption=f"../report/{caption}.rst",
+            category=category,
+            subcategory="{scene}",
+            labels={"scene": "{scene}"} | labels,
+        )
+        out[f"{name}_pdf"] = f"results/{{scene}}/figures/{name}.pdf"
+    return out
+
+
+def scene_figure_inputs(wildcards):
+    """The dataset, every classifier (with its sidecar and metrics), every served regressor and
+    the truth slice with its agreement: all that the scene's figures read."""
+    models = f"results/{wildcards.scene}/models"
     return {
-        "models": [f"results/{scene}/models/{f}" for f in CLASSIFIER_FILES.values()],
-        "metrics": [f"results/{scene}/metrics/{c}.json" for c in CLASSIFIER_FILES],
+        "dataset": f"results/{wildcards.scene}/dataset.parquet",
+        "folds": f"results/{wildcards.scene}/folds.parquet",
+        "classifiers": [f"{models}/{f}" for f in CLASSIFIER_FILES.values()],
+        "classifier_sidecars": [f"{models}/{c}.meta.json" for c in CLASSIFIER_FILES],
+        "metrics": [
+            f"results/{wildcards.scene}/metrics/{c}.json" for c in CLASSIFIER_FILES
+        ],
+        "regressors": [f"{models}/regressor_{v}.pt" for v in REGRESSORS],
+        "regressor_sidecars": [f"{models}/regressor_{v}.meta.json" for v in REGRESSORS],
+        "slice": f"results/{wildcards.scene}/truth_slice.parquet",
+        "agreement": f"results/{wildcards.scene}/metrics/truth_slice_agreement.json",
     }
 
 
@@ -292,14 +351,10 @@ def truth_slice_runtime(wildcards, threads):
 
 def figure_targets():
     """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
-    names = [f"data_phase_map_{p}" for p in LABEL_POLICIES]
-    names += ["example_shapes", "truth_slice", "onset_map", "collapse"]
-    names += [f"model_phase_map_{c}" for c in CLASSIFIER_FILES]
-    names += [f"regression_errors_{v}" for v in REGRESSORS]
     targets = expand(
         "results/{scene}/figures/{name}.{ext}",
         scene=SCENE_NAMES,
-        name=names,
+        name=list(SCENE_FIGURES),
         ext=["png", "pdf"],
     )
     targets += expand(

@@ -1,12 +1,9 @@
 # Figures per scene (paper Fig. 1C, 3-9), the dense truth slice that checks the classifiers
 # against the solver itself, and the solver presets' speed against accuracy. Every figure is a
-# PNG (in the report) and a PDF beside it. Settings: config["figures"].
+# PNG (in the report) and a PDF beside it. Settings: config["figures"]. One job draws all of a
+# scene's figures (SCENE_FIGURES in common.smk): a process per figure spent more time starting
+# than drawing (11 s against 28 s of job time per scene, docs/tiers.md).
 report: "../report/workflow.rst"
-
-
-wildcard_constraints:
-    classifier="|".join(CLASSIFIER_FILES),
-    policy="|".join(LABEL_POLICIES),
 
 
 rule truth_slice:
@@ -59,213 +56,35 @@ rule truth_slice_agreement:
         "../scripts/truth_slice_agreement.py"
 
 
-rule plot_truth_slice:
+rule plot_scene:
     input:
-        slice="results/{scene}/truth_slice.parquet",
-        agreement="results/{scene}/metrics/truth_slice_agreement.json",
-        models=all_classifiers,
+        unpack(scene_figure_inputs),
     output:
-        png=report(
-            "results/{scene}/figures/truth_slice.png",
-            caption="../report/truth_slice.rst",
-            category="Phase maps against the solver",
-            subcategory="{scene}",
-            labels={"scene": "{scene}", "figure": "truth slice"},
-        ),
-        pdf="results/{scene}/figures/truth_slice.pdf",
+        **scene_figure_outputs(),
     log:
-        "results/{scene}/logs/plot_truth_slice.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=10,
-    params:
-        threshold=FIGURES["threshold"],
-        band_steps=FIGURES["truth_slice"]["band_steps"],
-    script:
-        "../scripts/plot_truth_slice.py"
-
-
-rule plot_data_phase_map:
-    input:
-        dataset="results/{scene}/dataset.parquet",
-        folds="results/{scene}/folds.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/data_phase_map_{policy}.png",
-            caption="../report/data_phase_map.rst",
-            category="Data phase maps",
-            subcategory="{scene}",
-            labels={
-                "scene": "{scene}",
-                "figure": "data phase map",
-                "label policy": "{policy}",
-            },
-        ),
-        pdf="results/{scene}/figures/data_phase_map_{policy}.pdf",
-    log:
-        "results/{scene}/logs/plot_data_phase_map_{policy}.log",
+        "results/{scene}/logs/plot_scene.log",
+    benchmark:
+        "results/{scene}/benchmarks/plot_scene.tsv"
     conda:
         "../../envs/figures.yaml"
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=10,
+        runtime=30,
     params:
         scene=scene_dict,
+        classifiers=list(CLASSIFIER_FILES),
+        regressors=REGRESSORS,
+        policies=list(LABEL_POLICIES),
         radius_bins=FIGURES["radius_bins"],
-    script:
-        "../scripts/plot_data_phase_map.py"
-
-
-rule plot_example_shapes:
-    input:
-        "results/{scene}/dataset.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/example_shapes.png",
-            caption="../report/example_shapes.rst",
-            category="Example shapes",
-            subcategory="{scene}",
-            labels={"scene": "{scene}", "figure": "example shapes"},
-        ),
-        pdf="results/{scene}/figures/example_shapes.pdf",
-    log:
-        "results/{scene}/logs/plot_example_shapes.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=10,
-    params:
-        scene=scene_dict,
-    script:
-        "../scripts/plot_example_shapes.py"
-
-
-rule plot_model_phase_map:
-    input:
-        unpack(classifier_model),
-        dataset="results/{scene}/dataset.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/model_phase_map_{classifier}.png",
-            caption="../report/model_phase_map.rst",
-            category="Model phase maps",
-            subcategory="{scene}",
-            labels={
-                "scene": "{scene}",
-                "figure": "model phase map",
-                "model": "{classifier}",
-            },
-        ),
-        pdf="results/{scene}/figures/model_phase_map_{classifier}.pdf",
-    log:
-        "results/{scene}/logs/plot_model_phase_map_{classifier}.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=10,
-    params:
-        scene=scene_dict,
         normalised_radii=FIGURES["normalised_radii"],
         held_values=held_values,
         threshold=FIGURES["threshold"],
         points=FIGURES["map_points"],
-    script:
-        "../scripts/plot_model_phase_map.py"
-
-
-rule plot_onset_map:
-    input:
-        unpack(onset_map_inputs),
-        dataset="results/{scene}/dataset.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/onset_map.png",
-            caption="../report/onset_map.rst",
-            category="Onset maps",
-            subcategory="{scene}",
-            labels={"scene": "{scene}", "figure": "onset map"},
-        ),
-        pdf="results/{scene}/figures/onset_map.pdf",
-    log:
-        "results/{scene}/logs/plot_onset_map.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=10,
-    params:
-        scene=scene_dict,
-        held_values=held_values,
-        points=FIGURES["map_points"],
-    script:
-        "../scripts/plot_onset_map.py"
-
-
-rule plot_collapse:
-    input:
-        dataset="results/{scene}/dataset.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/collapse.png",
-            caption="../report/collapse.rst",
-            category="Collapse in the groups",
-            subcategory="{scene}",
-            labels={"scene": "{scene}", "figure": "collapse"},
-        ),
-        pdf="results/{scene}/figures/collapse.pdf",
-    log:
-        "results/{scene}/logs/plot_collapse.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=10,
-    params:
-        scene=scene_dict,
-    script:
-        "../scripts/plot_collapse.py"
-
-
-rule plot_regression_errors:
-    input:
-        model="results/{scene}/models/regressor_{variant}.pt",
-        sidecar="results/{scene}/models/regressor_{variant}.meta.json",
-        dataset="results/{scene}/dataset.parquet",
-    output:
-        png=report(
-            "results/{scene}/figures/regression_errors_{variant}.png",
-            caption="../report/regression_errors.rst",
-            category="Regression errors",
-            subcategory="{scene}",
-            labels={
-                "scene": "{scene}",
-                "figure": "regression errors",
-                "model": "regressor_{variant}",
-            },
-        ),
-        pdf="results/{scene}/figures/regression_errors_{variant}.pdf",
-    log:
-        "results/{scene}/logs/plot_regression_errors_{variant}.log",
-    conda:
-        "../../envs/figures.yaml"
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=10,
-    params:
+        band_steps=FIGURES["truth_slice"]["band_steps"],
         flat_height_nm=config["training"]["flat_height_nm"],
     script:
-        "../scripts/plot_regression_errors.py"
+        "../scripts/plot_scene.py"
 
 
 rule plot_speed_accuracy:

@@ -1,0 +1,82 @@
+# The draft tier: a first look at the paper's two scenes in about a third of the default run's
+# time, scored against the default run's solver truth in docs/tiers.md (README: "Speed against
+# accuracy"). Merged key by key into config/config.yaml:
+#   snakemake -j2 --configfile config/draft.yaml
+# What it spends less on, and why there (docs/tiers.md has the measurements):
+# - combinations: every 4th of the paper's (resources/draft_combos_*.csv, rows 0, 4, 8, ... of
+#   resources/paper_combos_*.csv). A combination's cost is its trace to the neck's closing, which
+#   barely depends on the c0 step: fewer combinations save time, fewer c0 steps do not.
+# - the network classifier trains for more epochs (on a quarter of the rows each epoch is a
+#   quarter as long): the boundary band needs the optimiser steps, not the rows.
+# - the truth slice is a third as dense in tension (its agreement is a check, not an input).
+# The solver preset, fold passing, fate resolution and the c0 grid are the default's: they decide
+# the labels every model learns.
+
+scenes:
+  pressure:
+    sampling:
+      combos_file: resources/draft_combos_pressure.csv
+  rigidity:
+    sampling:
+      combos_file: resources/draft_combos_rigidity.csv
+
+sharding:
+  combos_per_shard: 28
+
+training:
+  preset: draft
+  presets:
+    draft:
+      runtime_minutes: 10
+      xgb:
+        objective: binary:logistic
+        learning_rate: 0.05
+        max_depth: 6
+        min_child_weight: 1
+        gamma: 0.0
+        subsample: 0.8
+        colsample_bytree: 1.0
+        n_estimators: 3000
+        tree_method: hist
+        max_bin: 256
+        early_stopping_rounds: 200
+        monotone_increasing_in_c0: true
+      nn_classifier:
+        layers: [{dense: 64}, {dense: 64}, {dense: 64}, {dropout: 0.1}]
+        activation: silu
+        learning_rate: 0.01
+        weight_decay: 0.0001
+        batch_size: 256
+        max_epochs: 900
+        schedule: onecycle
+        resample_ratio: 7
+        monitor: none
+      regressors:
+        paper:
+          layers: [{dense: 20}, {dense: 20}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dropout: 0.25}, {dense: 100}, {dense: 20}]
+          activation: relu
+          learning_rate: 0.003
+          weight_decay: 0.0
+          batch_size: 256
+          max_epochs: 400
+          patience: 60
+          schedule: onecycle
+          loss: mae
+          target: radius_standardised
+          clamp_r_nonnegative: false
+        scaled:
+          layers: [{dense: 128}, {dense: 128}, {dense: 128}, {dense: 128}]
+          activation: silu
+          learning_rate: 0.003
+          weight_decay: 0.0001
+          batch_size: 256
+          max_epochs: 250
+          patience: 60
+          schedule: onecycle
+          loss: mae
+          target: radius_standardised
+          clamp_r_nonnegative: true
+
+figures:
+  truth_slice:
+    tension_steps: 10
