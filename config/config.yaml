@@ -176,3 +176,4 @@ figures:
     band_steps: 2
     target_agreement: 0.97
   solver_benchmark: resources/solver_benchmark.csv
+  tier_benchmark: resources/tier_benchmark.csv

@@ -3,12 +3,14 @@
 # accuracy"). Merged key by key into config/config.yaml:
 #   snakemake -j2 --configfile config/draft.yaml
 # What it spends less on, and why there (docs/tiers.md has the measurements):
-# - combinations: every 4th of the paper's (resources/draft_combos_*.csv, rows 0, 4, 8, ... of
+# - combinations: every 3rd of the paper's (resources/draft_combos_*.csv, rows 0, 3, 6, ... of
 #   resources/paper_combos_*.csv). A combination's cost is its trace to the neck's closing, which
 #   barely depends on the c0 step: fewer combinations save time, fewer c0 steps do not.
-# - the network classifier trains for more epochs (on a quarter of the rows each epoch is a
-#   quarter as long): the boundary band needs the optimiser steps, not the rows.
-# - the truth slice is a third as dense in tension (its agreement is a check, not an input).
+# - the network classifier trains for twice the epochs (on a third of the rows each epoch is a
+#   third as long): the boundary band needs the optimiser steps more than the rows; the shape
+#   regressor for 150 epochs instead of 250.
+# - the truth slice has 6 tensions instead of 30 (its agreement is a check, not an input), and
+#   the model maps are drawn on 40 x 40 points instead of 80 x 80.
 # The solver preset, fold passing, fate resolution and the c0 grid are the default's: they decide
 # the labels every model learns.
 
@@ -21,7 +23,7 @@ scenes:
       combos_file: resources/draft_combos_rigidity.csv
 
 sharding:
-  combos_per_shard: 28
+  combos_per_shard: 38 # four solve jobs per scene
 
 training:
   preset: draft
@@ -47,7 +49,7 @@ training:
         learning_rate: 0.01
         weight_decay: 0.0001
         batch_size: 256
-        max_epochs: 900
+        max_epochs: 600
         schedule: onecycle
         resample_ratio: 7
         monitor: none
@@ -70,7 +72,7 @@ training:
           learning_rate: 0.003
           weight_decay: 0.0001
           batch_size: 256
-          max_epochs: 250
+          max_epochs: 150
           patience: 60
           schedule: onecycle
           loss: mae
@@ -78,5 +80,6 @@ training:
           clamp_r_nonnegative: true
 
 figures:
+  map_points: 40 # the model phase maps' and onset map's grid per axis
   truth_slice:
-    tension_steps: 10
+    tension_steps: 6

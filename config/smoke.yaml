@@ -59,6 +59,7 @@ figures:
     band_steps: 1
     target_agreement: 0.97
   solver_benchmark: resources/solver_benchmark.csv
+  tier_benchmark: resources/tier_benchmark.csv
 
 training:
   preset: smoke

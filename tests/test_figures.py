@@ -492,7 +492,7 @@ def test_figure_settings_accept_any_number_of_parameters_but_need_radius(tmp_pat
     (repo / "five.yaml").write_text(yaml.safe_dump({"scenes": {"five": FIVE_SCENE_CONFIG}}))
     done = snakemake(repo, "-n", "--configfile", "five.yaml", "--replace-workflow-config")
     assert done.returncode == 0, done.stdout + done.stderr
-    for rule in ("truth_slice", "plot_model_phase_map", "plot_onset_map", "plot_data_phase_map"):
+    for rule in ("truth_slice", "plot_scene"):
         assert f"rule {rule}:" in done.stdout, rule
     vary = {name: r for name, r in FIVE_SCENE_CONFIG["vary"].items() if name != "radius_nm"}
     flat = {**FIVE_SCENE_CONFIG, "vary": vary, "fixed": {"radius_nm": 100.0}}

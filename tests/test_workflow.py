@@ -4,6 +4,7 @@ the -j2 run, lint and format, resume after a killed solve job, and -j1 / -j2 det
 from __future__ import annotations
 
 import copy
+import json
 import platform
 import re
 import shutil
@@ -323,12 +324,64 @@ def _start_readme_scene(tmp_path_factory) -> InBackground:
     return in_background_once("readme", lambda: partial(_run_readme_scene, tmp_path_factory.mktemp("readme")))
 
 
+_DRAFT = "test_the_draft_tier_runs_to_the_default_targets"
+
+
+def _dry_run_targets(done: subprocess.CompletedProcess) -> tuple[set[str], dict[str, str]]:
+    """A dry run's final targets (rule all's inputs) and its job counts per rule."""
+    line = re.search(r"^rule all:\n\s+input: (.*)$", done.stdout, flags=re.M).group(1)
+    return set(line.split(", ")), dict(re.findall(r"^(\w+)\s+(\d+)$", done.stdout, flags=re.M))
+
+
+def _run_draft(base: Path):
+    """The draft tier's runs, in a copy of the repository: dry runs of the default config and of
+    config/draft.yaml, then the draft on a smoke-sized sample (the smoke combinations, 10 c0 steps).
+    Returns (repo, default dry run, draft dry run, run)."""
+    repo = copy_repo(base / "repo")
+    default = snakemake(repo, "-n", "-j1", timeout=300, background=True)
+    draft = snakemake(repo, "-n", "-j1", "--configfile", "config/draft.yaml", timeout=300, background=True)
+    tiny = {
+        "scenes": {s: {"c0_per_nm": {"steps": N_STEPS}, "sampling": {"combos_file": f"config/smoke_combos_{s}.csv"}}
+                   for s in SCENES},
+        "sharding": {"combos_per_shard": 2},
+        "figures": {"truth_slice": {"tension_steps": 3}, "map_points": 20},
+    }
+    (repo / "tiny.yaml").write_text(yaml.safe_dump(tiny))
+    run = snakemake(repo, "-j2", "--configfile", "config/draft.yaml", "tiny.yaml", timeout=900, background=True)
+    return repo, default, draft, run
+
+
+def _start_draft(tmp_path_factory) -> InBackground:
+    return in_background_once("draft", lambda: partial(_run_draft, tmp_path_factory.mktemp("draft")))
+
+
 def start_long_runs(tmp_path_factory, items) -> list:
-    """tests/conftest.py's hook: the README scene's runs start with the session when its test is
-    selected (nothing to stop: each run has its timeout)."""
+    """tests/conftest.py's hook: the README scene's and the draft tier's runs start with the
+    session when their tests are selected (nothing to stop: each run has its timeout)."""
     if any(item.originalname == _README_SCENE for item in items):
         _start_readme_scene(tmp_path_factory)
+    if any(item.originalname == _DRAFT for item in items):
+        _start_draft(tmp_path_factory)
     return []
+
+
+@pytest.mark.reads_background_run
+def test_the_draft_tier_runs_to_the_default_targets(tmp_path_factory):
+    """config/draft.yaml plans exactly the default run's final targets with fewer solve jobs and
+    its own training preset, and on a smoke-sized sample it runs the whole DAG: every target is
+    written and its networks trained with the draft preset."""
+    repo, default, draft, run = _start_draft(tmp_path_factory).result()
+    assert default.returncode == 0 and draft.returncode == 0, default.stderr[-3000:] + draft.stderr[-3000:]
+    (default_targets, default_counts), (draft_targets, draft_counts) = map(_dry_run_targets, (default, draft))
+    assert draft_targets == default_targets and len(draft_targets) > 40
+    assert int(draft_counts["solve"]) < int(default_counts["solve"]) / 4
+    assert run.returncode == 0, run.stderr[-5000:]
+    missing = [t for t in draft_targets if not (repo / t).is_file() or (repo / t).stat().st_size == 0]
+    assert missing == []
+    for scene in SCENES:
+        metrics = json.loads((repo / "results" / scene / "metrics" / "nn_classifier.json").read_text())
+        assert metrics["preset"] == "draft" and metrics["fit"]["epochs"] == 600
+        assert read_dataset(repo / "results" / scene / "dataset.parquet")["combo_id"].nunique() == N_COMBOS
 
 
 @pytest.mark.reads_background_run
@@ -357,7 +410,8 @@ def test_the_paper_regressor_is_a_comparison_on_request(tmp_path: Path):
     plain = snakemake(repo, "-n", "-j1", timeout=300)
     assert plain.returncode == 0, plain.stderr[-3000:]
     counts = dict(re.findall(r"^(\w+)\s+(\d+)$", plain.stdout, flags=re.M))
-    assert counts["train_regressor"] == "2" and counts["plot_regression_errors"] == "2"
+    assert counts["train_regressor"] == "2" and counts["plot_scene"] == "2"
+    assert "results/pressure/figures/regression_errors_paper.png" not in plain.stdout
     assert "regressor_paper" not in plain.stdout and "regressor_scaled" in plain.stdout
     config = yaml.safe_load((repo / "config" / "config.yaml").read_text())
     config["training"]["compare_with_paper"] = True
@@ -365,5 +419,5 @@ def test_the_paper_regressor_is_a_comparison_on_request(tmp_path: Path):
     compared = snakemake(repo, "-n", "-j1", "--configfile", "config/paper.yaml", timeout=300)
     assert compared.returncode == 0, compared.stderr[-3000:]
     counts = dict(re.findall(r"^(\w+)\s+(\d+)$", compared.stdout, flags=re.M))
-    assert counts["train_regressor"] == "4" and counts["plot_regression_errors"] == "4"
+    assert counts["train_regressor"] == "4" and counts["plot_scene"] == "2"
     assert "results/pressure/figures/regression_errors_paper.png" in compared.stdout

@@ -350,7 +350,7 @@ def truth_slice_runtime(wildcards, threads):
 
 
 def figure_targets():
-    """Every figure's PNG and PDF; speed/accuracy only while the solver benchmark table exists."""
+    """Every figure's PNG and PDF; speed/accuracy and tiers only while their benchmark tables exist."""
     targets = expand(
         "results/{scene}/figures/{name}.{ext}",
         scene=SCENE_NAMES,
@@ -365,6 +365,8 @@ def figure_targets():
             "results/figures/speed_accuracy.png",
             "results/figures/speed_accuracy.pdf",
         ]
+    if Path(FIGURES["tier_benchmark"]).exists():
+        targets += ["results/figures/tiers.png", "results/figures/tiers.pdf"]
     return targets
 
 

@@ -110,3 +110,26 @@ rule plot_speed_accuracy:
         default_preset=config["solver"]["preset"],
     script:
         "../scripts/plot_speed_accuracy.py"
+
+
+rule plot_tiers:
+    input:
+        FIGURES["tier_benchmark"],
+    output:
+        png=report(
+            "results/figures/tiers.png",
+            caption="../report/tiers.rst",
+            category="Speed against accuracy",
+            labels={"figure": "tiers"},
+        ),
+        pdf="results/figures/tiers.pdf",
+    log:
+        "results/logs/plot_tiers.log",
+    conda:
+        "../../envs/figures.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/plot_tiers.py"

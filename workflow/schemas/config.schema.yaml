@@ -264,6 +264,15 @@ properties:
           benchmarks/out/solver.csv to draw a fresh run.
         type: string
         default: resources/solver_benchmark.csv
+      tier_benchmark:
+        description: >-
+          Table written by benchmarks/tiers.py (CSV: tier, scene, wall_s, agreement_physical,
+          agreement_band, shape_error_nm, onset_within_1_step): whole runs (draft, default,
+          accurate) timed on fresh clones and scored against the default run's solver truth. The
+          tier figure is a final target only while this file exists; the committed table is the
+          run quoted in README.md and docs/tiers.md.
+        type: string
+        default: resources/tier_benchmark.csv
 
   inverse:
     description: >-
