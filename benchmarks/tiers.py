@@ -19,7 +19,8 @@ Each tier's models are scored on --reference's run, per scene:
   paper's, on the reference's c0 grid), in steps of that grid: median, and the share within one
   step (a combination where one finds an onset and the other none counts as outside).
 
-Prints one row per tier and scene and writes them to --out (the report's tier figure reads it).
+Prints one row per tier and scene, then a markdown table with the scenes side by side (pressure /
+rigidity, the README's), and writes the rows to --out (the report's tier figure reads it).
 """
 
 from __future__ import annotations
@@ -135,6 +136,25 @@ def score(results: Path, reference: Path, scene: str) -> dict:
     }
 
 
+def markdown(table: pd.DataFrame) -> str:
+    """One row per tier, the scenes side by side (pressure / rigidity): the README's table."""
+    def both(rows, column, fmt):
+        return " / ".join(fmt(v) for v in rows.sort_values("scene")[column])
+
+    def percent(v):
+        return f"{100 * v:.1f}%"
+
+    lines = ["| tier | wall (s) | agreement, physical | agreement, band | shape error (nm) | onsets within 1 step |",
+             "|:--|--:|--:|--:|--:|--:|"]
+    for tier, rows in table.groupby("tier", sort=False):
+        wall = rows["wall_s"].iloc[0]
+        lines.append(f"| {tier} | {'?' if not np.isfinite(wall) else f'{wall:.0f}'} | "
+                     f"{both(rows, 'agreement_physical', percent)} | {both(rows, 'agreement_band', percent)} | "
+                     f"{both(rows, 'shape_error_nm', lambda v: f'{v:.2f}')} | "
+                     f"{both(rows, 'onset_within_1_step', percent)} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run", nargs="*", default=[], metavar="NAME=CONFIG", help="tiers to run on fresh clones")
@@ -161,6 +181,8 @@ def main() -> None:
     table = pd.DataFrame(rows)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(table.round(4).to_string(index=False))
+    print()
+    print(markdown(table))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         table.to_csv(args.out, index=False)

@@ -393,6 +393,25 @@ def test_speed_accuracy_renders_and_checks_its_table(tmp_path):
         read_benchmark(path)
 
 
+def test_tiers_renders_the_committed_table_and_checks_its_columns(tmp_path):
+    """The committed tier table (resources/tier_benchmark.csv, benchmarks/tiers.py's output) draws
+    one panel per accuracy column, a line per scene, each tier named; a table without a column the
+    figure reads is refused with that column's name."""
+    from budmap.plots.tiers import PANELS, plot_tiers, read_tiers
+
+    path = Path(__file__).resolve().parents[1] / "resources" / "tier_benchmark.csv"
+    table = read_tiers(path)
+    assert {"draft", "default", "accurate"} <= set(table["tier"])
+    fig = plot_tiers(table)
+    assert len(fig.axes) == len(PANELS)
+    names = {t.get_text() for t in fig.axes[0].texts}
+    assert {"draft", "default", "accurate"} <= names
+    render(fig, tmp_path, "tiers")
+    table.drop(columns=["agreement_band"]).to_csv(tmp_path / "t.csv", index=False)
+    with pytest.raises(ValueError, match="agreement_band"):
+        read_tiers(tmp_path / "t.csv")
+
+
 # --- the smoke run: every figure and the report ------------------------------------------------
 
 SMOKE_FIGURES = [
@@ -410,7 +429,7 @@ SMOKE_FIGURES = [
         "regression_errors_scaled",
         "collapse",
     )
-] + ["results/figures/speed_accuracy.png"]
+] + ["results/figures/speed_accuracy.png", "results/figures/tiers.png"]
 
 
 @pytest.fixture(scope="module")

@@ -35,11 +35,11 @@ def plot_tiers(table: pd.DataFrame):
     fig, axes = plt.subplots(1, len(PANELS), figsize=(16, 4.6), layout="constrained")
     markers = dict(zip(sorted(table["scene"].unique()), "os^Dv"))
     for ax, (column, label, fraction) in zip(axes, PANELS):
-        for scene, rows in table.sort_values("wall_s").groupby("scene", sort=True):
+        for i, (scene, rows) in enumerate(table.sort_values("wall_s").groupby("scene", sort=True)):
             y = rows[column].to_numpy(dtype=float) * (100 if fraction else 1)
             ax.plot(rows["wall_s"], y, marker=markers[scene], label=scene)
             for x, value, tier in zip(rows["wall_s"], y, rows["tier"]):
-                if np.isfinite(x) and np.isfinite(value):
+                if i == 0 and np.isfinite(x) and np.isfinite(value):  # tiers named once, on the first scene's line
                     ax.annotate(tier, (x, value), xytext=(4, 4), textcoords="offset points", fontsize=8)
         ax.set_xlabel("wall time of the whole run (s)")
         ax.set_ylabel(label + (" (%)" if fraction else ""))
