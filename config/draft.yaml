@@ -1,6 +1,6 @@
-# The draft tier: a first look at the paper's two scenes in about a third of the default run's
-# time, scored against the default run's solver truth in docs/tiers.md (README: "Speed against
-# accuracy"). Merged key by key into config/config.yaml:
+# The draft tier: a first look at the paper's two scenes in 0.36 of the default run's time (106 s
+# against 293 s here), scored against the default run's solver truth in docs/tiers.md (README:
+# "Speed against accuracy"). Merged key by key into config/config.yaml:
 #   snakemake -j2 --configfile config/draft.yaml
 # What it spends less on, and why there (docs/tiers.md has the measurements):
 # - combinations: every 3rd of the paper's (resources/draft_combos_*.csv, rows 0, 3, 6, ... of
@@ -12,7 +12,8 @@
 # - the truth slice has 6 tensions instead of 30 (its agreement is a check, not an input), and
 #   the model maps are drawn on 40 x 40 points instead of 80 x 80.
 # The solver preset, fold passing, fate resolution and the c0 grid are the default's: they decide
-# the labels every model learns.
+# the labels every model learns. For a scene of your own, the same trade: a third of its
+# combinations (sampling.n_combos), the same c0 grid, this training preset.
 
 scenes:
   pressure:
