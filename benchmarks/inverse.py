@@ -8,7 +8,10 @@ branch), observed in each of --kinds (observe: a micrograph's cropped, noisy, un
 polyline of 30-60 clicked points; the full domain), and inferred with budmap.inverse.infer
 (models loaded per profile, as the CLI does). Each row holds the truth and the truth's own chi2
 against its observation; the summary gives, per kind, the truth inside every interval among the
-cases whose truth is itself consistent, and the false "nothing reproduces".
+cases whose truth is itself consistent, the false "nothing reproduces", and, where nothing fits at
+--sigma-nm, whether the set `budmap infer` then reports (a second search at the noise the data
+need, the Birge ratio x sigma) contains the truth. --search-seeds, --walk-solves, --refine-evals
+and --samples override the search's Budget.
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/inverse.py \
         --results benchmarks/out/inverse_models --cases 12 --out benchmarks/out/inverse.csv
@@ -33,7 +36,8 @@ import pandas as pd
 
 from budmap.contour import Contour
 from budmap.folds import trace_branches
-from budmap.inverse import Budget, contour_nm, infer, search_space, synthetic_profile
+from budmap.inverse import Budget, contour_nm, infer, search_space
+from budmap.observation import synthetic_profile
 from budmap.params import MembraneParams
 from budmap.presets import get_preset
 
@@ -146,6 +150,8 @@ def main(argv=None) -> int:
     ap.add_argument("--first-step", action="store_true", help="pick cases as the first run did (lowest grid point per combination)")
     ap.add_argument("--walk-solves", type=int, default=None, help="override Budget.walk_solves (exploration)")
     ap.add_argument("--refine-evals", type=int, default=None, help="override Budget.refine_evals (least squares)")
+    ap.add_argument("--search-seeds", type=int, default=None, help="override Budget.seeds (traces from proposals)")
+    ap.add_argument("--samples", type=int, default=None, help="override Budget.samples (inside the linearised set)")
     ap.add_argument("--only", nargs="*", default=None, help="only these cases, as scene:combo_id:step:branch_id")
     ap.add_argument("--table", type=Path, nargs="*", default=None, help="only summarise these earlier --out tables")
     ap.add_argument("--scenes", nargs="*", default=["pressure", "rigidity"])
@@ -206,20 +212,34 @@ def _infer_case(models, obs, args, space, scene, key, kind, label, params, chi2_
     """One inference of one observation, scored against its truth: a CSV row."""
     load0 = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), time.process_time()
-    overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals)) if v is not None}
+    overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals),
+                                   ("seeds", args.search_seeds), ("samples", args.samples)) if v is not None}
     budget = Budget(**overrides)
     fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     true = {n: params.as_dict()[n] for n in space.names}
-    inside = {n: bool(fit["intervals"] and fit["intervals"][n][0] <= true[n] <= fit["intervals"][n][1])
-              for n in space.names}
+
+    def inside_of(answer):
+        return {n: bool(answer["intervals"] and answer["intervals"][n][0] <= true[n] <= answer["intervals"][n][1])
+                for n in space.names}
+
+    inside = inside_of(fit)
+    # as `budmap infer` answers when nothing fits at the given sigma: a second search at the noise the
+    # data need (the Birge ratio x sigma), where that noise is plausible and the profile not flat
+    needed = {"needed_sigma_nm": np.nan, "needed_consistent": None, "needed_all_inside": None}
+    if (not fit["consistent"] and fit.get("birge_ratio") is not None and fit.get("noise_plausible", True)
+            and not fit.get("flat_profile")):
+        sigma = fit["birge_ratio"] * args.sigma_nm
+        again = infer(models, obs, sigma, seed=args.seed, budget=budget).to_json()
+        needed = {"needed_sigma_nm": sigma, "needed_consistent": again["consistent"],
+                  "needed_all_inside": all(inside_of(again).values())}
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     rec = {"scene": scene, "combo_id": key[1], "step": key[2], "branch_id": key[3], "kind": kind, "label": label,
            "truth_chi2": chi2_truth,
            "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
            "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
            "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
            "all_inside": all(inside.values()), "seconds": seconds, "cpu_seconds": cpu, "load_avg_1min": load0,
-           "n_traces": fit["n_traces"], "n_solved": fit["n_solved"]}
+           "n_traces": fit["n_traces"], "n_solved": fit["n_solved"], **needed}
     for n in space.names:
         rec[f"true_{n}"] = true[n]
         rec[f"inside_{n}"] = inside[n]
@@ -236,14 +256,16 @@ def by_kind(table: pd.DataFrame) -> str:
     although the truth is consistent), and the median seconds."""
     if "kind" not in table.columns:
         return ""
-    lines = ["| kind | scene | cases | truth consistent | truth inside every interval | false 'nothing reproduces' | median s |",
-             "| --- | --- | --: | --: | --: | --: | --: |"]
+    lines = ["| kind | scene | cases | truth consistent | truth inside every interval | false 'nothing reproduces' "
+             "| answered at the noise needed: truth inside | median s |",
+             "| --- | --- | --: | --: | --: | --: | --: | --: |"]
     for (kind, scene), rows in table.groupby(["kind", "scene"]):
         ok = rows["truth_chi2"] <= rows["chi2_threshold"]
         inside = rows.loc[ok, "all_inside"].astype(bool)
         false_none = int((ok & ~rows["consistent"].astype(bool)).sum())
+        again = rows.get("needed_all_inside", pd.Series(dtype=object)).dropna().astype(bool)
         lines.append(f"| {kind} | {scene} | {len(rows)} | {int(ok.sum())} | {int(inside.sum())} of {int(ok.sum())} | "
-                     f"{false_none} | {rows['seconds'].median():.1f} |")
+                     f"{false_none} | {int(again.sum())} of {len(again)} | {rows['seconds'].median():.1f} |")
     return "\n".join(lines)
 
 

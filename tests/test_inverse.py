@@ -1,7 +1,7 @@
 """`budmap infer`: solver shapes plus noise come back as parameter sets that contain them.
 
 The observations are made by the solver itself (budmap.folds.trace_branches at known
-parameters, then budmap.inverse.synthetic_profile: cropped to z > 10% of the bud height plus a
+parameters, then budmap.observation.synthetic_profile: cropped to z > 10% of the bud height plus a
 skirt, noise N(0, sigma^2) on r and z). At the true parameters chi2 = sum d_i^2 / sigma^2 follows
 chi-square with n degrees of freedom (module docstring of budmap.inverse), so the truth is inside
 the 95% set with probability 0.95; the seeds below are fixed, so these tests are deterministic.
@@ -28,7 +28,8 @@ if str(ROOT / "workflow" / "scripts") not in sys.path:
 from budmap import inverse  # noqa: E402
 from budmap.cli import main as cli_main  # noqa: E402
 from budmap.folds import trace_branches  # noqa: E402
-from budmap.inverse import Budget, ProfileError, Search, SearchSpace, check_profile, contour_nm, read_profile, synthetic_profile  # noqa: E402
+from budmap.inverse import Budget, Search, SearchSpace, contour_nm  # noqa: E402
+from budmap.observation import ProfileError, check_profile, read_profile, synthetic_profile  # noqa: E402
 from budmap.params import MembraneParams  # noqa: E402
 from budmap.presets import get_preset  # noqa: E402
 
@@ -93,8 +94,11 @@ def _inside(fit, params):
 
 
 def test_round_trip_hill(traced):
-    """A hill (branch 0) plus 1 nm noise: its parameters lie in the set, the best fits within the noise."""
+    """A hill (branch 0) traced as a micrograph gives it: cropped to z above 10% of its height plus
+    a skirt, N(0, 1 nm^2) on r and z, the points shuffled. Its parameters lie in the set, the best
+    fits within the noise."""
     params, rec, frame = _observation(traced, 0, 0.009, seed=1)
+    frame = frame.sample(frac=1.0, random_state=3).reset_index(drop=True)
     assert rec["label"] == "hill"
     search = Search(check_profile(frame, 1.0), SPACE, "balanced", budget=FAST)
     fit = search.run(_proposer(traced, rec["c0_per_nm"])).to_json()
@@ -147,6 +151,36 @@ def test_profile_outside_the_ranges(traced):
     # a noise of over a tenth of the profile's height is no trace's noise: then nothing fits
     assert fit["profile_height_nm"] == pytest.approx(np.ptp(frame["z_nm"]))
     assert fit["noise_plausible"] == (fit["birge_ratio"] <= 0.1 * fit["profile_height_nm"])
+
+
+def test_a_polyline_trace_gets_the_noise_it_needs(traced):
+    """The hill clicked at 8 points along its contour and joined by straight chords (rms 0.47 nm off
+    the curve), observed at
+    sigma 0.25 nm: the chords miss the curved bud by more than the noise, so no set is consistent
+    at 0.25 nm and nothing is claimed. The answer gives the noise at which its best fit becomes
+    consistent (sigma x sqrt(chi2 / bound)) and the Birge ratio; a second search at the Birge ratio
+    x sigma (what `budmap infer` then runs) finds a consistent set whose best fit has a reduced
+    chi2 near 1. (That set need not hold the truth: the chords bias the fit, and here the truth's
+    c0 and radius lie just outside it; benchmarks/inverse.py counts how often, docs/inverse.md.)"""
+    grid, tr = traced
+    pairs = [(rec, res) for rec, res in zip(tr.records, tr.results) if res is not None and rec["branch_id"] == 0]
+    rec, res = min(pairs, key=lambda p: abs(p[0]["c0_per_nm"] - 0.009))
+    params = TRUTH.with_c0(rec["c0_per_nm"])
+    r, z, _ = contour_nm(params, res, get_preset("balanced"))
+    rng = np.random.default_rng(4)
+    clicks = synthetic_profile(r, z, 0.0, 8, rng)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(clicks["r_nm"]), np.diff(clicks["z_nm"])))])
+    si = np.linspace(0.0, s[-1], 120)
+    frame = pd.DataFrame({"r_nm": np.abs(np.interp(si, s, clicks["r_nm"]) + rng.normal(0.0, 0.25, 120)),
+                          "z_nm": np.interp(si, s, clicks["z_nm"]) + rng.normal(0.0, 0.25, 120)})
+    proposer = _proposer(traced, rec["c0_per_nm"])
+    first = Search(check_profile(frame, 0.25), SPACE, "balanced", budget=FAST).run(proposer).to_json()
+    assert not first["consistent"] and first["intervals"] is None
+    assert first["sigma_consistent_nm"] > 0.25 and first["birge_ratio"] > 1.0 and first["noise_plausible"]
+    needed = first["birge_ratio"] * 0.25
+    second = Search(check_profile(frame, needed), SPACE, "balanced", budget=FAST).run(proposer).to_json()
+    assert second["consistent"] and second["chi2"] <= second["chi2_threshold"]
+    assert second["birge_ratio"] == pytest.approx(1.0, abs=0.25)
 
 
 def test_a_flat_profile_claims_no_consistent_set(traced):

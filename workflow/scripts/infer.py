@@ -3,7 +3,9 @@
 import logging
 from pathlib import Path
 
-from budmap.inverse import infer, read_profile, write_outputs
+from budmap.inverse import infer
+from budmap.inverse_report import write_outputs
+from budmap.observation import read_profile
 from budmap.joblog import run_logged
 
 

@@ -27,6 +27,8 @@ How the set is found (the surrogate proposes, the solver decides):
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
    the region or the box ends, and the linearised region is sampled; every point solved and checked;
 5. the best shape's branch is located by a trace at its own (tension, radius, ...).
+The observed profile (reading, checks, synthetic traces) is budmap.observation; the answer (fit.json,
+the set, the noise the data need, the figure) budmap.inverse_report.
 Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
 success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
 solves, not time, so the same input gives the same answer on any machine.
@@ -37,7 +39,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -47,104 +49,18 @@ from scipy.optimize import least_squares
 from scipy.stats import qmc
 
 from .contour import Contour, fit_offset, polyline_distances_batch
-from .helfrich import LAM, PSI, H, L, X, Y, Problem
 from .groups import past_laplace_bound
+from .helfrich import LAM, PSI, H, L, X, Y, Problem
+from .inverse_report import InverseResult
 from .models.features import LAPLACE_INPUTS, FeatureScaler
+from .observation import Observation, ProfileError, check_profile
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .shapes import dense_samples, label_of
 from .solve import ShapeResult, cpu_deadline, solve_shape
 
-REQUIRED_COLUMNS = ("r_nm", "z_nm")
-MIN_POINTS = 10
 REGRESSOR_FILE = "regressor_scaled.pt"
 CONFIDENCE = 0.95
-PLAUSIBLE_NOISE_FRACTION = 0.1
-"""A noise level above this fraction of the profile's height is no noise a trace has: a best fit
-that needs more fits nothing, and no set is reported at that noise."""
-UNDETERMINED_FRACTION = 0.9
-"""An interval over this fraction of its parameter's range: the profile does not determine it."""
-EDGE_FRACTION = 0.01
-"""A best value within this fraction of the range from either end sits at the range's edge."""
-
-
-class ProfileError(ValueError):
-    """The observed profile cannot be used; the message names the problem."""
-
-
-# --------------------------------------------------------------------------- input checks
-
-
-FLAT_SIGMAS = 3.0
-"""A profile less tall than this many sigma (its z range) is indistinguishable from the flat
-membrane: it determines no parameter, and no consistent set is claimed from it."""
-
-
-@dataclass(frozen=True)
-class Observation:
-    r_nm: np.ndarray
-    z_nm: np.ndarray
-    sigma_nm: float
-
-    @property
-    def n(self) -> int:
-        return int(self.r_nm.size)
-
-    @property
-    def height_nm(self) -> float:
-        return float(np.ptp(self.z_nm))
-
-    def flatness(self) -> str:
-        """Why this profile is too flat to say anything ("" when it is not)."""
-        if self.height_nm >= FLAT_SIGMAS * self.sigma_nm:
-            return ""
-        text = (f"the profile is {self.height_nm:.3g} nm tall, less than {FLAT_SIGMAS:g} sigma "
-                f"({FLAT_SIGMAS * self.sigma_nm:.3g} nm): a flat membrane fits it within the noise")
-        if np.ptp(self.r_nm) > 100.0 * max(self.height_nm, 1e-12):
-            text += (f" (its r spans {np.ptp(self.r_nm):.4g} nm, over 100 times its height: is z in micrometres? "
-                     "give nanometres)")
-        return text
-
-
-def read_profile(path: str | Path) -> pd.DataFrame:
-    path = Path(path)
-    if not path.is_file():
-        raise ProfileError(f"profile {path}: file not found")
-    try:
-        # read as text: a bad cell is then named as the file has it ('nan', '', '1,5')
-        return pd.read_csv(path, comment="#", dtype=str, keep_default_na=False)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ProfileError(f"profile {path}: not a readable CSV ({exc})") from None
-
-
-def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") -> Observation:
-    """The observed points, or ProfileError naming what is wrong (before any solve)."""
-    if not (isinstance(sigma_nm, (int, float)) and math.isfinite(sigma_nm) and sigma_nm > 0):
-        raise ProfileError(f"--sigma-nm must be a finite number > 0, got {sigma_nm!r}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
-    if missing:
-        raise ProfileError(f"{where}: missing column(s) {missing}; needs r_nm, z_nm (has {list(frame.columns)})")
-    values = {}
-    for c in REQUIRED_COLUMNS:
-        v = pd.to_numeric(frame[c], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise ProfileError(f"{where}: column {c} has {bad.size} NaN, inf, empty or non-numeric value(s) "
-                               f"(first at row {bad[0]}: {str(frame[c].iloc[bad[0]])!r})")
-        values[c] = v
-    r, z = values["r_nm"], values["z_nm"]
-    if r.size < MIN_POINTS:
-        raise ProfileError(f"{where}: {r.size} point(s); at least {MIN_POINTS} are needed")
-    neg = np.flatnonzero(r < 0)
-    if neg.size:
-        raise ProfileError(f"{where}: r_nm must be >= 0 (distance from the axis); {neg.size} negative value(s), "
-                           f"first at row {neg[0]}: {frame['r_nm'].iloc[neg[0]]}")
-    if np.max(r) < 1.0:
-        raise ProfileError(f"{where}: every r_nm is below 1 (max {np.max(r):.3g}): is it in micrometres? "
-                           "give nanometres")
-    # any order: the misfit is each point's distance to the solver's contour, as a traced
-    # micrograph gives its points (unordered, or clicked from the rim inwards)
-    return Observation(r, z, float(sigma_nm))
 
 
 # --------------------------------------------------------------------------- the scene
@@ -254,10 +170,14 @@ class Budget:
     proposals: int = 2**12
     zoom: int = 2**10  # per zoom round: half-widths 0.1 and 0.03 of the box round the best 8
     screen_points: int = 60  # observed points the surrogate's proposals are ranked on
-    seeds: int = 3
+    # seeds, walks and samples measured on 114 micrograph, polyline and full-domain profiles
+    # (benchmarks/inverse.py, docs/inverse.md): 3 / 6 / 10 left the truth outside the set in 23 of
+    # 93 consistent cases and answered "nothing reproduces" in 7; 8 / 20 / 60 in 6 and 2, at a
+    # median 6.5 s per profile instead of 2.5
+    seeds: int = 8
     refine_evals: int = 50
-    walk_solves: int = 6  # per parameter and direction
-    samples: int = 10
+    walk_solves: int = 20  # per parameter and direction
+    samples: int = 60
 
 
 class Search:
@@ -270,6 +190,7 @@ class Search:
         self.budget = budget or Budget()
         self.seed = seed
         self.dof = obs.n - (1 if fit_offset else 0)
+        self.confidence = CONFIDENCE
         self.threshold = float(stats.chi2.ppf(CONFIDENCE, self.dof))
         self.solved: list[Solved] = []
         self.n_solves = 0
@@ -535,7 +456,7 @@ class Search:
                 h *= 0.5
 
     # ---- all of it
-    def run(self, regressor, library: pd.DataFrame | None = None) -> "InverseResult":
+    def run(self, regressor, library: pd.DataFrame | None = None) -> InverseResult:
         t0 = time.perf_counter()
         clock = [t0]
 
@@ -569,120 +490,8 @@ class Search:
             lap("locate_branch")
         return self.result(time.perf_counter() - t0, table)
 
-    def result(self, seconds: float, table: pd.DataFrame | None = None) -> "InverseResult":
+    def result(self, seconds: float, table: pd.DataFrame | None = None) -> InverseResult:
         return InverseResult(self, seconds)
-
-
-@dataclass
-class InverseResult:
-    search: Search
-    seconds: float
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def members(self) -> list[Solved]:
-        return self.search.consistent
-
-    def to_json(self) -> dict:
-        s, sp = self.search, self.search.space
-        best = s.best()
-        members = self.members
-        out = {
-            "scene": sp.scene,
-            "statistic": (f"chi2 = sum of squared distances from the {s.obs.n} observed points to the solver contour "
-                          f"over sigma^2; consistent when chi2 <= the {CONFIDENCE:.0%} quantile of chi-square with "
-                          f"{s.dof} degrees of freedom"),
-            "sigma_nm": s.obs.sigma_nm,
-            "n_points": s.obs.n,
-            "fit_offset": s.fit_offset,
-            "chi2_threshold": s.threshold,
-            "ranges": sp.ranges(),
-            "fixed": sp.fixed,
-            "consistent": bool(members),
-            "n_consistent": len(members),
-            "n_solved": len(s.solved),
-            "n_failed_solves": s.n_failed,
-            "n_traces": s.n_traces,
-            "phase_seconds": dict(s.phase_seconds),
-            "seconds": self.seconds,
-        }
-        if best is None:
-            out |= {"best": None, "intervals": None, "range_fraction": None, "rms_nm": None, "verified": False,
-                    "message": "no shape was solved for any proposal: no parameter set in the scene reproduces "
-                               "this profile as far as the solver can tell"}
-            return out
-        where = {n: best.params.as_dict()[n] for n in sp.names}
-        out["best_chi2_per_seed"] = self.best_chi2_per_seed()
-        out["n_solves"] = s.n_solves
-        out |= self.noise_needed(best)
-        flat = s.obs.flatness()
-        if flat:
-            out |= {"best": None, "intervals": None, "range_fraction": None, "closest": where, "consistent": False,
-                    "n_consistent": 0, "flat_profile": True, "rms_nm": best.rms_nm, "chi2": best.chi2,
-                    "message": f"{flat}: it determines no parameter, and no consistent set is claimed"}
-            return out
-        info = s.branch_info or {"branch": None}
-        branch = info["branch"]
-        summary = {"rms_nm": best.rms_nm, "chi2": best.chi2, "label": best.label, "outcome": best.label,
-                   "branch": branch, "stable_branch": None if branch is None else branch % 2 == 0,
-                   "branch_trace": info, "offset_nm": best.offset_nm,
-                   "verified": bool(best.result.converged)}
-        if not members:
-            seeds = ", ".join(f"{c:.1f}" for c in out["best_chi2_per_seed"].values())
-            out |= {"best": None, "intervals": None, "range_fraction": None, "closest": where, **summary,
-                    "message": (f"no parameter set in the scene reproduces this profile at sigma {s.obs.sigma_nm:g} nm: "
-                                f"the smallest misfit found is rms {best.rms_nm:.3g} nm (chi2 {best.chi2:.1f} against the "
-                                f"bound {s.threshold:.1f}; best per seed {seeds}; {s.n_solves} solves) at "
-                                + ", ".join(f"{k} = {v:.4g}" for k, v in where.items())
-                                + f". The best fit becomes consistent at sigma {out['sigma_consistent_nm']:.3g} nm")}
-            return out
-        vals = np.array([[m.params.as_dict()[n] for n in sp.names] for m in members])
-        lo, hi = vals.min(axis=0), vals.max(axis=0)
-        fraction = {n: float((b - a) / (h - l)) for n, a, b, l, h in zip(sp.names, lo, hi, sp.low, sp.high)}
-        out |= {"best": where,
-                "intervals": {n: [float(a), float(b)] for n, a, b in zip(sp.names, lo, hi)},
-                "range_fraction": fraction,
-                "not_determined": [n for n in sp.names if fraction[n] >= UNDETERMINED_FRACTION],
-                "best_at_range_edge": [n for n, l, h in zip(sp.names, sp.low, sp.high)
-                                       if min(where[n] - l, h - where[n]) <= EDGE_FRACTION * (h - l)],
-                **summary,
-                "labels_in_set": sorted({m.label for m in members}),
-                "message": f"{len(members)} solved parameter sets lie within the noise"}
-        return out
-
-    def best_chi2_per_seed(self) -> dict[str, float]:
-        """The smallest chi2 reached from each seed of the search (Solved.family // 100): a user
-        tells "nothing fits" (every seed far off) from "nothing found" (one seed close)."""
-        out: dict[int, float] = {}
-        for m in self.search.solved:
-            seed = m.family // 100
-            out[seed] = min(out.get(seed, math.inf), m.chi2)
-        return {str(k): float(v) for k, v in sorted(out.items())}
-
-    def noise_needed(self, best: "Solved") -> dict:
-        """The noise at which the best fit becomes consistent (chi2 scales as 1 / sigma^2, the bound
-        does not): sigma x sqrt(chi2 / bound); and the Birge ratio sqrt(chi2 / dof), the factor that
-        brings the best fit's reduced chi2 to 1."""
-        s = self.search
-        birge = math.sqrt(max(best.chi2, 0.0) / s.dof)
-        return {"sigma_consistent_nm": float(s.obs.sigma_nm * math.sqrt(max(best.chi2, 0.0) / s.threshold)),
-                "birge_ratio": float(birge), "profile_height_nm": s.obs.height_nm,
-                "noise_plausible": bool(s.obs.sigma_nm * birge <= PLAUSIBLE_NOISE_FRACTION * s.obs.height_nm)}
-
-    def set_frame(self) -> pd.DataFrame:
-        """The consistent set: one row per solved, checked parameter set."""
-        s, sp = self.search, self.search.space
-        rows = []
-        for m in self.members:
-            d = m.params.as_dict()
-            keep = (m.r_nm <= s.obs.r_nm.max() * 1.2 + 5 * s.obs.sigma_nm)
-            last = int(np.flatnonzero(keep)[-1]) if keep.any() else len(m.r_nm) - 1
-            r, z = _resampled(m.r_nm[: last + 1], m.z_nm[: last + 1] + m.offset_nm, 200)
-            rows.append({**{n: d[n] for n in sp.names}, "chi2": m.chi2, "rms_nm": m.rms_nm, "label": m.label,
-                         "seed_branch": m.branch, "offset_nm": m.offset_nm,
-                         "source": m.source, "r_nm": r.tolist(), "z_nm": z.tolist()})
-        cols = list(sp.names) + ["chi2", "rms_nm", "label", "seed_branch", "offset_nm", "source", "r_nm", "z_nm"]
-        return pd.DataFrame(rows, columns=cols)
 
 
 def _covariance(jac: np.ndarray) -> np.ndarray:
@@ -699,12 +508,6 @@ def _broyden(jac: np.ndarray, a: Solved, b: Solved) -> np.ndarray:
     if nn < 1e-16:
         return jac
     return jac + np.outer((b.signed - a.signed) - jac @ du, du) / nn
-
-
-def _resampled(r, z, n):
-    from .shapes import arc_length_profile
-
-    return arc_length_profile(np.asarray(r), np.asarray(z), n)
 
 
 def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_offset: bool = False,
@@ -734,54 +537,3 @@ def read_library(models_dir: Path, space: SearchSpace) -> pd.DataFrame | None:
     frame = pq.read_table(path, columns=columns).to_pandas()
     keep = frame["converged"].astype(bool) & (frame["split"] != "test")
     return frame[keep].reset_index(drop=True)
-
-
-# --------------------------------------------------------------------------- synthetic observations
-
-
-def synthetic_profile(r_nm: np.ndarray, z_nm: np.ndarray, sigma_nm: float, n_points: int, rng: np.random.Generator,
-                      crop_fraction: float = 0.1, skirt_fraction: float = 0.25) -> pd.DataFrame:
-    """An observation of a solver contour as a micrograph trace would give it: cropped to where z
-    exceeds crop_fraction of the bud height, plus a skirt of skirt_fraction of that arc length,
-    n_points equally spaced in arc length, independent N(0, sigma^2) noise on r and z (r
-    reflected at the axis, as a trace measures distance from it)."""
-    r, z = np.asarray(r_nm, float), np.asarray(z_nm, float)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))])
-    above = np.flatnonzero(z > crop_fraction * z[0])
-    end = s[above[-1]] if above.size else s[-1]
-    end = min(s[-1], end * (1.0 + skirt_fraction))
-    si = np.linspace(0.0, end, n_points)
-    ri, zi = np.interp(si, s, r), np.interp(si, s, z)
-    ri = np.abs(ri + rng.normal(0.0, sigma_nm, n_points))
-    zi = zi + rng.normal(0.0, sigma_nm, n_points)
-    return pd.DataFrame({"r_nm": ri, "z_nm": zi})
-
-
-def truth_check(fit: dict, truth: dict | None) -> dict | None:
-    """Per free parameter: whether the truth lies inside the reported interval."""
-    if truth is None or not fit.get("intervals"):
-        return None
-    return {n: bool(lo <= truth[n] <= hi) for n, (lo, hi) in fit["intervals"].items() if n in truth}
-
-
-def write_outputs(result: InverseResult, out: str | Path, set_out=None, figure=None, truth: dict | None = None,
-                  profile_name: str = "", note: str = "") -> dict:
-    """fit.json (and the set's Parquet and the figure when asked); returns the fit dictionary.
-    note: how the sigma searched at was chosen, where it is not the one given (fit["sigma_note"])."""
-    fit = result.to_json()
-    if note:
-        fit["sigma_note"] = note
-    if truth is not None:
-        fit["truth"] = truth
-        fit["truth_inside"] = truth_check(fit, truth)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(fit, indent=2, allow_nan=False, default=float) + "\n")
-    if set_out is not None:
-        Path(set_out).parent.mkdir(parents=True, exist_ok=True)
-        result.set_frame().to_parquet(set_out, index=False)
-    if figure is not None:
-        from .plots.inverse import plot_fit
-
-        plot_fit(result, fit, figure, truth, profile_name)
-    return fit

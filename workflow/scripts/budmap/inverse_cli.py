@@ -68,7 +68,9 @@ def _sigma(text: str) -> float | None:
 
 
 def run_infer(args: argparse.Namespace) -> int:
-    from budmap.inverse import PLAUSIBLE_NOISE_FRACTION, infer, read_profile, write_outputs
+    from budmap.inverse import infer
+    from budmap.inverse_report import PLAUSIBLE_NOISE_FRACTION, write_outputs
+    from budmap.observation import read_profile
 
     truth = read_truth(args.truth)
     sigma = _sigma(args.sigma_nm)
