@@ -290,3 +290,26 @@ def test_truth_file_is_checked(tmp_path):
 
     with pytest.raises(ValueError, match="truth"):
         read_truth(bad)
+
+
+def test_cli_prints_the_truth_check(traced, tmp_path, monkeypatch, capsys):
+    """`budmap infer --truth` says on the console, per parameter, whether the truth lies inside the
+    reported interval, and writes the same check into fit.json. The search itself is the real one
+    (the traced hill, the stand-in proposer and a small budget in place of a models dir)."""
+    params, rec, frame = _observation(traced, 0, 0.009, seed=1)
+    proposer = _proposer(traced, rec["c0_per_nm"])
+
+    def fake_infer(models_dir, profile, sigma_nm, fit_offset=False, preset="balanced", seed=0):
+        return Search(check_profile(profile, sigma_nm), SPACE, preset, fit_offset, FAST, seed).run(proposer)
+
+    monkeypatch.setattr(inverse, "infer", fake_infer)
+    profile, truth, out = tmp_path / "obs.csv", tmp_path / "truth.json", tmp_path / "fit.json"
+    frame.to_csv(profile, index=False)
+    truth.write_text(json.dumps({n: params.as_dict()[n] for n in NAMES}))
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1",
+                   "--truth", str(truth), "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert rc == 0
+    assert f"truth ({truth}): inside the intervals for 4 of 4 parameter(s)" in printed
+    assert "; radius_nm = 45 inside" in printed
+    assert json.loads(out.read_text())["truth_inside"] == {n: True for n in NAMES}

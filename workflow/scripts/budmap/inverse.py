@@ -27,8 +27,9 @@ How the set is found (the surrogate proposes, the solver decides):
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
    the region or the box ends, and the linearised region is sampled; every point solved and checked;
 5. the best shape's branch is located by a trace at its own (tension, radius, ...).
-The observed profile (reading, checks, synthetic traces) is budmap.observation; the answer (fit.json,
-the set, the noise the data need, the figure) budmap.inverse_report.
+The observed profile (reading, checks, synthetic traces) is budmap.observation; step 1 is
+budmap.inverse_propose, step 4 budmap.inverse_explore (Search's phases, each a module); the answer
+(fit.json, the set, the noise the data need, the figure) budmap.inverse_report.
 Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
 success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
 solves, not time, so the same input gives the same answer on any machine.
@@ -46,13 +47,13 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 from scipy.optimize import least_squares
-from scipy.stats import qmc
 
-from .contour import Contour, fit_offset, polyline_distances_batch
-from .groups import past_laplace_bound
+from .contour import Contour, fit_offset
 from .helfrich import LAM, PSI, H, L, X, Y, Problem
+from .inverse_explore import Exploration
+from .inverse_propose import Proposals
 from .inverse_report import InverseResult
-from .models.features import LAPLACE_INPUTS, FeatureScaler
+from .models.features import FeatureScaler
 from .observation import Observation, ProfileError, check_profile
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
@@ -180,7 +181,10 @@ class Budget:
     samples: int = 60
 
 
-class Search:
+class Search(Proposals, Exploration):
+    """One search for one observation: its solved shapes, their misfits, and the phases that make
+    them (Proposals: inverse_propose; trace, solve_near and refine here; Exploration: inverse_explore)."""
+
     def __init__(self, obs: Observation, space: SearchSpace, preset: str | SolverPreset = "balanced",
                  fit_offset: bool = False, budget: Budget | None = None, seed: int = 0):
         self.obs = obs
@@ -223,68 +227,6 @@ class Search:
 
     def best(self) -> Solved | None:
         return min(self.solved, key=lambda s: s.chi2) if self.solved else None
-
-    # ---- proposals
-    def propose(self, regressor, library: pd.DataFrame | None = None) -> pd.DataFrame:
-        """Surrogate screen of the box, then a zoom round the best proposals; the solver shapes of the
-        library (the models' training rows, every branch) screened the same way; ranked by misfit."""
-        sp, d = self.space, len(self.space.names)
-        rng = np.random.default_rng(self.seed)
-        u = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.proposals)
-        table = self._screen(regressor, u)
-        for half in (0.1, 0.03):
-            top = table.nsmallest(8, "screen")[list(sp.names)].to_numpy()
-            top_u = (top - sp.low) / (sp.high - sp.low)
-            z = qmc.Sobol(d, scramble=True, seed=rng).random(self.budget.zoom)
-            zoom_u = np.clip(top_u[np.arange(len(z)) % len(top_u)] + 2.0 * half * (z - 0.5), 0.0, 1.0)
-            table = pd.concat([table, self._screen(regressor, zoom_u)], ignore_index=True)
-        table["proposer"] = "surrogate"
-        if library is not None and len(library):
-            lib = library[list(sp.names)].copy()
-            r = np.stack(library["r_nm"].to_numpy())
-            z = np.stack(library["z_nm"].to_numpy())
-            lib["screen"] = self._misfits(r, z)
-            lib["proposer"] = "library"
-            table = pd.concat([table, lib], ignore_index=True)
-        return table.sort_values("screen", kind="stable").reset_index(drop=True)
-
-    def _screen(self, regressor, u: np.ndarray) -> pd.DataFrame:
-        import warnings
-
-        sp = self.space
-        theta = sp.low + u * (sp.high - sp.low)
-        frame = pd.DataFrame(theta, columns=list(sp.names))
-        if "pressure_pN_per_nm2" in frame:  # past the Laplace bound there is no shape to propose
-            full = frame.assign(**{k: v for k, v in sp.fixed.items() if k not in frame})
-            # every input the rule reads: it holds only where it was measured (delta 1, no Gaussian step)
-            keep = ~past_laplace_bound(*(full[c].to_numpy(dtype=float) for c in LAPLACE_INPUTS))
-            frame, u = frame[keep].reset_index(drop=True), u[keep]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the scene's box may reach a little past the train split's
-            r, z = regressor.predict_profiles(frame)
-        frame["screen"] = self._misfits(r, z)
-        return frame
-
-    def _misfits(self, r: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Mean squared distance / sigma^2 of (a subsample of) the observed points to each 50-point profile."""
-        pick = np.unique(np.linspace(0, self.obs.n - 1, min(self.obs.n, self.budget.screen_points)).round().astype(int))
-        ro, zo = self.obs.r_nm[pick], self.obs.z_nm[pick]
-        if self.fit_offset:  # the pole is the first observed point: align pole heights
-            z = z + (zo[0] - z[:, :1])
-        dist = polyline_distances_batch(ro, zo, r, z)
-        return np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
-
-    def pick_seeds(self, table: pd.DataFrame) -> list[np.ndarray]:
-        """The best proposals whose parameters besides c0 differ by > 0.1 of the box."""
-        sp = self.space
-        u = (table[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
-        seeds: list[np.ndarray] = []
-        for row in u:
-            if all(np.max(np.abs(row[1:] - s[1:])) > 0.1 for s in seeds):
-                seeds.append(row)
-            if len(seeds) >= self.budget.seeds:
-                break
-        return seeds
 
     # ---- the solver
     def trace(self, u: np.ndarray, family: int) -> list[Solved]:
@@ -393,68 +335,6 @@ class Search:
         fam = [s for s in self.solved if s.family == family]
         return min(fam, key=lambda s: s.chi2), jac
 
-    # ---- the consistent set
-    def explore(self, centre: Solved, jac: np.ndarray | None, rng: np.random.Generator) -> None:
-        """Walk the region chi2 <= threshold round a consistent optimum: for each parameter, both
-        ways along the valley floor (profile walks) to where it leaves the region or the box;
-        then samples inside the linearised region."""
-        d = len(self.space.names)
-        if centre.chi2 > self.threshold:
-            return
-        if jac is None or not np.all(np.isfinite(jac)):
-            jac = np.eye(self.obs.n, d) * 100.0
-        for k in range(d):
-            for sign in (1.0, -1.0):
-                self._walk(centre, k, sign, jac.copy())
-        room = self.threshold - centre.chi2
-        cov = _covariance(jac)
-        chol = np.linalg.cholesky(cov) * math.sqrt(room)
-        inside = [s for s in self.consistent if s.family == centre.family] or [centre]
-        for _ in range(self.budget.samples):
-            z = rng.normal(size=d)
-            z *= rng.uniform() ** (1.0 / d) / np.linalg.norm(z)
-            u = np.clip(centre.u + chol @ z, 0.0, 1.0)
-            s = self.solve_near(u, self.nearest(u, pool=inside), "sample")
-            if s is not None and s.chi2 <= self.threshold:
-                inside.append(s)
-
-    def _walk(self, centre: Solved, k: int, sign: float, jac: np.ndarray) -> None:
-        """Move parameter k away from the optimum (the others following the linearised valley),
-        each step solved from the last; a step that leaves the region is corrected once by a
-        Gauss-Newton step in the other parameters, else halved. The Jacobian is kept current by
-        Broyden updates from the solved steps (no extra solves)."""
-        d = len(self.space.names)
-        others = [i for i in range(d) if i != k]
-        p, solves = centre, 0
-        cov = _covariance(jac)
-        h = sign * 0.5 * math.sqrt(max(self.threshold - centre.chi2, 1.0) * cov[k, k])
-        h = float(np.clip(h, -0.3, 0.3)) or sign * 0.01
-        while solves < self.budget.walk_solves and abs(h) >= 0.002:
-            cov = _covariance(jac)
-            slope = cov[:, k] / cov[k, k]
-            target = float(np.clip(p.u[k] + h, 0.0, 1.0))
-            if abs(target - p.u[k]) < 1e-9:
-                return
-            q = self.solve_near(p.u + (target - p.u[k]) * slope, p, "walk")
-            solves += 1
-            if q is not None:
-                jac = _broyden(jac, p, q)
-            if q is not None and q.chi2 > self.threshold:
-                step = np.linalg.lstsq(jac[:, others], -q.signed, rcond=None)[0]
-                u2 = q.u.copy()
-                u2[others] += step
-                q2 = self.solve_near(u2, q, "walk")
-                solves += 1
-                if q2 is not None:
-                    jac = _broyden(jac, q, q2)
-                    if q2.chi2 < q.chi2:
-                        q = q2
-            if q is not None and q.chi2 <= self.threshold:
-                p = q
-                h *= 1.5
-            else:
-                h *= 0.5
-
     # ---- all of it
     def run(self, regressor, library: pd.DataFrame | None = None) -> InverseResult:
         t0 = time.perf_counter()
@@ -492,22 +372,6 @@ class Search:
 
     def result(self, seconds: float, table: pd.DataFrame | None = None) -> InverseResult:
         return InverseResult(self, seconds)
-
-
-def _covariance(jac: np.ndarray) -> np.ndarray:
-    """(J^T J)^-1 with a small ridge: a parameter the shape does not pin down gets a large
-    variance (its region reaches the box) rather than an infinite one."""
-    hess = jac.T @ jac
-    d = hess.shape[0]
-    return np.linalg.inv(hess + 1e-3 * np.eye(d) + 1e-9 * float(np.trace(hess)) * np.eye(d))
-
-
-def _broyden(jac: np.ndarray, a: Solved, b: Solved) -> np.ndarray:
-    du = b.u - a.u
-    nn = float(du @ du)
-    if nn < 1e-16:
-        return jac
-    return jac + np.outer((b.signed - a.signed) - jac @ du, du) / nn
 
 
 def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_offset: bool = False,
