@@ -173,8 +173,8 @@ class Budget:
     screen_points: int = 60  # observed points the surrogate's proposals are ranked on
     # seeds, walks and samples measured on 114 micrograph, polyline and full-domain profiles
     # (benchmarks/inverse.py, docs/inverse.md): 3 / 6 / 10 left the truth outside the set in 23 of
-    # 93 consistent cases and answered "nothing reproduces" in 7; 8 / 20 / 60 in 6 and 2, at a
-    # median 6.5 s per profile instead of 2.5
+    # 93 consistent cases and answered "nothing reproduces" in 7; 8 / 20 / 60 in 6 and 2 (4 and 2
+    # with the walks along the box's faces), at a median 6.3 s per profile instead of 2.5
     seeds: int = 8
     refine_evals: int = 50
     walk_solves: int = 20  # per parameter and direction

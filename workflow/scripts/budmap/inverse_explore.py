@@ -44,17 +44,24 @@ class Exploration:
     def _walk(self, centre: Solved, k: int, sign: float, jac: np.ndarray) -> None:
         """Move parameter k away from the optimum (the others following the linearised valley),
         each step solved from the last; a step that leaves the region is corrected once by a
-        Gauss-Newton step in the other parameters, else halved. The Jacobian is kept current by
-        Broyden updates from the solved steps (no extra solves)."""
+        Gauss-Newton step in the other parameters, else halved. A parameter on a face of the box
+        is held there and the valley followed in the others, so the walk goes on along the face
+        (the set's part there held two of four truths the walks had missed, docs/inverse.md). The
+        Jacobian is kept current by Broyden updates from the solved steps (no extra solves)."""
         d = len(self.space.names)
-        others = [i for i in range(d) if i != k]
         p, solves = centre, 0
         cov = _covariance(jac)
         h = sign * 0.5 * math.sqrt(max(self.threshold - centre.chi2, 1.0) * cov[k, k])
         h = float(np.clip(h, -0.3, 0.3)) or sign * 0.01
         while solves < self.budget.walk_solves and abs(h) >= 0.002:
-            cov = _covariance(jac)
-            slope = cov[:, k] / cov[k, k]
+            # a parameter on a face of the box cannot follow the valley out of it: the valley is
+            # then the one of the parameters still free (the walk goes on along the face)
+            free = [i for i in range(d) if i == k or 1e-9 < p.u[i] < 1.0 - 1e-9]
+            others = [i for i in free if i != k]
+            cov = _covariance(jac[:, free])
+            kk = free.index(k)
+            slope = np.zeros(d)
+            slope[free] = cov[:, kk] / cov[kk, kk]
             target = float(np.clip(p.u[k] + h, 0.0, 1.0))
             if abs(target - p.u[k]) < 1e-9:
                 return
@@ -62,7 +69,7 @@ class Exploration:
             solves += 1
             if q is not None:
                 jac = _broyden(jac, p, q)
-            if q is not None and q.chi2 > self.threshold:
+            if q is not None and q.chi2 > self.threshold and others:
                 step = np.linalg.lstsq(jac[:, others], -q.signed, rcond=None)[0]
                 u2 = q.u.copy()
                 u2[others] += step
