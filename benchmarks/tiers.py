@@ -42,10 +42,10 @@ sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
 from budmap import scan  # noqa: E402
 from budmap.models.features import OutsideTrainingRange  # noqa: E402
-from budmap.models.io import load_classifier, load_regressor  # noqa: E402
+from budmap.models.io import load_regressor  # noqa: E402
 from budmap.models.portable import outcome_probabilities  # noqa: E402
-from budmap.models.predict import CLASSIFIER_FILES  # noqa: E402
 from budmap.truth import read_slice, slice_scores  # noqa: E402
+from extrapolation import _classifiers  # noqa: E402  (the ranking the workflow and predict use)
 
 SCENES = ("pressure", "rigidity")
 REGRESSOR = "regressor_scaled.pt"
@@ -77,16 +77,7 @@ def run_tier(name: str, configfile: str, workdir: Path, jobs: int) -> tuple[Path
 
 def best_classifier(results: Path, scene: str):
     """The classifier predict serves first: highest test omega average precision."""
-    ranked = []
-    for file in CLASSIFIER_FILES:
-        path = results / scene / "models" / file
-        if path.exists():
-            model = load_classifier(path)
-            metrics = results / scene / "metrics" / f"{model.name}.json"
-            ranked.append((scan.classifier_score(json.loads(metrics.read_text()) if metrics.exists() else None), model))
-    if not ranked:
-        raise SystemExit(f"no classifier under {results / scene / 'models'}")
-    return max(ranked, key=lambda item: item[0])[1]
+    return _classifiers(results / scene / "models", results / scene / "metrics")[0][1]
 
 
 def shape_error_nm(results: Path, scene: str, truth: pd.DataFrame) -> float | None:

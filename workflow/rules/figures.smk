@@ -2,7 +2,7 @@
 # against the solver itself, and the solver presets' speed against accuracy. Every figure is a
 # PNG (in the report) and a PDF beside it. Settings: config["figures"]. One job draws all of a
 # scene's figures (SCENE_FIGURES in common.smk): a process per figure spent more time starting
-# than drawing (11 s against 28 s of job time per scene, docs/tiers.md).
+# than drawing (16 s against about 26 s of job time per scene, docs/tiers.md).
 report: "../report/workflow.rst"
 
 

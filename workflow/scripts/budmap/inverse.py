@@ -25,7 +25,8 @@ How the set is found (the surrogate proposes, the solver decides):
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
    floor (its step from the linearised region, the others following its regression slope, a
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
-   the region or the box ends, and the linearised region is sampled; every point solved and checked;
+   the region ends (along a face of the box where a parameter reaches its range's end), and the
+   linearised region is sampled; every point solved and checked;
 5. the best shape's branch is located by a trace at its own (tension, radius, ...).
 The observed profile (reading, checks, synthetic traces) is budmap.observation; step 1 is
 budmap.inverse_propose, step 4 budmap.inverse_explore (Search's phases, each a module); the answer

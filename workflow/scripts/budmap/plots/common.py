@@ -11,6 +11,7 @@ matplotlib.use("Agg")  # figures are files; no display on the workers
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from budmap.config import Scene, held_parameters  # noqa: E402
 
@@ -105,6 +106,18 @@ def symbol(name: str) -> str:
 
 def format_value(name: str, value: float) -> str:
     return f"{symbol(name)} = {value:.3g} {UNITS.get(name, '')}".rstrip()
+
+
+def read_table(path: str | Path, columns, what: str) -> pd.DataFrame:
+    """A benchmark table a figure draws (CSV, or JSON records), checked for the columns it reads."""
+    path = Path(path)
+    table = pd.read_json(path) if path.suffix == ".json" else pd.read_csv(path)
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ValueError(f"{what} {path} lacks column(s) {missing}; it has {list(table.columns)}")
+    if table.empty:
+        raise ValueError(f"{what} {path} has no rows")
+    return table
 
 
 def save(fig, png: str | Path, pdf: str | Path) -> None:

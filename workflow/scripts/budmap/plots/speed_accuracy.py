@@ -8,19 +8,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from budmap.plots.common import read_table
+
 BENCHMARK_COLUMNS = ("preset", "seconds_per_step", "max_error_nm", "median_error_nm", "label_agreement", "fraction_converged")
 
 
 def read_benchmark(path: str | Path) -> pd.DataFrame:
     """The benchmark table (CSV or JSON records), checked for the columns this figure reads."""
-    path = Path(path)
-    table = pd.read_json(path) if path.suffix == ".json" else pd.read_csv(path)
-    missing = [c for c in BENCHMARK_COLUMNS if c not in table.columns]
-    if missing:
-        raise ValueError(f"solver benchmark {path} lacks column(s) {missing}; it has {list(table.columns)}")
-    if table.empty:
-        raise ValueError(f"solver benchmark {path} has no rows")
-    return table
+    return read_table(path, BENCHMARK_COLUMNS, "solver benchmark")
 
 
 def plot_speed_accuracy(table: pd.DataFrame, default_preset: str):

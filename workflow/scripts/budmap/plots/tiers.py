@@ -8,6 +8,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from budmap.plots.common import read_table
+
 TIER_COLUMNS = ("tier", "scene", "wall_s", "agreement_physical", "agreement_band", "shape_error_nm",
                 "onset_within_1_step")
 
@@ -21,13 +23,7 @@ PANELS = (
 
 def read_tiers(path: str | Path) -> pd.DataFrame:
     """The tier table, checked for the columns this figure reads."""
-    table = pd.read_csv(path)
-    missing = [c for c in TIER_COLUMNS if c not in table.columns]
-    if missing:
-        raise ValueError(f"tier benchmark {path} lacks column(s) {missing}; it has {list(table.columns)}")
-    if table.empty:
-        raise ValueError(f"tier benchmark {path} has no rows")
-    return table
+    return read_table(path, TIER_COLUMNS, "tier benchmark")
 
 
 def plot_tiers(table: pd.DataFrame):
