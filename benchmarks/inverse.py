@@ -5,12 +5,15 @@ and omegas, small and large patches, and omegas on fold branches (branch_id 2) w
 has them. Each truth is re-solved with --truth-preset (default accurate, not the search's own
 preset: budmap.folds.trace_branches on the scene's c0 grid; the shape at the row's step and
 branch), observed in each of --kinds (observe: a micrograph's cropped, noisy, unordered trace; a
-polyline of 30-60 clicked points; the full domain), and inferred with budmap.inverse.infer
+polyline of 30-60 clicked points interpolated to 120; the full domain; the clicked points
+alone), and inferred with budmap.inverse.infer
 (models loaded per profile, as the CLI does). Each row holds the truth and the truth's own chi2
 against its observation; the summary gives, per kind, the truth inside every interval among the
 cases whose truth is itself consistent, the false "nothing reproduces", and, where nothing fits at
 --sigma-nm, whether the set `budmap infer` then reports (a second search at the noise the data
-need, the Birge ratio x sigma) contains the truth. --search-seeds, --walk-solves, --refine-evals
+need, the Birge ratio x sigma) contains the truth, and whether the intervals reported either
+way hold it. Files written before a kind was added resume: only the missing kinds run
+(--kinds). --search-seeds, --walk-solves, --refine-evals
 and --samples override the search's Budget.
 
     OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/inverse.py \
@@ -82,7 +85,7 @@ def truth_contour(row, scene_grid: np.ndarray, preset: str):
     return None
 
 
-KINDS = ("micrograph", "polyline", "full")
+KINDS = ("micrograph", "polyline", "full", "clicks")
 
 
 def observe(r: np.ndarray, z: np.ndarray, kind: str, sigma_nm: float, rng: np.random.Generator) -> pd.DataFrame:
@@ -93,11 +96,16 @@ def observe(r: np.ndarray, z: np.ndarray, kind: str, sigma_nm: float, rng: np.ra
     - polyline: the same part clicked at 30-60 points along it and interpolated linearly to 120
       (chord errors on a curved bud), then the same noise and shuffle;
     - full: the whole domain, 100-150 points in order, with the noise (the earlier benchmark's
-      cases)."""
+      cases);
+    - clicks: the polyline's clicked points themselves (30-60 on the contour, equally spaced in
+      arc length), with the noise and the shuffle: what a user who gives infer the clicks rather
+      than the interpolated line hands it."""
     if kind == "full":
         return synthetic_profile(r, z, sigma_nm, int(rng.integers(100, 151)), rng, crop_fraction=0.0, skirt_fraction=0.0)
     if kind == "micrograph":
         obs = synthetic_profile(r, z, sigma_nm, 120, rng)
+    elif kind == "clicks":
+        obs = synthetic_profile(r, z, sigma_nm, int(rng.integers(30, 61)), rng)
     elif kind == "polyline":
         clicks = synthetic_profile(r, z, 0.0, int(rng.integers(30, 61)), rng)  # exact points on the contour
         s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(clicks["r_nm"]), np.diff(clicks["z_nm"])))])
@@ -168,7 +176,8 @@ def main(argv=None) -> int:
         write_example(args.example, args.sigma_nm, args.seed)
         return 0
     if args.table:
-        print(summary(pd.concat([pd.read_csv(p) for p in args.table], ignore_index=True), args.sigma_nm))
+        table = pd.concat([pd.read_csv(p) for p in args.table], ignore_index=True)
+        print(summary(table, args.sigma_nm) + "\n\n" + by_kind(table, args.sigma_nm))
         return 0
     if args.results is None:
         ap.error("--results is required (or --example, --table)")
@@ -202,7 +211,7 @@ def main(argv=None) -> int:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 pd.DataFrame(results).to_csv(args.out, index=False)
     table = pd.DataFrame(results)
-    text = summary(table, args.sigma_nm) + "\n\n" + by_kind(table)
+    text = summary(table, args.sigma_nm) + "\n\n" + by_kind(table, args.sigma_nm)
     print(text)
     args.out.with_suffix(".md").write_text(text + "\n")
     return 0
@@ -250,23 +259,41 @@ def _infer_case(models, obs, args, space, scene, key, kind, label, params, chi2_
     return rec
 
 
-def by_kind(table: pd.DataFrame) -> str:
+def by_kind(table: pd.DataFrame, sigma: float) -> str:
     """Per kind of observation: cases, those whose truth is itself consistent (its chi2 within the
     bound), the truth inside every interval among those, a false "nothing reproduces" (no set
     although the truth is consistent), and the median seconds."""
     if "kind" not in table.columns:
         return ""
     lines = ["| kind | scene | cases | truth consistent | truth inside every interval | false 'nothing reproduces' "
-             "| answered at the noise needed: truth inside | median s |",
-             "| --- | --- | --: | --: | --: | --: | --: | --: |"]
+             "| answered at the noise needed: truth inside | the intervals reported: truth inside | the truth "
+             "within the bound at the noise reported | median s |",
+             "| --- | --- | --: | --: | --: | --: | --: | --: | --: | --: |"]
     for (kind, scene), rows in table.groupby(["kind", "scene"]):
         ok = rows["truth_chi2"] <= rows["chi2_threshold"]
         inside = rows.loc[ok, "all_inside"].astype(bool)
         false_none = int((ok & ~rows["consistent"].astype(bool)).sum())
         again = rows.get("needed_all_inside", pd.Series(dtype=object)).dropna().astype(bool)
+        reported, reachable = reported_set(rows, sigma)
         lines.append(f"| {kind} | {scene} | {len(rows)} | {int(ok.sum())} | {int(inside.sum())} of {int(ok.sum())} | "
-                     f"{false_none} | {int(again.sum())} of {len(again)} | {rows['seconds'].median():.1f} |")
+                     f"{false_none} | {int(again.sum())} of {len(again)} | {int(reported.sum())} of {len(rows)} | "
+                     f"{int(reachable.sum())} of {len(rows)} | {rows['seconds'].median():.1f} |")
     return "\n".join(lines)
+
+
+def reported_set(rows: pd.DataFrame, sigma: float) -> tuple[pd.Series, pd.Series]:
+    """Per case, whether the intervals `budmap infer` reports (at the given sigma where something
+    is consistent there, else at the noise the data need) hold the truth; and whether the truth's
+    own chi2 at that noise is within the bound (chi2 scales as 1 / sigma^2; the bound depends on
+    the points alone). A truth outside the bound is not in the consistent set; it can still lie
+    inside every interval, which bound the set's members one parameter at a time."""
+    consistent = rows["consistent"].astype(bool)
+    needed = rows.get("needed_sigma_nm", pd.Series(np.nan, index=rows.index)).astype(float)
+    again = rows.get("needed_all_inside", pd.Series(None, index=rows.index, dtype=object))
+    reported = rows["all_inside"].astype(bool).where(consistent, again.fillna(False).astype(bool))
+    scale = np.where(consistent | needed.isna(), 1.0, needed / sigma)
+    reachable = rows["truth_chi2"] / scale**2 <= rows["chi2_threshold"]
+    return reported, reachable
 
 
 def summary(table: pd.DataFrame, sigma: float) -> str:

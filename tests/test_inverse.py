@@ -129,6 +129,26 @@ def test_omega_on_fold_branch(traced):
     assert all(_inside(fit, params).values()), (fit["intervals"], params)
 
 
+def test_refinement_goes_on_while_it_descends(traced):
+    """A least squares that ends short of the bound while still descending goes on from its best
+    shape (Search.refine's rounds; Search.run asks for them where no seed reached the bound). From
+    the hill's trace at a tension 0.3 of the box above the truth's (chi2 929), six evaluations end
+    at chi2 239, above the bound of 146.6; the further rounds reach the set (chi2 112, the truth's
+    own is 111.6)."""
+    params, _, frame = _observation(traced, 0, 0.009, seed=1)
+    obs = check_profile(frame, 1.0)
+    start_u = SPACE.to_unit({n: params.as_dict()[n] for n in NAMES})
+    start_u[1] += 0.3
+    ends = {}
+    for rounds in (0, 3):
+        search = Search(obs, SPACE, "balanced", budget=Budget(refine_evals=6))
+        start = min(search.trace(start_u, 0), key=lambda s: s.chi2)
+        ends[rounds] = search.refine(start, rounds)[0].chi2
+        threshold = search.threshold
+    assert ends[0] > threshold  # one round stops on its budget outside the set
+    assert ends[3] <= threshold < ends[0]
+
+
 def test_profile_outside_the_ranges(traced):
     """A cap of a 2 um sphere, 1.5 um high: no patch of the scene (radius <= 500 nm) makes it. The answer
     says so, with the smallest misfit found and where, and reports no set."""
@@ -181,6 +201,33 @@ def test_a_polyline_trace_gets_the_noise_it_needs(traced):
     second = Search(check_profile(frame, needed), SPACE, "balanced", budget=FAST).run(proposer).to_json()
     assert second["consistent"] and second["chi2"] <= second["chi2_threshold"]
     assert second["birge_ratio"] == pytest.approx(1.0, abs=0.25)
+
+
+def test_a_profile_resampled_along_a_polyline_is_warned(traced):
+    """Points interpolated between 30 clicked vertices (120 of them, four to a chord, shuffled, as
+    a tracing tool that resamples a polyline writes them) lie exactly on straight lines: the
+    profile is warned, with the count. The clicked points themselves, the same line with 0.25 nm
+    of noise, and a smooth noiseless contour of 400 points (its points and two neighbours off a line
+    by a sine of 1.5e-3 at the median, 3.5e-4 at the least, on the flattening skirt) are not."""
+    grid, tr = traced
+    pairs = [(rec, res) for rec, res in zip(tr.records, tr.results) if res is not None and rec["branch_id"] == 0]
+    rec, res = min(pairs, key=lambda p: abs(p[0]["c0_per_nm"] - 0.009))
+    r, z, _ = contour_nm(TRUTH.with_c0(rec["c0_per_nm"]), res, get_preset("balanced"))
+    rng = np.random.default_rng(5)
+    clicks = synthetic_profile(r, z, 0.0, 30, rng)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(clicks["r_nm"]), np.diff(clicks["z_nm"])))])
+    si = np.linspace(0.0, s[-1], 120)
+    line = pd.DataFrame({"r_nm": np.interp(si, s, clicks["r_nm"]), "z_nm": np.interp(si, s, clicks["z_nm"])})
+    line = line.sample(frac=1.0, random_state=1).round(4).reset_index(drop=True)
+    warning = check_profile(line, 1.0).resampled_polyline()
+    assert warning.startswith("120 of 120 points") and "give the clicked points" in warning
+    noisy = line + rng.normal(0.0, 0.25, line.shape)
+    noisy["r_nm"] = noisy["r_nm"].abs()
+    for frame in (clicks, noisy, synthetic_profile(r, z, 0.0, 400, rng)):
+        assert check_profile(frame, 1.0).resampled_polyline() == ""
+    fit = Search(check_profile(line, 1.0), SPACE, "balanced", budget=Budget(seeds=1, refine_evals=4, walk_solves=1,
+                                                                            samples=0)).run(_proposer(traced, -1.0))
+    assert fit.to_json()["resampled_polyline"] == warning
 
 
 def test_a_flat_profile_claims_no_consistent_set(traced):

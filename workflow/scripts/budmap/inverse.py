@@ -21,7 +21,8 @@ How the set is found (the surrogate proposes, the solver decides):
    between two folds included); each is scored;
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
-   nearest solved shape of the same branch (rescaled to the new radius);
+   nearest solved shape of the same branch (rescaled to the new radius); where no seed reached
+   the bound, the optima that stopped while still descending go on (Budget.refine_rounds);
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
    floor (its step from the linearised region, the others following its regression slope, a
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
@@ -178,6 +179,9 @@ class Budget:
     # with the walks along the box's faces), at a median 6.3 s per profile instead of 2.5
     seeds: int = 8
     refine_evals: int = 50
+    # where no seed's refinement reached the bound, a least squares that stopped while still
+    # descending goes on from its best shape, at most this many more times (Search.run)
+    refine_rounds: int = 3
     walk_solves: int = 20  # per parameter and direction
     samples: int = 60
 
@@ -314,27 +318,35 @@ class Search(Proposals, Exploration):
         return {"branch": branch, "shapes_at_best": found, "folds": folds}
 
     # ---- refinement
-    def refine(self, start: Solved) -> tuple[Solved, np.ndarray | None]:
+    def refine(self, start: Solved, rounds: int = 0) -> tuple[Solved, np.ndarray | None]:
         """Least squares on the signed distances from `start`, inside the box; the best shape met
-        and the Jacobian (in sigma per unit of the box) at the end."""
+        and the Jacobian (in sigma per unit of the box) at the end. With `rounds`, a run that ends
+        short of the bound while still descending (its best chi2 down by more than 2% over the
+        run) goes on from its best shape, `rounds` more runs at most: a warm start that fails to
+        converge returns a large residual, the trust region shrinks round it, and the run stops
+        on xtol after a few evaluations (rigidity case 4 of benchmarks/inverse.py, a polyline: chi2
+        372 after 7 evaluations; a second run from there reached 127 against the bound of 147)."""
         n_fail = np.full(self.obs.n, 10.0 * math.sqrt(self.threshold / self.obs.n))
-        count = [0]
         family = start.family
 
         def residuals(u):
-            count[0] += 1
             anchor = self.nearest(u, family)
             s = self.solve_near(u, anchor, "refine")
             return n_fail if s is None else s.signed
 
-        try:
-            fit = least_squares(residuals, start.u, bounds=(0.0, 1.0), method="trf", jac="2-point",
-                                diff_step=0.004, x_scale=0.05, max_nfev=self.budget.refine_evals, xtol=1e-4, ftol=1e-4)
-            jac = fit.jac
-        except (ValueError, np.linalg.LinAlgError):
-            jac = None
-        fam = [s for s in self.solved if s.family == family]
-        return min(fam, key=lambda s: s.chi2), jac
+        best, jac = start, None
+        for _ in range(1 + rounds):
+            try:
+                fit = least_squares(residuals, best.u, bounds=(0.0, 1.0), method="trf", jac="2-point", diff_step=0.004,
+                                    x_scale=0.05, max_nfev=self.budget.refine_evals, xtol=1e-4, ftol=1e-4)
+                jac = fit.jac
+            except (ValueError, np.linalg.LinAlgError):
+                jac = None
+            before = best.chi2
+            best = min((s for s in self.solved if s.family == family), key=lambda s: s.chi2)
+            if best.chi2 <= self.threshold or best.chi2 > 0.98 * before:
+                break
+        return best, jac
 
     # ---- all of it
     def run(self, regressor, library: pd.DataFrame | None = None) -> InverseResult:
@@ -359,6 +371,13 @@ class Search(Proposals, Exploration):
             # reached only from the second and third seeds; warm starts from the first land on
             # another solution there)
             optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
+            lap("refine")
+        if not any(best.chi2 <= self.threshold for best, _ in optima):
+            # before answering "nothing reproduces": the optima go on while they descend, best first
+            for i in sorted(range(len(optima)), key=lambda i: optima[i][0].chi2):
+                optima[i] = self.refine(optima[i][0], self.budget.refine_rounds)
+                if optima[i][0].chi2 <= self.threshold:
+                    break
             lap("refine")
         rng = np.random.default_rng(self.seed)
         for best, jac in optima:

@@ -77,6 +77,8 @@ def run_infer(args: argparse.Namespace) -> int:
     profile = read_profile(args.profile)
     first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, args.preset, seed=args.seed)
     fit = first.to_json()
+    if fit["resampled_polyline"]:
+        print(f"warning: {fit['resampled_polyline']} (docs/inverse.md)")
     result, note = first, ""
     needed = None if fit.get("birge_ratio") is None else fit["birge_ratio"] * (1.0 if sigma is None else sigma)
     if (sigma is None or not fit["consistent"]) and needed is not None and not fit.get("noise_plausible", True):

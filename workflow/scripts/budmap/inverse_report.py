@@ -46,6 +46,7 @@ class InverseResult:
                           f"{s.dof} degrees of freedom"),
             "sigma_nm": s.obs.sigma_nm,
             "n_points": s.obs.n,
+            "resampled_polyline": s.obs.resampled_polyline() or None,  # a warning, or None
             "fit_offset": s.fit_offset,
             "chi2_threshold": s.threshold,
             "ranges": sp.ranges(),

@@ -24,6 +24,16 @@ FLAT_SIGMAS = 3.0
 membrane: it determines no parameter, and no consistent set is claimed from it."""
 
 
+RESAMPLED_FRACTION = 0.5
+"""A profile more than this share of whose points lie on one straight line with two of their four
+nearest neighbours (to COLLINEAR_SINE) was resampled along a polyline: its chords are not noise."""
+COLLINEAR_SINE = 1e-4
+"""|sin| of the angle at a point between two neighbours below which the three are one straight
+line: far below noise (sigma / spacing); three points of a smooth contour h apart are off a line
+by about h / R, below it only where the radius of curvature R exceeds 10,000 spacings; a CSV rounded
+to 1e-4 nm moves it by less than 1e-4 nm / spacing."""
+
+
 @dataclass(frozen=True)
 class Observation:
     r_nm: np.ndarray
@@ -48,6 +58,32 @@ class Observation:
             text += (f" (its r spans {np.ptp(self.r_nm):.4g} nm, over 100 times its height: is z in micrometres? "
                      "give nanometres)")
         return text
+
+
+    def resampled_polyline(self) -> str:
+        """Why this profile looks resampled along a polyline ("" when it does not): most of its
+        points lie exactly on one straight line with two of their nearest neighbours, as points
+        interpolated between clicked vertices do (three or more to a chord). The chords bias the
+        fit (docs/inverse.md: the truth fell outside the intervals in 5 of 38 such profiles, never
+        when the clicked points themselves were given)."""
+        from itertools import combinations
+
+        from scipy.spatial import cKDTree
+
+        pts = np.column_stack([self.r_nm, self.z_nm])
+        _, idx = cKDTree(pts).query(pts, k=min(5, self.n))
+        straight = np.zeros(self.n, bool)
+        for j, k in combinations(range(1, idx.shape[1]), 2):
+            a, b = pts[idx[:, j]] - pts, pts[idx[:, k]] - pts
+            na, nb = np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1])
+            cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+            straight |= (na > 0) & (nb > 0) & (cross <= COLLINEAR_SINE * na * nb)
+        count = int(straight.sum())
+        if count <= RESAMPLED_FRACTION * self.n:
+            return ""
+        return (f"{count} of {self.n} points lie on one straight line with two of their nearest neighbours: the "
+                "profile looks resampled along a polyline, whose chords bias the fit as no noise does; give the "
+                "clicked points themselves")
 
 
 def read_profile(path: str | Path) -> pd.DataFrame:
