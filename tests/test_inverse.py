@@ -38,7 +38,7 @@ FIXED = {"rigidity_ratio": 1.0, "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "g
 SPACE = SearchSpace("pressure", NAMES, np.array([0.0, 0.003, 25.0, 0.0]), np.array([0.07, 0.15, 500.0, 3e-4]),
                     FIXED, np.linspace(0.0, 0.07, 100))
 TRUTH = MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.02)  # folds at c0 0.0148 and 0.0189 1/nm
-FAST = Budget(seeds=2, refine_evals=40, walk_solves=8, samples=4)
+FAST = Budget(seeds=2, rescue_seeds=2, refine_evals=40, walk_solves=8, samples=4)
 
 
 class TableProposer:
@@ -107,6 +107,7 @@ def test_round_trip_hill(traced):
     assert fit["chi2"] <= fit["chi2_threshold"]
     assert all(_inside(fit, params).values()), (fit["intervals"], params)
     assert fit["label"] == "hill" and fit["branch"] == 0
+    assert fit["n_traces"] == FAST.seeds + 1  # the seeds and the best shape's branch: no rescue seeds
     assert all(fit["range_fraction"][n] >= 0.9 for n in fit["not_determined"])
     assert all(fit["range_fraction"][n] < 0.9 for n in NAMES if n not in fit["not_determined"])
 
@@ -165,6 +166,8 @@ def test_profile_outside_the_ranges(traced):
     # chi2 scales as 1 / sigma^2, so the best fit is consistent from sigma sqrt(chi2 / bound)
     per_seed = fit["best_chi2_per_seed"]
     assert per_seed and min(per_seed.values()) == pytest.approx(fit["chi2"]) and fit["n_solves"] > 0
+    # before "nothing reproduces", the rescue seeds were traced too (and the best shape's branch)
+    assert fit["n_traces"] == FAST.seeds + FAST.rescue_seeds + 1
     assert fit["sigma_consistent_nm"] == pytest.approx(np.sqrt(fit["chi2"] / fit["chi2_threshold"]))
     assert fit["birge_ratio"] == pytest.approx(np.sqrt(fit["chi2"] / 100))
     assert f"becomes consistent at sigma {fit['sigma_consistent_nm']:.3g} nm" in fit["message"]
@@ -225,8 +228,8 @@ def test_a_profile_resampled_along_a_polyline_is_warned(traced):
     noisy["r_nm"] = noisy["r_nm"].abs()
     for frame in (clicks, noisy, synthetic_profile(r, z, 0.0, 400, rng)):
         assert check_profile(frame, 1.0).resampled_polyline() == ""
-    fit = Search(check_profile(line, 1.0), SPACE, "balanced", budget=Budget(seeds=1, refine_evals=4, walk_solves=1,
-                                                                            samples=0)).run(_proposer(traced, -1.0))
+    tiny = Budget(seeds=1, rescue_seeds=0, refine_evals=4, walk_solves=1, samples=0)
+    fit = Search(check_profile(line, 1.0), SPACE, "balanced", budget=tiny).run(_proposer(traced, -1.0))
     assert fit.to_json()["resampled_polyline"] == warning
 
 

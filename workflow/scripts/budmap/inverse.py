@@ -22,7 +22,8 @@ How the set is found (the surrogate proposes, the solver decides):
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
    nearest solved shape of the same branch (rescaled to the new radius); where no seed reached
-   the bound, the optima that stopped while still descending go on (Budget.refine_rounds);
+   the bound, the optima that stopped while still descending go on (Budget.refine_rounds), and
+   then more seeds are traced (Budget.rescue_seeds) before the answer is "nothing reproduces";
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
    floor (its step from the linearised region, the others following its regression slope, a
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
@@ -180,8 +181,12 @@ class Budget:
     seeds: int = 8
     refine_evals: int = 50
     # where no seed's refinement reached the bound, a least squares that stopped while still
-    # descending goes on from its best shape, at most this many more times (Search.run)
+    # descending goes on from its best shape, at most this many more times (Search.run) ...
     refine_rounds: int = 3
+    # ... and where still none did, this many more seeds, the next distinct proposals (pressure case
+    # 131 of benchmarks/inverse.py, a polyline: a tall hill past the regressor's trained P / 2L,
+    # reached from the 14th seed)
+    rescue_seeds: int = 8
     walk_solves: int = 20  # per parameter and direction
     samples: int = 60
 
@@ -360,25 +365,20 @@ class Search(Proposals, Exploration):
 
         table = self.propose(regressor, library)
         lap("propose")
+        seeds = self.pick_seeds(table, self.budget.seeds + self.budget.rescue_seeds)
         optima = []
-        for index, u in enumerate(self.pick_seeds(table)):
-            shapes = self.trace(u, index)
-            lap("trace")
-            if not shapes:
-                continue
-            # every seed, also after a consistent optimum: a profile may fit within the noise in
-            # separate regions (pressure case 16 of benchmarks/inverse.py: the truth's region is
-            # reached only from the second and third seeds; warm starts from the first land on
-            # another solution there)
-            optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
-            lap("refine")
-        if not any(best.chi2 <= self.threshold for best, _ in optima):
-            # before answering "nothing reproduces": the optima go on while they descend, best first
-            for i in sorted(range(len(optima)), key=lambda i: optima[i][0].chi2):
-                optima[i] = self.refine(optima[i][0], self.budget.refine_rounds)
-                if optima[i][0].chi2 <= self.threshold:
-                    break
-            lap("refine")
+        # every seed, also after a consistent optimum: a profile may fit within the noise in
+        # separate regions (pressure case 16 of benchmarks/inverse.py: the truth's region is
+        # reached only from the second and third seeds; warm starts from the first land on
+        # another solution there)
+        self._refine_seeds(seeds[:self.budget.seeds], 0, optima, lap)
+        # before answering "nothing reproduces": the optima go on while they descend, then more seeds
+        self._go_on(optima, lap)
+        if not self._any_consistent(optima):
+            more = []
+            self._refine_seeds(seeds[self.budget.seeds:], self.budget.seeds, more, lap)
+            self._go_on(more, lap)
+            optima += more
         rng = np.random.default_rng(self.seed)
         for best, jac in optima:
             if best.chi2 <= self.threshold:
@@ -389,6 +389,29 @@ class Search(Proposals, Exploration):
             self.branch_info = self.locate_branch(best)
             lap("locate_branch")
         return self.result(time.perf_counter() - t0, table)
+
+    def _refine_seeds(self, seeds: list[np.ndarray], first_index: int, optima: list, lap) -> None:
+        """Trace each seed and refine its best shape; append (optimum, Jacobian) to optima."""
+        for index, u in enumerate(seeds, start=first_index):
+            shapes = self.trace(u, index)
+            lap("trace")
+            if shapes:
+                optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
+                lap("refine")
+
+    def _any_consistent(self, optima: list) -> bool:
+        return any(best.chi2 <= self.threshold for best, _ in optima)
+
+    def _go_on(self, optima: list, lap) -> None:
+        """Where no optimum is consistent: each goes on while it descends (refine's rounds), best
+        first, until one reaches the bound."""
+        if self._any_consistent(optima):
+            return
+        for i in sorted(range(len(optima)), key=lambda i: optima[i][0].chi2):
+            optima[i] = self.refine(optima[i][0], self.budget.refine_rounds)
+            if optima[i][0].chi2 <= self.threshold:
+                break
+        lap("refine")
 
     def result(self, seconds: float, table: pd.DataFrame | None = None) -> InverseResult:
         return InverseResult(self, seconds)

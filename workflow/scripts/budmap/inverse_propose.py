@@ -67,14 +67,17 @@ class Proposals:
         dist = polyline_distances_batch(ro, zo, r, z)
         return np.mean(dist**2, axis=1) / self.obs.sigma_nm**2
 
-    def pick_seeds(self, table: pd.DataFrame) -> list[np.ndarray]:
-        """The best proposals whose parameters besides c0 differ by > 0.1 of the box."""
+    def pick_seeds(self, table: pd.DataFrame, count: int | None = None) -> list[np.ndarray]:
+        """The best `count` (default Budget.seeds) proposals whose parameters besides c0 differ by
+        > 0.1 of the box: picked greedily in rank order, so the first k of a longer pick are the
+        pick of k."""
+        count = self.budget.seeds if count is None else count
         sp = self.space
         u = (table[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
         seeds: list[np.ndarray] = []
         for row in u:
             if all(np.max(np.abs(row[1:] - s[1:])) > 0.1 for s in seeds):
                 seeds.append(row)
-            if len(seeds) >= self.budget.seeds:
+            if len(seeds) >= count:
                 break
         return seeds
