@@ -31,7 +31,9 @@ COLLINEAR_SINE = 1e-4
 """|sin| of the angle at a point between two neighbours below which the three are one straight
 line: far below noise (sigma / spacing); three points of a smooth contour h apart are off a line
 by about h / R, below it only where the radius of curvature R exceeds 10,000 spacings; a CSV rounded
-to 1e-4 nm moves it by less than 1e-4 nm / spacing."""
+to 1e-4 nm moves it by less than 1e-4 nm / spacing. Coarser rounding hides a resampled line (150
+points resampled from 35 clicks and rounded to 1e-3 nm: 78 of them found), so the warning may stay
+silent; it does not fire on noise."""
 
 
 @dataclass(frozen=True)
