@@ -146,7 +146,7 @@ def test_refinement_goes_on_while_it_descends(traced):
         start = min(search.trace(start_u, 0), key=lambda s: s.chi2)
         ends[rounds] = search.refine(start, rounds)[0].chi2
         threshold = search.threshold
-    assert ends[0] > threshold  # one round stops on its budget outside the set
+    assert ends[0] > threshold  # one run stops outside the set
     assert ends[3] <= threshold < ends[0]
 
 

@@ -61,13 +61,12 @@ class Observation:
                      "give nanometres)")
         return text
 
-
     def resampled_polyline(self) -> str:
         """Why this profile looks resampled along a polyline ("" when it does not): most of its
         points lie exactly on one straight line with two of their nearest neighbours, as points
         interpolated between clicked vertices do (three or more to a chord). The chords bias the
-        fit (docs/inverse.md: the truth fell outside the intervals in 5 of 38 such profiles, never
-        when the clicked points themselves were given)."""
+        fit (docs/inverse.md: of 38 benchmark polylines, interpolated and then noised, 5 had the
+        truth outside the intervals; given as the clicked points, none)."""
         from itertools import combinations
 
         from scipy.spatial import cKDTree
