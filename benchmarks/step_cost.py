@@ -53,8 +53,11 @@ KINDS = ("initial", "step_ok", "step_failed", "arc_ok", "arc_failed", "arc_grid"
 def _wrapped(cont, fold):
     """(module, attribute) of every step primitive a sweep calls by name; each must exist, so a
     refactoring that renames one makes this benchmark fail instead of silently count less."""
+    # (solve_arclength was folds' private _solve_arclength up to 49c86d3: either name, for
+    # --compare-with an older copy)
+    arc = "solve_arclength" if hasattr(fold, "solve_arclength") else "_solve_arclength"
     return [(cont, "advance"), (fold, "advance"), (cont, "initial_shape"),
-            (fold, "initial_shape"), (fold, "_solve_arclength"), (fold, "solve_shape")]
+            (fold, "initial_shape"), (fold, arc), (fold, "solve_shape")]
 
 
 class Ledger:
@@ -99,7 +102,7 @@ class Ledger:
                 self.book("step_ok" if ok else "step_failed", dt)
             elif name == "initial_shape":
                 self.book("initial", dt)
-            elif name == "_solve_arclength":
+            elif name in ("solve_arclength", "_solve_arclength"):
                 self.book("arc_ok" if out[0].converged else "arc_failed", dt)
             else:
                 self.book("arc_grid", dt)

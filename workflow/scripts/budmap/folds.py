@@ -24,18 +24,16 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.integrate import trapezoid
 
-from . import helfrich
-from .bvp import solve_bvp
+from .arclength import ArcPoint, inner, solve_arclength
 from .dataset import primary_mask
-from .helfrich import PSI, X, Y, Problem
+from .helfrich import PSI, X, Y
 from .outcomes import TraceEnd, assign_outcomes
 from .params import R0_NM, MembraneParams
 from .presets import SolverPreset, get_preset
 from .records import failure_record, shape_record
-from .shapes import crosses_itself, label_of, neck_radius
-from .solve import ShapeResult, Status, check_residual, cpu_deadline, solve_shape
+from .shapes import label_of, neck_radius
+from .solve import ShapeResult, Status, cpu_deadline, solve_shape
 from .steps import Point, advance, initial_shape, no_initial_shape, no_start_end, problem_at
 
 
@@ -81,10 +79,6 @@ closes (self-contact or a pinch) or a branch reaches the top of the grid (budmap
 so the extension is as deterministic as the budget it extends; spent only on combinations whose
 grid points above the highest shape would otherwise be unresolved."""
 
-ARC_WORK_WEIGHT = (7 / 6) ** 3
-"""An arclength step's LU works on 7x7 blocks, a plain solve's on 6x6: dense block elimination
-costs the cube of the block size (measured: 10.9 against 6.6 microseconds per node and Jacobian)."""
-
 
 @dataclass(frozen=True)
 class Fold:
@@ -125,140 +119,6 @@ class _Budget:
     @property
     def exhausted(self) -> bool:
         return self.limit is not None and self.spent >= self.limit
-
-
-WEIGHTS = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0])
-"""Components in the arclength norm: the geometry (x, y, psi, h), not L or the tension."""
-
-
-def _inner(a: np.ndarray, u: np.ndarray, v: np.ndarray, a_max: float) -> float:
-    return float(trapezoid(np.sum(WEIGHTS[:, None] * u * v, axis=0), a) / a_max)
-
-
-@dataclass
-class ArcPoint:
-    """A shape on the traced branch: its C0 (dimensionless) and its solution."""
-
-    C0: float
-    result: ShapeResult
-
-    @property
-    def c0_per_nm(self) -> float:
-        return -self.C0 / R0_NM
-
-
-def _solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, preset: SolverPreset, deadline: float):
-    """Pseudo-arclength step of length ds from p1 along the secant p0 -> p1 in (shape, C0).
-
-    The constraint <(u - u1, C - C1), tau> = ds is an integral; it becomes a boundary-value
-    problem with one more state w, w' = sum_i W_i (u_i - u1_i) tau_i / a_max, w(0) = 0 and
-    w(a_max) = ds - (C - C1) tau_C, with C0 an unknown parameter of solve_bvp.
-    """
-    a_max = prob.d.a_max
-    a1 = p1.result.a
-    du = p1.result.u - p0.result.sol(a1)
-    dC = p1.C0 - p0.C0
-    norm = np.sqrt(_inner(a1, du, du, a_max) + dC * dC)
-    if not np.isfinite(norm) or norm == 0.0:
-        return ShapeResult(Status.SINGULAR, "degenerate tangent", False), np.nan
-    tau_C = dC / norm
-    sol1, sol0 = p1.result.sol, p0.result.sol
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-    def at(x):
-        """u1(x) and the tangent tau_u(x), once per point set: every Newton iteration on a mesh
-        evaluates fun and fun_jac on the same nodes and midpoints."""
-        key = x.tobytes()
-        if key not in cache:
-            if len(cache) >= 8:
-                cache.clear()
-            u1 = sol1(x)
-            cache[key] = (u1, (u1 - sol0(x)) / norm)
-        return cache[key]
-
-    def tau_u(x):
-        return at(x)[1]
-
-    def fun(x, y, p):
-        if time.process_time() > deadline:
-            raise TimeoutError
-        pr = helfrich.with_C0(prob, p[0])
-        f = np.empty_like(y)
-        f[:6] = helfrich.rhs(pr, x, y[:6])
-        u1, tau = at(x)
-        f[6] = np.sum(WEIGHTS[:, None] * (y[:6] - u1) * tau, axis=0) / a_max
-        return f
-
-    work = 0
-
-    def fun_jac(x, y, p):
-        nonlocal work
-        work += x.size
-        pr = helfrich.with_C0(prob, p[0])
-        J = np.zeros((7, 7, x.size))
-        J[:6, :6] = helfrich.jac(pr, x, y[:6])
-        J[6, :6] = WEIGHTS[:, None] * tau_u(x) / a_max
-        dp = np.zeros((7, 1, x.size))
-        dp[:6, 0] = helfrich.dfdC0(pr, x, y[:6])
-        return J, dp
-
-    def bc(ya, yb, p):
-        return np.concatenate([helfrich.bc(prob, ya[:6], yb[:6]), [ya[6], yb[6] - ds + (p[0] - p1.C0) * tau_C]])
-
-    A6, B6 = helfrich.bc_jac(prob, None, None)
-
-    def bc_jac(ya, yb, p):
-        A = np.zeros((8, 7))
-        B = np.zeros((8, 7))
-        A[:6, :6], B[:6, :6] = A6, B6
-        A[6, 6] = 1.0
-        B[7, 6] = 1.0
-        dp = np.zeros((8, 1))
-        dp[7, 0] = tau_C
-        return A, B, dp
-
-    t0 = time.perf_counter()
-    guess = np.vstack([p1.result.u + ds * tau_u(a1), np.linspace(0.0, ds - ds * tau_C * tau_C, a1.size)])
-    # a diverging step fails fast: it may not grow the mesh much (the step is halved instead)
-    max_nodes = int(min(preset.node_limit, 1.5 * a1.size + 100))
-    res, C0 = _arc_solve(fun, bc, a1, guess, p1.C0 + ds * tau_C, fun_jac, bc_jac, preset, max_nodes, prob, t0)
-    res.work = int(round(ARC_WORK_WEIGHT * work))
-    return res, C0
-
-
-def _arc_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_nodes, prob, t0):
-    try:
-        with np.errstate(all="ignore"):
-            res = solve_bvp(fun, bc, a1, guess, p=[C0_guess], fun_jac=fun_jac, bc_jac=bc_jac,
-                            tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
-    except TimeoutError:
-        return ShapeResult(Status.TIME_LIMIT, "time limit in arclength step", False, seconds=time.perf_counter() - t0), np.nan
-    except (MemoryError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-        return ShapeResult(Status.SINGULAR, f"{type(exc).__name__}: {exc}", False, seconds=time.perf_counter() - t0), np.nan
-    C0 = float(res.p[0])
-    if res.status != 0 or not np.all(np.isfinite(res.y)):
-        return ShapeResult(Status.MAX_NODES if res.status == 1 else Status.SINGULAR, res.message, False,
-                           seconds=time.perf_counter() - t0), C0
-    # the shape alone, as a 6-state solution, checked a posteriori like any other
-    p6 = helfrich.with_C0(prob, C0)
-    shape = ShapeResult(Status.CONVERGED, "pseudo-arclength step", True, res.x, res.y[:6], _Sub(res.sol), seconds=time.perf_counter() - t0)
-    resid, _, _ = check_residual(p6, shape.sol, res.x)
-    shape.residual = resid
-    if resid > preset.check_tol:
-        shape.status = Status.FAILED_CHECK
-    elif crosses_itself(shape.u[X], shape.u[Y], shape.u[PSI]):
-        shape.status = Status.SELF_CROSSING
-    return shape, C0
-
-
-class _Sub:
-    """The first six components of a 7-state solve_bvp interpolant."""
-
-    def __init__(self, sol):
-        self._sol = sol
-
-    def __call__(self, x, nu=0):
-        return self._sol(x, nu)[:6]
 
 
 def neck_closing(c0_per_nm, neck_nm, target_c0_per_nm: float, radius_nm: float) -> bool:
@@ -462,14 +322,14 @@ def _pass_fold(params, preset, history: list[Point], grid, direction: int, branc
     a1 = pts[-1].result.a
     du = pts[-1].result.u - pts[-2].result.sol(a1)
     dC = pts[-1].C0 - pts[-2].C0
-    ds = 0.5 * float(np.sqrt(_inner(a1, du, du, prob.d.a_max) + dC * dC))
+    ds = 0.5 * float(np.sqrt(inner(a1, du, du, prob.d.a_max) + dC * dC))
     ds_max, ds_min = 8.0 * ds, ds / 16.0
     accepted, folds_here, moved = 0, 0, 0  # moved: consecutive steps in `direction` since the last fold
     branch_c0, branch_neck = [], []  # accepted shapes on this branch since the last fold (neck_closing)
     for _ in range(max_steps):
         if not budget_left():
             return _Stop("fold-passing work budget spent")
-        res, C0 = _solve_arclength(prob, pts[-2], pts[-1], ds, preset, cpu_deadline(preset.time_limit_s))
+        res, C0 = solve_arclength(prob, pts[-2], pts[-1], ds, preset, cpu_deadline(preset.time_limit_s))
         budget.add(res.work)
         if res.status is Status.SELF_CROSSING:
             return _Stop("the contour crosses itself", TraceEnd.SELF_CONTACT)  # the branch goes on only through shapes a membrane cannot take
