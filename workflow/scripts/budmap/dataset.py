@@ -110,6 +110,26 @@ FOLD_SCHEMA = pa.schema(
 kind "upper": c0 has a maximum there (the branch turns back down), "lower": a minimum; the
 c0 of the checked shapes either side lies below (upper) or above (lower) the fold's."""
 
+EVENT_SCHEMA = pa.schema(
+    [
+        *_FOLD_KEYS,
+        pa.field("event_index", pa.int32(), nullable=False),
+        pa.field("kind", pa.string(), nullable=False),
+        pa.field("branch_id", pa.int32(), nullable=False),
+        pa.field("c0_per_nm", pa.float64(), nullable=False),
+        pa.field("c0_r", pa.float64(), nullable=False),
+        pa.field("tolerance_c0_r", pa.float64(), nullable=False),
+        pa.field("how", pa.string(), nullable=False),
+        pa.field("max_psi_deg", pa.float64()),
+        pa.field("height_nm", pa.float64()),
+        pa.field("neck_radius_nm", pa.float64()),
+        pa.field("energy_pN_nm", pa.float64()),
+        pa.field("message", pa.string(), nullable=False),
+    ]
+)
+"""The events of each combination's traced branches (budmap.events, DESIGN.md "Event table"): one
+row per event, in trace order, the branch events first and then the combination's boundary."""
+
 SAMPLES_SCHEMA = pa.schema([SCHEMA.field(name) for name in ("combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)])
 """The sample table: one row per combination, with its shard."""
 
