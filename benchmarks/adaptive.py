@@ -134,7 +134,7 @@ class SweepCache:
             from budmap.params import MembraneParams
 
             start = time.perf_counter()
-            records, _ = sweep_branches(MembraneParams(**values), self.scene.c0_per_nm.grid(), **self.solver)
+            records = sweep_branches(MembraneParams(**values), self.scene.c0_per_nm.grid(), **self.solver)[0]
             self.seconds += time.perf_counter() - start
             self.solved += 1
             for r in records:

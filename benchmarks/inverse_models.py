@@ -44,8 +44,8 @@ def scene_frame(run: Path, scene, config: dict, min_combos: int) -> tuple[pd.Dat
         rows = []
         for combo in todo.itertuples(index=False):
             params = MembraneParams(**{n: getattr(combo, n) for n in PHYSICAL_COLUMNS})
-            records, _ = sweep_branches(params, grid, solver["preset"], solver["follow_folds"], solver["label_policy"],
-                                        solver["fold_work_budget"])
+            records = sweep_branches(params, grid, solver["preset"], solver["follow_folds"], solver["label_policy"],
+                                     solver["fold_work_budget"])[0]
             rows += [{**r, "combo_id": int(combo.combo_id)} for r in records]
         frame = pd.concat([frame, pd.DataFrame(rows)[COLUMNS]], ignore_index=True)
         how += f" and {len(todo)} solved here (the first of its sample, the workflow's solver settings)"

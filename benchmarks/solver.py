@@ -79,7 +79,7 @@ def timed_default_sweep(params, grid, preset) -> dict:
         return {}
     ledger = Ledger()
     with ledger.count():
-        records, found = sweep_branches(params, grid, preset, follow_folds=True)
+        records, found = sweep_branches(params, grid, preset, follow_folds=True)[:2]
     cost = ledger.summary()
     return dict(folds_cpu_s=cost["cpu_s"], folds_accepted_steps=len({r["step"] for r in records if r["bvp_converged"]}),
                 folds_failing_s=cost["step_failed_s"] + cost["arc_failed_s"], folds=len(found))

@@ -142,7 +142,7 @@ def load_version(path: Path, name: str = "budmap_base"):
 def run(params: MembraneParams, grid, preset: str, follow_folds: bool, modules=(continuation, folds)) -> dict:
     ledger = Ledger(modules)
     with ledger.count():
-        records, found = modules[0].sweep_branches(params, grid, preset, follow_folds=follow_folds)
+        records, found = modules[0].sweep_branches(params, grid, preset, follow_folds=follow_folds)[:2]
     out = ledger.summary()
     out["accepted_points"] = len({r["step"] for r in records if r["converged"]})
     out["shapes"] = sum(r["converged"] for r in records)

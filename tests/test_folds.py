@@ -41,7 +41,11 @@ def test_traced_branch_passes_both_folds(hysteresis):
     upper, lower = traced.folds[0], traced.folds[1]
     last_plain = max(r["c0_per_nm"] for r in plain if r["converged"])
     assert last_plain <= upper.c0_per_nm < last_plain + 0.001
-    assert upper.label_before == "hill" and upper.label_after == "omega"
+    # the U turns past vertical just below its fold (a window about 7e-6 1/nm wide; the accurate
+    # preset finds it at the same c0 within 1e-6 1/nm), located as an event on branch 0
+    opens = [e for e in traced.events if e["kind"] == "omega_opens" and e["branch_id"] == 0]
+    assert opens and 0 < upper.c0_per_nm - opens[0]["c0_per_nm"] < 1e-4
+    assert upper.label_after == "omega"
     assert lower.c0_per_nm < upper.c0_per_nm - 0.001
     assert lower.label_after == "omega"
     assert (upper.branch_before, upper.branch_after, lower.branch_after) == (0, 1, 2)
@@ -208,21 +212,21 @@ def test_failing_steps_stop_where_newton_stalls(monkeypatch):
     (SolverPreset.newton_stall), 0.8 for the last try before fold passing takes over
     (newton_stall_handover). Counted in solver work (Jacobian evaluations x nodes, deterministic),
     the four failing natural steps cost 3.0, 2.0, 2.0 and 18.4 converged steps (median 545 work);
-    with the halving test alone 6.0, 5.0, 9.2 and 18.4; with neither 14.3, 8.0, 12.2 and 18.4 (the
+    with the halving test alone 6.0, 5.0, 9.2 and 18.4; with neither 14.2, 8.0, 12.2 and 18.4 (the
     last fails after the Newton iteration made progress, which neither test stops). The trace is
-    otherwise the same: 34 grid points with a shape, 88 shapes, 3 folds, the same outcomes."""
-    import budmap.folds as folds
+    otherwise the same: 34 grid points with a shape, 89 shapes, 3 folds, the same outcomes."""
+    import budmap.branch as branch
     from budmap.presets import get_preset
 
     params = MembraneParams(radius_nm=179.375, tension_pN_per_nm=0.038483, pressure_pN_per_nm2=6.2e-05)
-    calls, real = [], folds.advance
+    calls, real = [], branch.advance
 
     def advance(params, preset, history, c0, *args, **kwargs):
         out = real(params, preset, history, c0, *args, **kwargs)
         calls.append((out.result.converged and abs(out.history[-1].c0_per_nm - c0) < 1e-12, out.work))
         return out
 
-    monkeypatch.setattr(folds, "advance", advance)
+    monkeypatch.setattr(branch, "advance", advance)
     runs = {}
     for stalls in ((0.5, 0.8), (0.5, None), (None, None)):
         calls.clear()
@@ -236,5 +240,5 @@ def test_failing_steps_stop_where_newton_stalls(monkeypatch):
     # issue 17's target: a failing step at most 5 converged steps' worth (the median of the four)
     assert np.median(cost) <= 5.0 < np.median(halving)
     assert len({r["step"] for r in traced.records if r["converged"]}) == 34
-    assert sum(r["converged"] for r in traced.records) == 88 and len(traced.folds) == 3
+    assert sum(r["converged"] for r in traced.records) == 89 and len(traced.folds) == 3
     assert [r["outcome"] for r in traced.records if r["primary"]] == [r["outcome"] for r in untested.records if r["primary"]]

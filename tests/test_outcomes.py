@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from budmap.continuation import sweep
-from budmap.folds import NECK_CLOSING_FRACTION, NECK_SAFETY, NECK_WINDOW, neck_closing, trace_branches
+from budmap.branch import NECK_CLOSING_FRACTION, NECK_SAFETY, NECK_WINDOW, neck_closing
+from budmap.folds import trace_branches
 from budmap.outcomes import OUTCOMES, TraceEnd, assign_outcomes, grid_outcomes
 from budmap.params import MembraneParams
 

@@ -164,7 +164,6 @@ def test_solver_onset_from_primary_rows():
     got = scan.solver_onset(rows)
     assert (got.last_hill_per_nm, got.first_omega_per_nm, got.height_nm, got.neck_radius_nm) == (0.01, 0.02, 50.0, 300.0)
     assert (got.last_shape_per_nm, got.no_shape_per_nm, got.no_shape_reason) == (0.03, 0.04, "max_nodes: mesh")
-    np.testing.assert_allclose(scan.refine_grid(np.linspace(0, 0.04, 5), 0.01, 0.02, 4), [0, 0.01, 0.0125, 0.015, 0.0175, 0.02])
 
 
 # --- plausible membranes -------------------------------------------------------------------------
@@ -289,23 +288,26 @@ def test_verify_refuses_where_the_solver_finds_no_shape(scene_dir, capsys, tmp_p
     rc, out, err = run(scene_dir, capsys, "--pressure-pN-per-nm2", "3e-4", "--verify", "--out", str(csv), c0="0:0.02:3",
                        point=("--radius-nm", "200", "--tension-pN-per-nm", "0.02"))
     assert rc == 0
-    assert "solver (--verify" in out and "exceeds 2 tension / radius" in out
+    assert "solver (--verify" in out and "no shape at any c0: no_equilibrium" in out and "exceeds 2 tension / radius" in out
     assert "no open shape here" in err
     assert not csv.exists()
 
 
 def test_verify_reports_the_solvers_onset_and_writes_its_shapes(scene_dir, capsys, tmp_path):
     """r = 200 nm, 0.05 pN/nm, no pressure: the solver's first omega lies between 0.0242 and
-    0.0245 1/nm (a fine sweep); on the grid 0.02, 0.022, ..., 0.03 (after c0 = 0) it is at 0.026,
-    and 4 refining steps bracket it within 0.001."""
+    0.0245 1/nm (a fine sweep). On the grid 0.02, 0.022, ..., 0.028 (after c0 = 0) the first
+    omega grid point is 0.026, but the onset is located on the traced branch, not on the grid:
+    inside the fine sweep's bracket, with the bud there, and the window open to the range's top."""
     csv = tmp_path / "p.csv"
-    rc, out, _ = run(scene_dir, capsys, "--verify", "--refine", "4", "--out", str(csv), c0="0,0.02,0.022,0.024,0.026,0.028")
+    rc, out, _ = run(scene_dir, capsys, "--verify", "--out", str(csv), c0="0,0.02,0.022,0.024,0.026,0.028")
     assert rc == 0
     lines = out.splitlines()
     solver = lines.index(next(line for line in lines if line.startswith("solver (--verify")))
-    assert lines[solver + 1].strip() == "omega onset: last hill 0.024, first omega 0.026 1/nm"
-    assert lines[solver + 2].strip() == "refined (4 steps between): last hill 0.024, first omega 0.0245 1/nm"
-    assert lines[solver + 3].strip().startswith("the bud at its first omega (c0 = 0.0245 1/nm): height")
+    onset = re.fullmatch(r"omega onset: c0 = ([0-9.]+) 1/nm \(c0 r = [0-9.]+ \+- 0\.0001\): the branch from the flat "
+                         r"membrane turns past vertical", lines[solver + 1].strip())
+    assert onset and 0.0242 < float(onset.group(1)) < 0.0245
+    assert lines[solver + 2].strip().startswith("the bud there: height")
+    assert lines[solver + 3].strip().startswith(f"omega window: from c0 = {onset.group(1)} to 0.028 1/nm (and on past the range's top)")
     table = pd.read_csv(csv)
     assert "solver" in set(table["model"])
 
@@ -425,26 +427,27 @@ def test_the_best_classifier_leads_and_the_preview_has_no_word_of_its_own(scene_
 
 def test_sweep_and_verify_answer_the_newcomers_question_in_the_same_words(scene_dir, capsys, tmp_path):
     """A 150 nm particle at 0.02 pN/nm, no pressure, patch as rigid as the membrane, c0 0..0.07 in
-    100 points (the issue's question): the solver's last hill is at 0.0141414 and first omega at
-    0.0148485 1/nm; past 0.0155556 the neck closes; branch 3, reached past the folds, holds omega
-    buds from 0.0056566 to 0.0084848 1/nm at about twice the primary hill's energy. budmap sweep
-    prints it without pandas, and predict --verify reads the end of the open shapes in the same
-    words, with refined brackets."""
+    100 points (the issue's question): the grid's last hill is 0.0141414 and its first omega
+    0.0148485 1/nm; on the branch the omega opens between them, and the open shapes end at the
+    upper fold just below 0.0155556 (the grid point past it: closed_neck, the neck closes). Branch
+    2, the stable omega branch reached past two folds, holds buds from its lower fold near 0.00998
+    1/nm at a higher energy than the primary hill there. budmap sweep prints it without pandas,
+    and predict --verify reads it in the same words."""
     point = ["--radius-nm", "150", "--tension-pN-per-nm", "0.02", "--pressure-pN-per-nm2", "0"]
     assert main(["sweep", *point, "--c0-per-nm", "0:0.07:100", "--out", str(tmp_path / "rows.parquet")]) == 0
     swept = capsys.readouterr().out.splitlines()
-    assert "omega onset: last hill 0.0141414, first omega 0.0148485 1/nm" in swept
-    end = next(line for line in swept if line.startswith("no shape from c0 = 0.0155556 1/nm"))
+    onset = next(line for line in swept if line.startswith("omega onset: c0 = "))
+    assert 0.0141414 < float(onset.split()[4]) < 0.0148485
+    end = next(line for line in swept if line.startswith("no open shape above c0 = "))
+    assert 0.0148485 < float(end.split()[6]) < 0.0155556
     assert end.endswith("closed_neck, the neck closes past the snap-through")
-    branch = next(line for line in swept if line.strip().startswith("branch 3: omega from c0 = 0.0056566 to 0.0084848 1/nm"))
+    branch = next(line for line in swept if line.strip().startswith("branch 2: omega from c0 = 0.00998"))
     energy, primary = (float(v) for v in re.findall(r"energy (\d+) pN nm against the primary shape's (\d+)", branch)[0])
-    assert energy > 1.5 * primary
+    assert energy > primary
     rc, out, _ = run(scene_dir, capsys, "--verify", c0="0:0.07:100", point=tuple(point))
     assert rc == 0
     lines = [line.strip() for line in out.splitlines()]
-    assert end in lines and branch.strip() in lines
-    refined = lines[lines.index(end) + 1]
-    assert refined.startswith("refined (10 steps between): last shape 0.015")
+    assert onset in lines and end in lines and branch.strip() in lines
 
 
 def test_tension_zero_is_refused_by_the_models_with_the_reason(group_scene_dir, capsys):

@@ -31,9 +31,11 @@ rule adaptive_merge:
         samples="results/{scene}/rounds/{round}/samples.parquet",
         shards=round_shard_files,
         fold_shards=round_fold_shard_files,
+        event_shards=round_event_shard_files,
     output:
         dataset="results/{scene}/rounds/{round}/dataset.parquet",
         folds="results/{scene}/rounds/{round}/folds.parquet",
+        events="results/{scene}/rounds/{round}/events.parquet",
     log:
         "results/{scene}/logs/adaptive/merge_{round}.log",
     wildcard_constraints:

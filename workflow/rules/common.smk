@@ -99,6 +99,10 @@ def round_fold_shard_files(wildcards):
     return _round_shards(wildcards, "results/{scene}/shards/{shard}.folds.parquet")
 
 
+def round_event_shard_files(wildcards):
+    return _round_shards(wildcards, "results/{scene}/shards/{shard}.events.parquet")
+
+
 def previous_round(wildcards):
     """What round k's picks read: round k-1's samples, merged data and classifiers."""
     stem = f"results/{wildcards.scene}/rounds/{int(wildcards.round) - 1}"
@@ -126,6 +130,10 @@ def shard_files(wildcards):
 
 def fold_shard_files(wildcards):
     return _every_shard(wildcards, "results/{scene}/shards/{shard}.folds.parquet")
+
+
+def event_shard_files(wildcards):
+    return _every_shard(wildcards, "results/{scene}/shards/{shard}.events.parquet")
 
 
 def _shard_grid_points(wildcards):

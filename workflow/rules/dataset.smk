@@ -3,9 +3,11 @@ rule merge:
         samples="results/{scene}/samples.parquet",
         shards=shard_files,
         fold_shards=fold_shard_files,
+        event_shards=event_shard_files,
     output:
         dataset="results/{scene}/dataset.parquet",
         folds="results/{scene}/folds.parquet",
+        events="results/{scene}/events.parquet",
     log:
         "results/{scene}/logs/merge.log",
     conda:

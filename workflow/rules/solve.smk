@@ -4,6 +4,7 @@ rule solve:
     output:
         rows="results/{scene}/shards/{shard}.parquet",
         folds="results/{scene}/shards/{shard}.folds.parquet",
+        events="results/{scene}/shards/{shard}.events.parquet",
     log:
         "results/{scene}/logs/solve/{shard}.log",
     benchmark:

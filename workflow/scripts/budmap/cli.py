@@ -48,14 +48,17 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--table", action="store_true", help="also print every grid point: outcome, height, neck, other branches")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file")
     p.add_argument("--folds-out", type=Path, default=None, help="with fold passing: also write the folds found to this Parquet file")
+    p.add_argument("--events-out", type=Path, default=None,
+                   help="with fold passing: also write the events located on the branches (omega windows, folds, "
+                   "the onset, the end of the open shapes) to this Parquet file")
     p.set_defaults(handler=_sweep)
 
 
 def _sweep(args) -> int:
     from .continuation import default_follow_folds, sweep_branches
-    from .dataset import FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
-    from .folds import fold_records
-    from .scan import parse_c0_grid, solver_report
+    from .dataset import EVENT_SCHEMA, FOLD_SCHEMA, SHARD_SCHEMA, records_to_table, write_parquet_atomic
+    from .folds import event_summary, fold_records, trace_branches
+    from .scan import branch_report, grid_report, parse_c0_grid
 
     grid = parse_c0_grid(args.c0)
     follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
@@ -63,8 +66,9 @@ def _sweep(args) -> int:
         why = "--no-follow-folds" if args.follow_folds is False else f"--preset {args.preset} (no fold passing)"
         if args.label_policy is not None:
             raise ValueError(f"--label-policy {args.label_policy} needs fold passing; it is off with {why}")
-        if args.folds_out is not None:
-            raise ValueError(f"--folds-out {args.folds_out} needs fold passing; it is off with {why}")
+        for flag, value in (("--folds-out", args.folds_out), ("--events-out", args.events_out)):
+            if value is not None:
+                raise ValueError(f"{flag} {value} needs fold passing; it is off with {why}")
     label_policy = args.label_policy or "first"
     params = MembraneParams(
         radius_nm=args.radius_nm,
@@ -75,19 +79,30 @@ def _sweep(args) -> int:
         edge_steepness=args.edge_steepness,
         gaussian_modulus_step=args.gaussian_modulus_step,
     )
-    records, folds = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
+    if follow_folds:
+        traced = trace_branches(params, grid, args.preset, label_policy=label_policy)
+        records, folds = traced.records, traced.folds
+        report = branch_report(traced, grid, event_summary(params, args.preset), args.verbose,
+                               pressure=params.pressure_pN_per_nm2 != 0.0)
+    else:
+        records, folds, _ = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
+        report = grid_report(records, args.verbose)
     write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]
     print(sweep_summary(primary, args.verbose) + f"; wrote {len(records)} rows to {args.out}")
     if follow_folds:
         print(folds_summary(folds))
-    for line in solver_report(records, args.verbose):
+    for line in report:
         print(line)
     if args.table:
         print(sweep_table(records))
     if args.folds_out is not None:
         rows = [{**params.as_dict(), **fold} for fold in fold_records(folds)]
         write_parquet_atomic(records_to_table(rows, _without_keys(FOLD_SCHEMA)), args.folds_out)
+    if args.events_out is not None:
+        rows = [{**params.as_dict(), **event} for event in traced.events]
+        write_parquet_atomic(records_to_table(rows, _without_keys(EVENT_SCHEMA)), args.events_out)
+        print(f"wrote {len(rows)} events to {args.events_out}")
     return 0
 
 

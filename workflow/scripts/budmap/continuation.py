@@ -44,8 +44,9 @@ def sweep(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "
 
 def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverPreset = "balanced",
                    follow_folds: bool | None = None, label_policy: str = "first",
-                   work_budget: float = 3.0, resolve: bool = True) -> tuple[list[dict], list]:
-    """sweep's records, and the folds found (budmap.folds.Fold; none without follow_folds)."""
+                   work_budget: float = 3.0, resolve: bool = True) -> tuple[list[dict], list, list[dict]]:
+    """sweep's records, the folds found (budmap.branch.Fold) and the events located on the
+    traced branches (budmap.events rows); no folds or events without follow_folds."""
     if follow_folds is None:
         follow_folds = default_follow_folds(preset)
     if follow_folds:
@@ -53,8 +54,8 @@ def sweep_branches(params: MembraneParams, c0_grid_per_nm, preset: str | SolverP
         if get_preset(preset).protocol == "paper":
             raise ValueError("follow_folds does not apply to the 'paper' protocol, which stops at the first failure")
         traced = trace_branches(params, grid, preset, label_policy=label_policy, work_budget=work_budget, resolve=resolve)
-        return traced.records, traced.folds
-    return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)], []
+        return traced.records, traced.folds, traced.events
+    return [rec for rec, _ in trace(params, c0_grid_per_nm, preset)], [], []
 
 
 def default_follow_folds(preset: str | SolverPreset) -> bool:

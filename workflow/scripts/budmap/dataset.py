@@ -320,22 +320,37 @@ def merge_shards(
 
 
 def merge_fold_shards(shard_paths: Sequence[str | Path], samples: pd.DataFrame) -> pa.Table:
-    """Concatenate a scene's fold tables (FOLD_SCHEMA), sorted by (combo_id, fold_index); each
-    must hold only combinations of its own shard."""
+    """Concatenate a scene's fold tables (FOLD_SCHEMA), sorted by (combo_id, fold_index)."""
+    return _merge_combination_tables(shard_paths, samples, FOLD_SCHEMA, "fold_index", "folds")
+
+
+def merge_event_shards(shard_paths: Sequence[str | Path], samples: pd.DataFrame) -> pa.Table:
+    """Concatenate a scene's event tables (EVENT_SCHEMA), sorted by (combo_id, event_index); every
+    combination has its events (an `end` at least)."""
+    table = _merge_combination_tables(shard_paths, samples, EVENT_SCHEMA, "event_index", "events")
+    missing = sorted(set(samples["combo_id"]) - set(table.column("combo_id").unique().to_pylist()))
+    if missing:
+        raise ValueError(f"combinations without events: {missing[:20]} ({len(missing)} in all)")
+    return table
+
+
+def _merge_combination_tables(shard_paths, samples: pd.DataFrame, schema: pa.Schema, index: str, what: str) -> pa.Table:
+    """Concatenate per-shard tables of per-combination rows, sorted by (combo_id, index); each must
+    have the schema and hold only combinations of its own shard."""
     tables = []
     for path in shard_paths:
         table = pq.read_table(path)
-        _check_schema(table, FOLD_SCHEMA, str(path))
+        _check_schema(table, schema, str(path))
         shards = set(table.column("shard").unique().to_pylist())
         got = set(table.column("combo_id").unique().to_pylist())
         allowed = set(samples.loc[samples["shard"].isin(shards), "combo_id"].tolist())
         if len(shards) > 1:
-            raise ValueError(f"{path}: folds of several shards {sorted(shards)}")
+            raise ValueError(f"{path}: {what} of several shards {sorted(shards)}")
         if not got <= allowed:
-            raise ValueError(f"{path}: folds of shard(s) {sorted(shards)} for combinations outside them: {sorted(got - allowed)[:10]}")
+            raise ValueError(f"{path}: {what} of shard(s) {sorted(shards)} for combinations outside them: {sorted(got - allowed)[:10]}")
         tables.append(table)
-    merged = pa.concat_tables(tables) if tables else FOLD_SCHEMA.empty_table()
-    return merged.sort_by([("combo_id", "ascending"), ("fold_index", "ascending")]).cast(FOLD_SCHEMA)
+    merged = pa.concat_tables(tables) if tables else schema.empty_table()
+    return merged.sort_by([("combo_id", "ascending"), (index, "ascending")]).cast(schema)
 
 
 def git_commit(repo_dir: str | Path) -> dict[str, Any]:

@@ -218,45 +218,6 @@ END_WORDS = {
 """The outcomes without an open shape (budmap.outcomes), as the solver's end of the open shapes reads."""
 
 
-@dataclass(frozen=True)
-class OmegaBranch:
-    """A traced branch besides the primary that holds omegas (a metastable bud coexisting with
-    the primary shape): where, its neck and energy at its first omega, the primary's energy there."""
-
-    branch_id: int
-    c0_from_per_nm: float
-    c0_to_per_nm: float
-    neck_radius_nm: float
-    energy_pN_nm: float
-    primary_energy_pN_nm: float | None  # None: the primary branch has no shape at that c0
-
-    def describe(self) -> str:
-        against = ("" if self.primary_energy_pN_nm is None
-                   else f" against the primary shape's {self.primary_energy_pN_nm:.0f}")
-        return (f"branch {self.branch_id}: omega from c0 = {self.c0_from_per_nm:.5g} to {self.c0_to_per_nm:.5g} 1/nm, "
-                f"neck radius {self.neck_radius_nm:.1f} nm and energy {self.energy_pN_nm:.0f} pN nm{against} "
-                f"at {self.c0_from_per_nm:.5g}")
-
-
-def coexisting_omega_branches(records) -> list[OmegaBranch]:
-    """The branches other than the primary one with checked omega shapes (a sweep with fold
-    passing: budmap.folds), in order of their first omega's c0."""
-    frame = records if isinstance(records, pd.DataFrame) else pd.DataFrame(list(records))
-    if "branch_id" not in frame.columns or "primary" not in frame.columns or frame.empty:
-        return []
-    primary = frame[frame["primary"].astype(bool)].set_index("step")
-    extra = frame[~frame["primary"].astype(bool) & frame["converged"].astype(bool) & (frame["label"] == "omega")]
-    out = []
-    for branch, rows in extra.groupby("branch_id"):
-        rows = rows.sort_values("c0_per_nm")
-        first = rows.iloc[0]
-        base = primary.loc[first["step"]] if first["step"] in primary.index else None
-        energy = (float(base["energy_pN_nm"]) if base is not None and bool(base["converged"]) else None)
-        out.append(OmegaBranch(int(branch), float(first["c0_per_nm"]), float(rows["c0_per_nm"].iloc[-1]),
-                               float(first["neck_radius_nm"]), float(first["energy_pN_nm"]), energy))
-    return sorted(out, key=lambda b: b.c0_from_per_nm)
-
-
 def primary_rows(records) -> pd.DataFrame:
     """The rows that label each grid point, in c0 order (a sweep's records or a dataset's rows)."""
     frame = records if isinstance(records, pd.DataFrame) else pd.DataFrame(list(records))
@@ -292,12 +253,140 @@ def solver_onset(records) -> SolverOnset:
                        float(row["max_psi_deg"]), last_shape, no_shape, reason or "", outcome)
 
 
-def solver_report(records, verbose: bool = False, refined: SolverOnset | None = None,
-                  refined_end: SolverOnset | None = None, refine: int = 0) -> list[str]:
-    """What a sweep found, in lines a user reads (budmap sweep and predict --verify print the
-    same): the omega onset and the bud there, where the open shapes end and why, and the
-    coexisting omega buds on other branches. refined / refined_end: sweeps on a finer bracket
-    round the onset / the end (refine steps between)."""
+ONSET_WORDS = {
+    "smooth": "the branch from the flat membrane turns past vertical",
+    "snap_through": "a snap-through: the hill folds back there and the bud jumps to an omega branch above the fold",
+    "at_start": "an omega already at c0 = 0",
+}
+"""How an omega window opens (budmap.events), as the solver's report reads."""
+
+
+@dataclass(frozen=True)
+class Window:
+    """An omega window on one reading of the traced branches: c0 from .. to (1/nm), how it opens
+    and how it ends, and the bud at its start."""
+
+    branch_id: int
+    from_per_nm: float
+    to_per_nm: float
+    opens: str  # budmap.events ONSET_HOW
+    closes: str  # "hill" (a hill again above it), "end" (the open shapes end), "range" (the range's top)
+    height_nm: float
+    neck_radius_nm: float
+    max_psi_deg: float
+    energy_pN_nm: float = math.nan
+    primary_energy_pN_nm: float | None = None  # coexisting windows: the primary shape's at from_per_nm
+
+    def grid_points(self, grid: np.ndarray) -> int:
+        """Grid points inside the window: none means the grid stepped over it."""
+        return int(np.count_nonzero((grid >= self.from_per_nm) & (grid <= self.to_per_nm)))
+
+
+def _shape(summary, point) -> dict:
+    return summary(point) if point is not None else dict(height_nm=math.nan, neck_radius_nm=math.nan,
+                                                         max_psi_deg=math.nan, energy_pN_nm=math.nan)
+
+
+def primary_windows(traced) -> list[Window]:
+    """The omega windows of a BranchTrace (budmap.folds) as the grid's labels read the branches
+    (policy "first"), from its events: each with the bud at its start."""
+    rows = sorted(traced.events, key=lambda r: r["c0_per_nm"])
+    starts = [r for r in rows if r["kind"] in ("onset", "window_opens")]
+    closes = [r for r in rows if r["kind"] == "window_closes"]
+    out = []
+    for r in starts:
+        close = next((c for c in closes if c["c0_per_nm"] > r["c0_per_nm"]), None)
+        end = next(e for e in rows if e["kind"] == "end")
+        to, closes_how = (close["c0_per_nm"], "hill") if close is not None else (
+            end["c0_per_nm"], "range" if end["how"] == "range" else "end")
+        out.append(Window(r["branch_id"], r["c0_per_nm"], to, r["how"], closes_how, r["height_nm"],
+                          r["neck_radius_nm"], r["max_psi_deg"], r["energy_pN_nm"]))
+    return out
+
+
+def coexisting_windows(traced, summary) -> list[Window]:
+    """Omega windows on stable branches other than the one that labels their c0 (metastable buds
+    reached past a fold, not from the flat membrane; the odd branches between are saddles,
+    budmap.dataset.primary_mask), with their energy and the labelling shape's at their start."""
+    from budmap.events import branch_pieces, omega_windows, primary_pieces
+
+    family = traced.family
+    if family is None or not family.points:
+        return []
+    primary = primary_pieces(family)
+
+    def labelling(c0):
+        return next((p for p in primary if p.lo <= c0 <= p.hi), None)
+
+    out = []
+    for branch, pieces in branch_pieces(family).items():
+        if branch % 2:
+            continue  # past an odd number of folds: a saddle between two stable shapes, not a bud that can rest
+        for first, last in omega_windows(pieces):
+            owner = labelling(0.5 * (first.lo + last.hi))
+            if owner is not None and owner.branch_id == branch:
+                continue  # the labelling branch itself: a primary window
+            pts = family.branch(branch)
+            start = min(pts, key=lambda p: abs(p.c0_per_nm - first.lo) + (p.label != "omega"))
+            shape = _shape(summary, start)
+            base = owner and min(family.branch(owner.branch_id), key=lambda p: abs(p.c0_per_nm - start.c0_per_nm))
+            out.append(Window(branch, first.lo, last.hi, "fold", "fold", shape["height_nm"], shape["neck_radius_nm"],
+                              shape["max_psi_deg"], shape["energy_pN_nm"],
+                              None if not base else _shape(summary, base)["energy_pN_nm"]))
+    return sorted(out, key=lambda w: w.from_per_nm)
+
+
+def branch_report(traced, grid, summary, verbose: bool = False, pressure: bool = False) -> list[str]:
+    """What the traced branches say, in lines a user reads (budmap sweep and predict --verify print
+    the same): the omega onset and the bud there, every omega window (and whether the grid steps
+    over it), where the open shapes end and why, and the coexisting omega buds on other branches.
+    Read off the located events (budmap.events), not off grid points."""
+    grid = np.asarray(grid, dtype=float)
+    step = float(np.min(np.diff(grid))) if grid.size > 1 else math.nan
+    rows = traced.events
+    end = next(r for r in rows if r["kind"] == "end")
+    onset = next((r for r in rows if r["kind"] == "onset"), None)
+    windows = primary_windows(traced)
+    lines = []
+    if traced.family is not None and not traced.family.points:  # no shape even at c0 = 0
+        return [f"no shape at any c0: {END_WORDS.get(end['how'], end['how'])}: {end['message']}"]
+    if onset is None:
+        upto = "the range's top" if end["how"] == "range" else "where the open shapes end"
+        lines.append(f"omega onset: none: the shapes stay hills up to {upto}, c0 = {end['c0_per_nm']:.6g} 1/nm")
+    else:
+        lines.append(f"omega onset: c0 = {onset['c0_per_nm']:.6g} 1/nm (c0 r = {onset['c0_r']:.4f} "
+                     f"+- {max(onset['tolerance_c0_r'], 1e-4):.1g}): {ONSET_WORDS[onset['how']]}")
+        neck = "" if not math.isfinite(onset["neck_radius_nm"]) else f", neck radius {onset['neck_radius_nm']:.1f} nm"
+        lines.append(f"  the bud there: height {onset['height_nm']:.1f} nm{neck}, max |psi| {onset['max_psi_deg']:.0f} deg")
+    for w in windows:
+        till = {"hill": "a hill again above it", "range": "and on past the range's top"}.get(w.closes, "where the open shapes end")
+        text = f"omega window: from c0 = {w.from_per_nm:.6g} to {w.to_per_nm:.6g} 1/nm ({till})"
+        if grid.size > 1 and w.grid_points(grid) == 0:
+            text += f"; the grid (step {step:.3g} 1/nm) steps over it: no grid point lies inside"
+        lines.append(text)
+    if end["how"] == "range":
+        lines.append(f"open shapes up to the range's top, c0 = {end['c0_per_nm']:.6g} 1/nm")
+    else:
+        words = END_WORDS.get(end["how"], end["how"])
+        text = f"no open shape above c0 = {end['c0_per_nm']:.6g} 1/nm (c0 r = {end['c0_r']:.4f}): {words}"
+        if verbose or end["how"] == "unresolved":
+            text += f" ({end['message']})"
+        lines.append(text)
+    others = coexisting_windows(traced, summary)
+    if others:
+        lines.append("coexisting omega buds on other branches (metastable: reached past a fold, not from the flat membrane):")
+        for w in others:
+            against = "" if w.primary_energy_pN_nm is None else f" against the primary shape's {w.primary_energy_pN_nm:.0f}"
+            lines.append(f"  branch {w.branch_id}: omega from c0 = {w.from_per_nm:.6g} to {w.to_per_nm:.6g} 1/nm, neck radius "
+                         f"{w.neck_radius_nm:.1f} nm and energy {w.energy_pN_nm:.0f} pN nm{against} at {w.from_per_nm:.6g}")
+        if pressure:
+            lines.append("  (the energies leave out the pressure's work: they compare shapes fairly only without pressure)")
+    return lines
+
+
+def grid_report(records, verbose: bool = False) -> list[str]:
+    """A sweep without fold passing (no branches traced, no events): the onset and the end as
+    its grid points show them."""
     onset = solver_onset(records)
     lines = []
     if onset.first_omega_per_nm is None:
@@ -305,34 +394,13 @@ def solver_report(records, verbose: bool = False, refined: SolverOnset | None = 
             f" (last shape, a hill, at c0 = {onset.last_shape_per_nm:.6g} 1/nm)" if onset.last_shape_per_nm is not None else ""))
     else:
         hill = "none" if onset.last_hill_per_nm is None else f"{onset.last_hill_per_nm:.6g}"
-        lines.append(f"omega onset: last hill {hill}, first omega {onset.first_omega_per_nm:.6g} 1/nm")
-        at = onset
-        if refined is not None and refined.first_omega_per_nm is not None:
-            hill = "none" if refined.last_hill_per_nm is None else f"{refined.last_hill_per_nm:.6g}"
-            lines.append(f"  refined ({refine} steps between): last hill {hill}, first omega {refined.first_omega_per_nm:.6g} 1/nm")
-            at = refined
-        lines.append(f"  the bud at its first omega (c0 = {at.first_omega_per_nm:.6g} 1/nm): height {at.height_nm:.1f} nm, "
-                     f"neck radius {at.neck_radius_nm:.1f} nm, max |psi| {at.max_psi_deg:.0f} deg")
+        lines.append(f"omega onset: last hill {hill}, first omega {onset.first_omega_per_nm:.6g} 1/nm (grid points; "
+                     "without fold passing no event is located)")
     if onset.no_shape_per_nm is None:
         lines.append("open shapes up to the grid's last c0")
     else:
-        last = "" if onset.last_shape_per_nm is None else f" (last shape at {onset.last_shape_per_nm:.6g})"
-        lines.append(f"no shape from c0 = {onset.no_shape_per_nm:.6g} 1/nm{last}: {onset.end_text(verbose)}")
-        if refined_end is not None and refined_end.no_shape_per_nm is not None and refined_end.last_shape_per_nm is not None:
-            lines.append(f"  refined ({refine} steps between): last shape {refined_end.last_shape_per_nm:.6g}, "
-                         f"none from {refined_end.no_shape_per_nm:.6g} 1/nm")
-    branches = coexisting_omega_branches(records)
-    if branches:
-        lines.append("coexisting omega buds on other branches (metastable: reached past a fold, not from the flat membrane):")
-        lines += ["  " + b.describe() for b in branches]
+        lines.append(f"no shape from c0 = {onset.no_shape_per_nm:.6g} 1/nm: {onset.end_text(verbose)}")
     return lines
-
-
-def refine_grid(grid: np.ndarray, low: float, high: float, points: int) -> np.ndarray:
-    """The grid up to `low`, then `points` equal steps from low to high: a sweep on it brackets an
-    onset found between two grid points more finely (continuation starts from c0 = 0 regardless)."""
-    head = grid[grid < low]
-    return np.concatenate([head, np.linspace(low, high, points + 1)])
 
 
 # --- what predict refuses ------------------------------------------------------------------------

@@ -43,6 +43,13 @@ def dense_samples(prob: Problem, sol, nodes: np.ndarray) -> tuple[np.ndarray, np
     return a, sol(a)
 
 
+def max_tangent_angle_deg(prob: Problem, sol, nodes: np.ndarray) -> float:
+    """max |psi| (deg) on the points the labels are read on (dense_samples): the omega test
+    function of a shape, so that an event located on a branch and a grid point's label agree."""
+    _, u = dense_samples(prob, sol, nodes)
+    return float(np.degrees(np.max(np.abs(u[PSI]))))
+
+
 def neck_radius(x: np.ndarray, psi: np.ndarray) -> float:
     """Narrowest radius of the neck: the first local minimum of x after the bud's widest point.
 

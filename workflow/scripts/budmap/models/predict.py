@@ -64,9 +64,6 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--verify", action="store_true", help="also sweep the solver over the grid (fold passing) and report its onset")
     parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
                         help=f"solver preset for --verify (default {DEFAULT_PRESET})")
-    parser.add_argument("--refine", type=int, default=10,
-                        help="with --verify: steps of finer sweeps between the solver's last hill and first omega, and "
-                        "between its last shape and the first grid point without one (0: none; default 10)")
     parser.add_argument("--verbose", action="store_true",
                         help="also print where each classifier is unsure, and the solver's status and message where the shapes end")
     parser.add_argument("--extrapolate", action="store_true", help="predict even far outside the models' training ranges")
@@ -125,8 +122,6 @@ def run_predict(args: argparse.Namespace) -> int:
     given = {c: getattr(args, c) for c in FLAGS if getattr(args, c) is not None}
     if "radius_nm" not in given or "tension_pN_per_nm" not in given:
         raise ValueError("--radius-nm and --tension-pN-per-nm are required")
-    if args.refine < 0:
-        raise ValueError(f"--refine must be >= 0, got {args.refine}")
     try:
         MembraneParams(**given)  # the library's checks (finite, positive), which name the column
     except ValueError as err:
@@ -230,7 +225,7 @@ def run_predict(args: argparse.Namespace) -> int:
             _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
         solver = None
         if args.verify:
-            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
+            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.verbose)
             profiles += solver_profiles
         shape_ok = ~no_shape
         if solver is not None:
@@ -274,11 +269,10 @@ def run_predict(args: argparse.Namespace) -> int:
         _warn(w)
     if solver is not None:
         print(f"solver (--verify, preset {args.preset}, fold passing, as budmap sweep):")
-        for line in scan.solver_report(solver["records"], args.verbose, solver["refined"], solver["refined_end"],
-                                       args.refine):
+        for line in solver["report"]:
             print("  " + line)
         for name, (onset, _) in omega_onsets.items():
-            print(f"  {name}: {_agreement(onset, solver['refined'] or solver['onset'], grid)}")
+            print(f"  {name}: {_agreement(onset, solver['onset_per_nm'], grid)}")
     _report_refused(refused)
     if args.out is not None and profiles:
         table = pd.concat(profiles, ignore_index=True)
@@ -343,10 +337,10 @@ def _report_refused(refused) -> None:
         _warn(f"{model}: no profile at {span} 1/nm: {why}")
 
 
-def _agreement(onset, solver, grid) -> str:
+def _agreement(onset, truth: float | None, grid) -> str:
+    """A classifier's onset against the solver's located one (1/nm), in grid steps there."""
     import numpy as np
 
-    truth = solver.onset_per_nm
     if onset.c0_per_nm is None or truth is None:
         return "no comparison (an onset is missing)"
     # in units of the grid's step where the solver's onset lies
@@ -357,33 +351,28 @@ def _agreement(onset, solver, grid) -> str:
     return f"onset {off:+.3g} 1/nm from the solver's ({abs(off) / (grid[j] - grid[j - 1]):.2f} grid steps)"
 
 
-def _verify(params, grid, preset: str, refine: int):
-    """The solver's sweep over the grid with fold passing, as `budmap sweep` runs it (its end
-    reads the same), its onset, and sweeps on finer brackets round the onset and round the end
-    of the open shapes. Returns ({onset, refined, refined_end, records, has_shape}, profile frames)."""
+def _verify(params, grid, preset: str, verbose: bool = False):
+    """The solver's traced branches read at the grid, as `budmap sweep` runs them (fold passing;
+    its report reads the same), and the onset located on them. Returns ({report, onset_per_nm,
+    records, has_shape}, profile frames)."""
     import numpy as np
     import pandas as pd
 
     from budmap import scan
-    from budmap.continuation import sweep
+    from budmap.folds import event_summary, trace_branches
 
-    records = sweep(params, grid, preset)
+    traced = trace_branches(params, grid, preset)
+    records = traced.records
     rows = scan.primary_rows(records)
-    onset = scan.solver_onset(rows)
+    onset = next((e["c0_per_nm"] for e in traced.events if e["kind"] == "onset"), None)
     has_shape = np.zeros(len(grid), dtype=bool)
     step = rows.set_index("step")["converged"].astype(bool)
     has_shape[step.index.to_numpy()] = step.to_numpy()
-    refined = refined_end = None
-    if refine and onset.last_hill_per_nm is not None and onset.first_omega_per_nm is not None:
-        fine = scan.refine_grid(np.asarray(grid), onset.last_hill_per_nm, onset.first_omega_per_nm, refine)
-        refined = scan.solver_onset(sweep(params, fine, preset, resolve=False))
-    if refine and onset.last_shape_per_nm is not None and onset.no_shape_per_nm is not None:
-        fine = scan.refine_grid(np.asarray(grid), onset.last_shape_per_nm, onset.no_shape_per_nm, refine)
-        refined_end = scan.solver_onset(sweep(params, fine, preset, resolve=False))
+    report = scan.branch_report(traced, grid, event_summary(params, preset), verbose,
+                                pressure=params.pressure_pN_per_nm2 != 0.0)
     frames = [
         pd.DataFrame({"model": "solver", "c0_per_nm": row["c0_per_nm"], "point": range(len(row["r_nm"])),
                       "r_nm": row["r_nm"], "z_nm": row["z_nm"]})
         for _, row in rows.iterrows() if row["converged"]
     ]
-    return {"onset": onset, "refined": refined, "refined_end": refined_end, "records": records,
-            "has_shape": has_shape}, frames
+    return {"report": report, "onset_per_nm": onset, "records": records, "has_shape": has_shape}, frames
