@@ -5,24 +5,24 @@ As in the standard continuation packages (AUTO-07p, pacopy, BifurcationKit), the
 object and c0 is one coordinate of it:
 
 - **Steps of its own.** Natural continuation in c0 (up, or down along the unstable middle branch of
-  a snap-through) takes steps that grow while the solver converges at the first try and shrink
-  when it does not or when max |psi| moves fast (PSI_STEP_DEG; the omega test function must not
-  jump a window). Where it fails, pseudo-arclength steps in (shape, C0) (budmap.arclength) go round
-  the fold; two steps past it the trace hands back to natural continuation the other way.
+  a snap-through) goes from lattice point to lattice point (LATTICE_STEP_PER_NM), halving where a
+  step fails; where it still fails, pseudo-arclength steps in (shape, C0) (budmap.arclength) go
+  round the fold, solving every lattice point they cross; two steps past it the trace hands back
+  to natural continuation the other way.
 - **Events as zeros of test functions**, located on the branch to TOLERANCE_C0_R in c0 r: max |psi|
   - 90 deg (an omega opens or closes: regula falsi, Illinois, between the two shapes that bracket
-  it, natural solves on a natural piece and arclength solves on an arc), a fold (c0's turning point
-  along the arc: successive parabolic interpolation in the arclength of the step that met it),
-  and where the open shapes end (the trace's fate, budmap.outcomes.TraceEnd).
+  it, natural solves on a natural piece and arclength solves within an arclength step), a fold
+  (c0's turning point: successive parabolic interpolation in the arclength of the step that met
+  it), and where the open shapes end (the trace's fate, budmap.outcomes.TraceEnd).
 - **A budget of its own.** The work (Jacobian evaluations x nodes, deterministic) fold passing
   may spend is counted in units of the trace's own work up to its first failure, so it is the same
   whatever grid is read off the branch.
 
-Why an own step rather than the grid's: a grid uniform in c0 steps over a window narrower than its
-step (an omega between two grid points at a 900 nm patch), and a trace driven by it ends
-differently on different grids (docs/folds.md).
+Why not the requested grid: a trace driven by it steps over a window narrower than its step (an
+omega between two grid points at a 900 nm patch) and ends differently on different grids; why a
+fixed lattice rather than steps chosen by the predictor's error: measured, such steps left more
+fates unresolved at more cost (docs/folds.md).
 """
-
 from __future__ import annotations
 
 import math
@@ -250,7 +250,8 @@ class _Stop:
 @dataclass
 class _Natural:
     """How a run of natural steps ended: top / bottom (the range's ends), failed, self_contact,
-    budget; the history to go on from, the step to go on with, the last failed solve."""
+    pinch (a closing neck), budget; the history to go on from, the step to go on with, the last
+    failed solve."""
 
     why: str
     history: list[BranchPoint]
@@ -374,10 +375,7 @@ class _Tracer:
             res = nat.failed
             last = history[-1]
             fam.top_tolerance_per_nm = max(fam.top_tolerance_per_nm, step)
-            if res is None:
-                reason = f"continuation in c0 turned towards a fold after c0 = {last.c0_per_nm:.6g} 1/nm"
-            else:
-                reason = f"continuation in c0 failed after c0 = {last.c0_per_nm:.6g} 1/nm ({res.status.value})"
+            reason = f"continuation in c0 failed after c0 = {last.c0_per_nm:.6g} 1/nm ({res.status.value})"
             if fam.folds:
                 reason += f" on branch {branch}, after {len(fam.folds)} fold(s)"
             if self.budget.limit is None:

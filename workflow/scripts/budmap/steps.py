@@ -1,7 +1,7 @@
 """Step primitives of continuation in c0, shared by the plain sweep (budmap.continuation) and
-fold passing (budmap.folds): the problem at a given c0, the start at c0 = 0, and one advance of
-natural continuation with step halving. Both sweeps import from here; neither imports the other's
-internals, so the dependency runs one way: continuation -> folds -> steps.
+the branch tracer (budmap.branch): the problem at a given c0, the start at c0 = 0, and one advance
+of natural continuation with step halving. Both import from here; neither imports the other's
+internals, so the dependency runs one way: continuation -> folds -> branch -> steps.
 """
 
 from __future__ import annotations
