@@ -363,8 +363,9 @@ def test_round_dag_resumes_after_a_killed_round(tmp_path):
     config["scenes"]["pressure"]["sampling"] = {"adaptive": {"initial": 4, "rounds": 2, "per_round": 2, "seed": 3}}
     (repo / "config" / "adaptive.yaml").write_text(yaml.safe_dump(config))
     done_files = [
-        "rounds/0/samples.parquet", "shards/0.parquet", "shards/0.folds.parquet", "shards/1.parquet",
-        "shards/1.folds.parquet", "rounds/0/dataset.parquet", "rounds/0/folds.parquet",
+        "rounds/0/samples.parquet", "shards/0.parquet", "shards/0.folds.parquet", "shards/0.events.parquet",
+        "shards/1.parquet", "shards/1.folds.parquet", "shards/1.events.parquet", "rounds/0/dataset.parquet",
+        "rounds/0/folds.parquet", "rounds/0/events.parquet",
         *(f"rounds/0/models/{f}" for f in ("xgb.ubj", "xgb.meta.json", "nn_classifier.pt", "nn_classifier.meta.json")),
         "rounds/0/metrics/xgb.json", "rounds/0/metrics/nn_classifier.json",
         "rounds/1/samples.parquet", "rounds/1/candidates.parquet",

@@ -25,6 +25,7 @@ import yaml
 from workflow_helpers import ROOT, InBackground, comparable, copy_repo, in_background_once, run_env, snakemake, snakemake_command
 
 from budmap.dataset import (
+    EVENT_SCHEMA,
     FOLD_SCHEMA,
     SCHEMA,
     SPLITS,
@@ -33,6 +34,7 @@ from budmap.dataset import (
     with_provenance,
     write_parquet_atomic,
 )
+from budmap.events import EVENT_KINDS
 
 SMOKE = ("--configfile", "config/smoke.yaml")
 SCENES = ("pressure", "rigidity")
@@ -94,6 +96,32 @@ def test_smoke_folds_table(smoke_j2: Path, scene: str):
     for row in folds.itertuples():
         branches = set(data.loc[data["combo_id"] == row.combo_id, "branch_id"])
         assert row.branch_before in branches
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_smoke_events_table(smoke_j2: Path, scene: str):
+    """results/{scene}/events.parquet: every combination of the dataset has its events, each
+    located to a stated tolerance, one end each; and the grid's labels agree with them: a grid
+    point more than its onset's tolerance below the onset on the primary rows is no omega, and
+    none lies above a located end of the open shapes with a shape (budmap.events)."""
+    path = smoke_j2 / "results" / scene / "events.parquet"
+    assert pq.read_schema(path).remove_metadata().equals(EVENT_SCHEMA)
+    events = pq.read_table(path).to_pandas()
+    data = read_dataset(smoke_j2 / "results" / scene / "dataset.parquet")
+    assert set(events["combo_id"]) == set(data["combo_id"])
+    assert (events.groupby("combo_id")["kind"].apply(lambda k: int((k == "end").sum())) == 1).all()
+    assert set(events["kind"]) <= set(EVENT_KINDS) and (events["tolerance_c0_r"] >= 0).all()
+    primary = data[data["primary"]]
+    for combo, rows in primary.groupby("combo_id"):
+        mine = events[events["combo_id"] == combo].set_index("kind")
+        r = rows["radius_nm"].iloc[0]
+        if "onset" in mine.index:
+            below = rows["c0_per_nm"] * r < mine.loc["onset", "c0_r"] - mine.loc["onset", "tolerance_c0_r"]
+            assert not (rows.loc[below, "outcome"] == "omega").any()
+        end = mine.loc["end"]
+        if end["how"] != "range":
+            above = rows["c0_per_nm"] * r > end["c0_r"] + end["tolerance_c0_r"]
+            assert not rows.loc[above, "outcome"].isin(["hill", "omega"]).any()
 
 
 @pytest.mark.parametrize("scene", SCENES)
@@ -168,8 +196,8 @@ def _kill_a_solve_job(proc: subprocess.Popen, shards: Path, deadline_s: float = 
 
 
 def _shard_tables(shards: Path) -> list[Path]:
-    """The solve jobs' row tables (each job also writes a .folds.parquet beside it)."""
-    return [p for p in shards.glob("*.parquet") if not p.name.endswith(".folds.parquet")]
+    """The solve jobs' row tables (each job also writes a .folds.parquet and an .events.parquet beside it)."""
+    return [p for p in shards.glob("*.parquet") if not p.name.endswith((".folds.parquet", ".events.parquet"))]
 
 
 def _solved_shards(output: str, scene: str) -> set[int]:
