@@ -47,9 +47,10 @@ properties:
       fold_work_budget:
         description: >-
           Bound on fold passing: after natural continuation first fails (where the plain sweep
-          stops), the trace may spend at most this many times the solver work the sweep took to
-          get there (counted, not timed, so results do not depend on machine load). A safety net
-          for the worst combinations; the typical trace needs far less (benchmarks/folds.py).
+          stops), the trace may spend at most this many times the solver work it took to get
+          there (counted, not timed, so results do not depend on machine load; the trace's own,
+          so the same on every c0 grid). A safety net for the worst combinations; the typical
+          trace needs far less (benchmarks/folds.py).
         type: number
         exclusiveMinimum: 0
         default: 3.0
