@@ -7,6 +7,8 @@ dependencies:
   - python==3.11
   - numpy==2.4.6
   - scipy==1.17.1
+  - numba==0.68.1
+  - llvmlite==0.50.0
   - pandas==3.1.2
   - pyarrow==26.0.1
   - jsonschema==4.26.0
