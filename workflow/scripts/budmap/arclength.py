@@ -62,6 +62,8 @@ def solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, preset
         return ShapeResult(Status.SINGULAR, "degenerate tangent", False), np.nan
     tau_C = dC / norm
     sol1, sol0 = p1.result.sol, p0.result.sol
+    if preset.backend == "compiled":
+        return _compiled_step(prob, p1, sol1, sol0, norm, ds, tau_C, preset, deadline)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def at(x):
@@ -120,17 +122,48 @@ def solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, preset
     guess = np.vstack([p1.result.u + ds * tau_u(a1), np.linspace(0.0, ds - ds * tau_C * tau_C, a1.size)])
     # a diverging step fails fast: it may not grow the mesh much (the step is halved instead)
     max_nodes = int(min(preset.node_limit, 1.5 * a1.size + 100))
-    res, C0 = _arc_solve(fun, bc, a1, guess, p1.C0 + ds * tau_C, fun_jac, bc_jac, preset, max_nodes, prob, t0)
+    res, C0 = _arc_solve(_numpy_solve(fun, bc, a1, guess, p1.C0 + ds * tau_C, fun_jac, bc_jac, preset, max_nodes),
+                         preset, prob, t0)
     res.work = int(round(ARC_WORK_WEIGHT * work))
     return res, C0
 
 
-def _arc_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_nodes, prob, t0):
-    try:
+def _compiled_step(prob, p1, sol1, sol0, norm, ds, tau_C, preset, deadline):
+    """The same step in budmap.kernel: the last two shapes' interpolants go in as coefficients."""
+    from . import compiled
+
+    t0 = time.perf_counter()
+    a1 = p1.result.a
+    u1 = sol1(a1)
+    guess = np.vstack([p1.result.u + ds * ((u1 - sol0(a1)) / norm), np.linspace(0.0, ds - ds * tau_C * tau_C, a1.size)])
+    max_nodes = int(min(preset.node_limit, 1.5 * a1.size + 100))
+    work = [0]
+
+    def solve():
+        res, jac_points = compiled.solve_arc_bvp(prob, sol1, sol0, norm, ds, p1.C0, tau_C, a1, guess,
+                                                 p1.C0 + ds * tau_C, preset.tol, preset.bc_tol, max_nodes, deadline)
+        work[0] = jac_points
+        return res
+
+    res, C0 = _arc_solve(solve, preset, prob, t0)
+    res.work = int(round(ARC_WORK_WEIGHT * work[0]))
+    return res, C0
+
+
+def _numpy_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_nodes):
+    def solve():
         with np.errstate(all="ignore"):
-            res = solve_bvp(fun, bc, a1, guess, p=[C0_guess], fun_jac=fun_jac, bc_jac=bc_jac,
-                            tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
-    except TimeoutError:
+            return solve_bvp(fun, bc, a1, guess, p=[C0_guess], fun_jac=fun_jac, bc_jac=bc_jac,
+                             tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
+    return solve
+
+
+def _arc_solve(solve, preset, prob, t0):
+    from . import compiled
+
+    try:
+        res = solve()
+    except (TimeoutError, compiled.Timeout):
         return ShapeResult(Status.TIME_LIMIT, "time limit in arclength step", False, seconds=time.perf_counter() - t0), np.nan
     except (MemoryError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
         return ShapeResult(Status.SINGULAR, f"{type(exc).__name__}: {exc}", False, seconds=time.perf_counter() - t0), np.nan
@@ -140,12 +173,17 @@ def _arc_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_nodes,
                            seconds=time.perf_counter() - t0), C0
     # the shape alone, as a 6-state solution, checked a posteriori like any other
     p6 = helfrich.with_C0(prob, C0)
-    shape = ShapeResult(Status.CONVERGED, "pseudo-arclength step", True, res.x, res.y[:6], _Sub(res.sol), seconds=time.perf_counter() - t0)
-    resid, _, _ = check_residual(p6, shape.sol, res.x)
+    if preset.backend == "compiled":  # (the same values as _Sub's: a PPoly of the first six components)
+        sol = compiled.spline(res.x, np.ascontiguousarray(res.sol.c[:, :, :6]))
+    else:
+        sol = _Sub(res.sol)
+    shape = ShapeResult(Status.CONVERGED, "pseudo-arclength step", True, res.x, res.y[:6], sol,
+                        seconds=time.perf_counter() - t0, backend=preset.backend)
+    resid, _, _ = check_residual(p6, shape.sol, res.x, preset.backend)
     shape.residual = resid
     if resid > preset.check_tol:
         shape.status = Status.FAILED_CHECK
-    elif crosses_itself(shape.u[X], shape.u[Y], shape.u[PSI]):
+    elif crosses_itself(shape.u[X], shape.u[Y], shape.u[PSI], preset.backend):
         shape.status = Status.SELF_CROSSING
     return shape, C0
 

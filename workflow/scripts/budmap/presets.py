@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+BACKENDS = ("compiled", "numpy")
+"""How a preset's solves run: budmap.kernel compiled by numba, or budmap.bvp in numpy."""
+
 KB_PER_NODE = 10.0
 """Peak memory of solve_bvp per mesh node (6 states), measured with scipy 1.x: 9 kB at 20,000 and
 100,000 nodes (one iteration, analytic or finite-difference Jacobian), and 9.4 kB on the paper
@@ -44,6 +47,12 @@ class SolverPreset:
     newton_stall_handover: float | None = 0.8  # ... and the last natural try of a trace, which fold
     # passing follows: looser, because a converging try there keeps the trace on its branch (at 0.5
     # one paper combination lost its fate; docs/solver.md)
+    backend: str = "compiled"  # budmap.compiled (numba) or "numpy" (budmap.bvp, the reference path):
+    # the same iterations, statuses and work, shapes equal to rounding (docs/solver.md)
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"solver backend must be one of {list(BACKENDS)}, got {self.backend!r}")
 
     @property
     def node_limit(self) -> int:
@@ -99,7 +108,10 @@ DEFAULT_PRESET = "balanced"
 
 
 def get_preset(name: str | SolverPreset, **overrides) -> SolverPreset:
-    """A preset by name (ValueError naming the unknown name), with optional field overrides."""
+    """A preset by name (ValueError naming the unknown name), with optional field overrides
+    (backend=None: the preset's own, so a caller can pass an unset option on)."""
+    if "backend" in overrides and overrides["backend"] is None:
+        del overrides["backend"]
     if isinstance(name, SolverPreset):
         preset = name
     else:

@@ -14,8 +14,17 @@ from .solve import ShapeResult, Status
 _NAN_PROFILE = [math.nan] * N_PROFILE
 
 
+_FIELDS = tuple(MembraneParams.__dataclass_fields__)
+
+
 def _inputs(params: MembraneParams, step: int, c0: float) -> dict:
-    row = params.with_c0(float(c0)).as_dict()
+    """params.with_c0(c0).as_dict() and the step, without dataclasses' deep copy (a record is
+    made per grid point: it was a tenth of a compiled sweep's time)."""
+    c0 = float(c0)
+    if not (math.isfinite(c0) and c0 >= 0.0):
+        params.with_c0(c0)  # raises the ValueError that names it
+    row = {name: getattr(params, name) for name in _FIELDS}
+    row["c0_per_nm"] = c0
     row["step"] = int(step)
     return row
 
@@ -25,7 +34,7 @@ def shape_record(
     branch_id: int = 0, primary: bool = True,
 ) -> dict:
     """A row for a shape solve_bvp accepted; labelled only if it also passed the a-posteriori check."""
-    s = summarise(prob, res.sol, res.a, params.kappa_pN_nm)
+    s = summarise(prob, res.sol, res.a, params.kappa_pN_nm, res.backend, res.summary)
     row = _inputs(params, step, c0)
     row.update(
         branch_id=branch_id,

@@ -71,14 +71,19 @@ CROSSING_POINTS = 400
 """Points (equally spaced in arc length) of the contour tested for crossings."""
 
 
-def crosses_itself(x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> bool:
+def crosses_itself(x: np.ndarray, y: np.ndarray, psi: np.ndarray, backend: str = "numpy") -> bool:
     """Whether the contour (x, y) from pole to edge crosses itself: a shape the Helfrich
     equations allow but a membrane cannot take (it would have touched and fused first).
 
     A contour whose tangent angle psi stays within a half-turn is monotone along some direction
     and cannot cross itself, so only contours that turn further are tested, segment against
-    segment (proper crossings: strict orientation changes).
+    segment (proper crossings: strict orientation changes). backend "compiled": the same test
+    in budmap.kernel (the same signs: the same answer).
     """
+    if backend == "compiled":
+        from . import compiled
+
+        return compiled.crosses_itself(x, y, psi, CROSSING_POINTS)
     if np.ptp(psi) < np.pi:
         return False
     xs, ys = arc_length_profile(x, y, CROSSING_POINTS)
@@ -108,7 +113,24 @@ def energy(prob: Problem, a: np.ndarray, u: np.ndarray) -> float:
     return 2.0 * math.pi * total
 
 
-def summarise(prob: Problem, sol, nodes: np.ndarray, kappa_pN_nm: float = KAPPA0_PN_NM) -> ShapeSummary:
+def summarise(prob: Problem, sol, nodes: np.ndarray, kappa_pN_nm: float = KAPPA0_PN_NM,
+              backend: str = "numpy", precomputed: tuple | None = None) -> ShapeSummary:
+    """Label, neck, height, energy and profile of a shape on its dense samples. backend
+    "compiled": the same numbers from budmap.kernel, to rounding; precomputed: (problem,
+    numbers) the compiled check made of this shape (budmap.solve.ShapeResult.summary), used
+    when its problem is this one."""
+    if backend == "compiled":
+        from . import compiled
+
+        if precomputed is not None and precomputed[0] == prob:
+            max_abs_psi, neck_x, height, energy_, r, z = precomputed[1]
+        else:
+            max_abs_psi, neck_x, height, energy_, r, z = compiled.summary(prob, sol, nodes, R0_NM, N_PROFILE)
+        max_psi = float(np.degrees(max_abs_psi))
+        label = label_of(max_psi)
+        return ShapeSummary(label=label, max_psi_deg=max_psi,
+                            neck_radius_nm=neck_x * R0_NM if label == "omega" else math.nan,
+                            height_nm=float(height * R0_NM), energy_pN_nm=energy_ * kappa_pN_nm, r_nm=r, z_nm=z)
     a, u = dense_samples(prob, sol, nodes)
     x, y, psi = u[X], u[Y], u[PSI]
     max_psi = float(np.degrees(np.max(np.abs(psi))))

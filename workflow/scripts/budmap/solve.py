@@ -65,6 +65,9 @@ class ShapeResult:
     niter: int = 0  # solve_bvp calls, refinements included
     work: int = 0  # Jacobian evaluations times mesh nodes: each is one sparse LU, the bulk of the
     # cost, so this counts the effort deterministically (budmap.folds budgets fold passing in it)
+    backend: str = "numpy"  # which backend solved it (SolverPreset.backend): its records use the same
+    summary: tuple | None = None  # (problem, numbers): what the compiled check also computed of the
+    # shape for budmap.shapes.summarise (the same dense samples), which reuses them for that problem
 
     @property
     def converged(self) -> bool:
@@ -75,11 +78,17 @@ class ShapeResult:
         return 0 if self.a is None else int(self.a.size)
 
 
-def check_residual(prob: Problem, sol, nodes: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+def check_residual(prob: Problem, sol, nodes: np.ndarray, backend: str = "numpy") -> tuple[float, np.ndarray, np.ndarray]:
     """Max relative ODE residual |u' - f(u)| / (1 + |f(u)|) on points that resolve pole and edge.
 
-    Returns the maximum, the points and the per-point maximum over components.
+    Returns the maximum, the points and the per-point maximum over components. backend
+    "compiled": the same check in budmap.kernel (the same points but for the last bit of a few
+    pole points, which numpy's power rounds differently).
     """
+    if backend == "compiled":
+        from . import compiled
+
+        return compiled.check_residual(prob, sol, nodes)
     pts = check_points(prob, nodes)
     u = sol(pts)
     du = sol(pts, 1)
@@ -108,43 +117,62 @@ def solve_shape(
 ) -> ShapeResult:
     """Solve one shape from a guess on nodes a. Never raises for a failed solve.
 
-    deadline: a cpu_deadline() past which the solve stops with status time_limit.
+    deadline: a cpu_deadline() past which the solve stops with status time_limit. The numpy
+    backend checks it at every right-hand-side evaluation, the compiled one (preset.backend)
+    before every Newton trial, so a compiled solve may overrun it by one trial (a few ms).
     max_nodes: a tighter node limit than the preset's (node_growth times the initial mesh).
     stall: stop a stalling Newton iteration on the first mesh (budmap.bvp.solve_bvp), status
     newton_stalled; for tries whose failure is cheap to recover from (a halving follows).
     """
+    t0 = time.perf_counter()
+    max_nodes = int(min(preset.node_limit, preset.node_growth * a.size + 200, max_nodes or np.inf))
+    solve = _compiled_solver if preset.backend == "compiled" else _numpy_solver
     work = [0]
-
-    def fun_jac(x, y):
-        work[0] += x.size
-        return helfrich.jac(prob, x, y)
-
-    res = _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac, stall)
+    res = _solve_shape(prob, a, u_guess, preset, max_nodes, partial(solve, prob, preset, deadline, max_nodes, work),
+                       stall, t0)
     res.work = work[0]
+    res.backend = preset.backend
     return res
 
 
-def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac, stall=None) -> ShapeResult:
-    t0 = time.perf_counter()
-
+def _numpy_solver(prob, preset, deadline, max_nodes, work, a, u_guess, stall):
+    """budmap.bvp.solve_bvp on the shape problem; work[0] += the analytic Jacobian's points."""
     def fun(x, y):
         if deadline is not None and time.process_time() > deadline:
             raise _Timeout
         return helfrich.rhs(prob, x, y)
 
-    max_nodes = int(min(preset.node_limit, preset.node_growth * a.size + 200, max_nodes or np.inf))
+    def fun_jac(x, y):
+        work[0] += x.size
+        return helfrich.jac(prob, x, y)
+
     kwargs = dict(tol=preset.tol, bc_tol=preset.bc_tol, max_nodes=max_nodes)
     if preset.analytic_jacobian:
         kwargs.update(fun_jac=fun_jac, bc_jac=partial(helfrich.bc_jac, prob))
-    bc = partial(helfrich.bc, prob)
+    with np.errstate(all="ignore"):
+        return solve_bvp(fun, partial(helfrich.bc, prob), a, u_guess, stall=stall, **kwargs)
 
+
+def _compiled_solver(prob, preset, deadline, max_nodes, work, a, u_guess, stall):
+    """The same solve in budmap.kernel."""
+    from . import compiled
+
+    try:
+        res, jac_points = compiled.solve_shape_bvp(prob, a, u_guess, preset.tol, preset.bc_tol, max_nodes, stall,
+                                                   preset.analytic_jacobian, deadline)
+    except compiled.Timeout:
+        raise _Timeout from None
+    work[0] += jac_points
+    return res
+
+
+def _solve_shape(prob, a, u_guess, preset, max_nodes, solve, stall, t0) -> ShapeResult:
     niter = 0
     for attempt in range(preset.max_refinements + 1):
         niter += 1
         try:
-            with np.errstate(all="ignore"):
-                # (a re-solve after a failed check starts from a solution: no stall test)
-                res = solve_bvp(fun, bc, a, u_guess, stall=stall if attempt == 0 else None, **kwargs)
+            # (a re-solve after a failed check starts from a solution: no stall test)
+            res = solve(a, u_guess, stall if attempt == 0 else None)
         except _Timeout:
             return ShapeResult(Status.TIME_LIMIT, "time limit reached inside solve_bvp", False,
                                seconds=time.perf_counter() - t0, niter=niter)
@@ -164,13 +192,20 @@ def _solve_shape(prob, a, u_guess, preset, deadline, max_nodes, fun_jac, stall=N
         if not np.all(np.isfinite(res.y)):
             return ShapeResult(Status.NON_FINITE, "non-finite values in the solution", True,
                                res.x, res.y, res.sol, seconds=seconds, niter=niter)
-        resid, pts, r = check_residual(prob, res.sol, res.x)
-        if resid <= preset.check_tol and crosses_itself(res.y[X], res.y[Y], res.y[PSI]):
+        summary = None
+        if preset.backend == "compiled":
+            from . import compiled
+
+            resid, pts, r, summary = compiled.check_and_summarise(prob, res.sol, res.x, preset.check_tol)
+        else:
+            resid, pts, r = check_residual(prob, res.sol, res.x)
+        if resid <= preset.check_tol and crosses_itself(res.y[X], res.y[Y], res.y[PSI], preset.backend):
             return ShapeResult(Status.SELF_CROSSING, "the contour crosses itself: not a membrane shape", True,
                                res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter)
         if resid <= preset.check_tol:
             return ShapeResult(Status.CONVERGED, "converged and passed the a-posteriori check", True,
-                               res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter)
+                               res.x, res.y, res.sol, resid, time.perf_counter() - t0, niter,
+                               summary=None if summary is None else (prob, summary))
         if attempt == preset.max_refinements or res.x.size >= max_nodes:
             break
         a = _refined(res.x, pts, r, preset.check_tol)
