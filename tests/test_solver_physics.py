@@ -205,26 +205,22 @@ def test_error_falls_under_refinement():
 
 
 def test_pole_offset_does_not_matter():
-    """eps = 1e-4 and 2e-5 give profiles within 0.01 nm (measured: 0.002 nm at 1e-5, the offset itself).
+    """eps = 1e-4 and 1e-5 give profiles within 0.01 nm (measured: 0.002 nm, the offset itself).
 
-    Smaller offsets reach round-off: the pole nodes start at 0.1 eps^2, and one ulp of the
-    height y (about 4.3, 8.9e-16) over a pole interval of 5e-12 (eps = 1e-5) is a relative
-    residual of about 1.8e-4, above this preset's tol of 1e-4. At eps = 1e-5 whether this
-    trace's last step converges is then decided by the last bit of the iterates (a one-ulp
-    perturbation of its guess flips it on either backend; docs/solver.md); at 1e-6 round-off
-    keeps solve_bvp adding pole nodes until its node limit. Either is reported as a max_nodes
-    failure, never as a shape.
+    eps = 1e-6 is not reachable in this formulation: the 1/x^2 terms make the collocation
+    system so ill-conditioned at x ~ 1e-6 that round-off keeps solve_bvp adding pole nodes
+    until its node limit; that is reported as a max_nodes failure, never as a shape.
     """
     params = MembraneParams(radius_nm=80, tension_pN_per_nm=0.02, c0_per_nm=0.008)
     grid = np.linspace(0, params.c0_per_nm, 12)
     shapes = {}
-    for eps in (1e-4, 2e-5):
+    for eps in (1e-4, 1e-5):
         pre = get_preset("accurate", eps=eps)
         rec, res = trace(params, grid, pre)[-1]
         assert res.converged, rec["message"]
         shapes[eps] = res
     prob = problem_at(params, params.c0_per_nm, get_preset("accurate"))
-    assert profile_distance_nm(prob, shapes[1e-4].sol, shapes[1e-4].a, shapes[2e-5].sol, shapes[2e-5].a) < 0.01
+    assert profile_distance_nm(prob, shapes[1e-4].sol, shapes[1e-4].a, shapes[1e-5].sol, shapes[1e-5].a) < 0.01
 
 
 def test_memory_bounds_the_mesh():

@@ -26,9 +26,9 @@ DEFAULT_BACKEND = "compiled"
 
 _kernel = None
 
-LAPACK = False
-"""Factorise with LAPACK's dgbtrf/dgbtrs (scipy's, called from the kernel) instead of the kernel's
-own banded LU (the same algorithm: faster at these bandwidths, docs/solver.md). For comparisons."""
+LINEAR_SOLVER = 0
+"""budmap.kernel's banded solves: OWN_LU (0, the default), LAPACK_LU (1) or OWN_LU_OWN_SOLVES (2)
+(benchmarks/kernel.py compares them)."""
 
 
 def _announce(_event=None) -> None:
@@ -50,9 +50,14 @@ def kernel():
     if _kernel is None:
         from numba.core import event
 
+        from numba.core.dispatcher import LiftedCode
+
         class _Listener(event.Listener):
             def on_start(self, ev):
-                _announce()
+                # (the kernel's few object-mode calls into numpy are lifted and set up anew in
+                # every process, in milliseconds: not a compilation worth announcing)
+                if not isinstance(ev.data.get("dispatcher"), LiftedCode):
+                    _announce()
 
             def on_end(self, ev):
                 pass
@@ -132,7 +137,7 @@ def solve_shape_bvp(prob, a, u_guess, tol, bc_tol, max_nodes, stall, analytic, d
     out = k.solve_bvp(k.SHAPE, parameters(prob), _EMPTY1, _EMPTY1, _EMPTY3, _EMPTY1, _EMPTY3, 1.0,
                       _c(a).copy(), np.array(u_guess, dtype=float, order="C"), np.empty(0), float(tol),
                       float(bc_tol), int(max_nodes), 0.0 if stall is None else float(stall), bool(analytic),
-                      np.inf if deadline is None else float(deadline), LAPACK)
+                      np.inf if deadline is None else float(deadline), LINEAR_SOLVER)
     return _result(*out[:7], out[7], False), int(out[8])
 
 
@@ -144,7 +149,7 @@ def solve_arc_bvp(prob, sol1, sol0, norm, ds, C1, tau_C, a, guess, C0_guess, tol
     out = k.solve_bvp(k.ARC, parameters(prob), np.array([ds, C1, tau_C], dtype=float), x1, c1, x0, c0,
                       float(norm), _c(a).copy(), np.array(guess, dtype=float, order="C"),
                       np.array([C0_guess], dtype=float), float(tol), float(bc_tol), int(max_nodes), 0.0, True,
-                      float(deadline), LAPACK)
+                      float(deadline), LINEAR_SOLVER)
     return _result(*out[:7], out[7], True), int(out[8])
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import ctypes
 
 import llvmlite.binding as llvm
+import numba
 import numpy as np
 from numba import njit, types
 from numba.extending import get_cython_function_address
@@ -35,11 +36,14 @@ from numba.extending import get_cython_function_address
 # next process) ---
 for _name in ("dgbtrf", "dgbtrs"):
     llvm.add_symbol(f"budmap_{_name}", get_cython_function_address("scipy.linalg.cython_lapack", _name))
+llvm.add_symbol("budmap_dtbsv", get_cython_function_address("scipy.linalg.cython_blas", "dtbsv"))
 llvm.add_symbol("budmap_clock", ctypes.cast(ctypes.CDLL(None).clock, ctypes.c_void_p).value)
 _clock = types.ExternalFunction("budmap_clock", types.int64())
 _ip = types.CPointer(types.int32)
 _dp = types.CPointer(types.float64)
 _dgbtrf = types.ExternalFunction("budmap_dgbtrf", types.void(_ip, _ip, _ip, _ip, _dp, _ip, _ip, _ip))
+_cp = types.CPointer(types.int8)
+_dtbsv = types.ExternalFunction("budmap_dtbsv", types.void(_cp, _cp, _cp, _ip, _ip, _dp, _ip, _dp, _ip))
 _dgbtrs = types.ExternalFunction(
     "budmap_dgbtrs", types.void(types.CPointer(types.int8), _ip, _ip, _ip, _ip, _dp, _ip, _ip, _dp, _ip, _ip))
 
@@ -50,6 +54,12 @@ SHAPE, ARC = 0, 1
 C0, G, A0, DELTA, P, DKG, LAM0, EPS, A_MAX = range(9)
 # an arclength step's constants: ds, C0 of the last point, the tangent's C0 component
 DS, C1, TAU_C = range(3)
+
+OWN_LU, LAPACK_LU, OWN_LU_OWN_SOLVES = range(3)
+"""The banded linear solves: this file's dgbtf2 and dgbtrs with BLAS's dtbsv (the default: the
+same factors and solutions as scipy's dgbtrf and dgbtrs bit for bit here, and faster), LAPACK's
+dgbtrf and dgbtrs themselves, or this file's LU and solves throughout (the back substitution
+then rounds unlike OpenBLAS's)."""
 
 STATUS_TIME = 5
 """Returned status where the deadline passed (between Newton trials)."""
@@ -63,7 +73,7 @@ _TWO_THIRDS = 2 / 3
 WEIGHTS = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0])  # budmap.arclength.WEIGHTS (tests check they agree)
 EDGE_OFFSETS = np.arange(-12.0, 12.0 + 1e-9, 0.05)  # budmap.mesh.check_points' edge mesh, in units of 1/g
 
-_opts = dict(cache=True, error_model="numpy", nogil=True)
+_opts = dict(cache=True, error_model="numpy")
 
 
 @njit(**_opts)
@@ -77,10 +87,10 @@ def _cpu_seconds():
 
 
 @njit(**_opts)
-def _profiles(prm, C, a):
-    """budmap.helfrich.profiles at one point, with the preferred curvature C."""
+def _profiles(prm, C, t):
+    """budmap.helfrich.profiles at one point, with the preferred curvature C, from t = tanh(g (a -
+    a0)) there (_tanh: numpy's)."""
     g = prm[G]
-    t = np.tanh(g * (a - prm[A0]))
     step = 0.5 * (1.0 - t)
     dstep = -0.5 * g * (1.0 - t * t)
     c = 0.0
@@ -105,13 +115,26 @@ def _profiles(prm, C, a):
 
 
 @njit(**_opts)
+def _tanh(prm, a):
+    """tanh(g (a - a0)) at every point of a, by numpy's own tanh (its SIMD routine rounds some
+    points differently from the C library's, and the numpy path's profiles use it)."""
+    arg = np.empty(a.shape[0])
+    for j in range(a.shape[0]):
+        arg[j] = prm[G] * (a[j] - prm[A0])
+    with numba.objmode(t="float64[::1]"):
+        t = np.tanh(arg)
+    return t
+
+
+@njit(**_opts)
 def _profile_table(prm, a):
     """The profiles at every point of a that do not depend on C (columns: tanh, step, its
     derivative, b, b', p, kG', kG''), once per point set: a mesh's nodes and midpoints are
     evaluated at every Newton iteration."""
     out = np.empty((a.shape[0], 8))
+    tt = _tanh(prm, a)
     for j in range(a.shape[0]):
-        t, step, dstep, _, _, b, db, p, dkg, ddkg = _profiles(prm, 0.0, a[j])
+        t, step, dstep, _, _, b, db, p, dkg, ddkg = _profiles(prm, 0.0, tt[j])
         out[j, 0] = t
         out[j, 1] = step
         out[j, 2] = dstep
@@ -606,7 +629,7 @@ def _assemble(n, k, m, h, at_a, dfy, dfym, dfp, dfpm, A, B, Dp, ab, kl, ku):
 
 
 @njit(**_opts)
-def _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, lapack):
+def _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, linsolve):
     """The Newton step for these residuals (scipy's order: collocation F-ordered, then the
     conditions) through the factors in ab: step = (y step node by node, p step)."""
     N = n + k
@@ -628,7 +651,9 @@ def _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, lapa
         else:
             rhs[rb] = bc_res[r]
             rb += 1
-    if lapack:
+    if linsolve == OWN_LU:
+        _gbtrs(ab, kl, ku, piv, rhs, True)
+    elif linsolve == LAPACK_LU:
         ints = np.empty(8, dtype=np.int32)
         ints[0] = size
         ints[1] = kl
@@ -642,7 +667,7 @@ def _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, lapa
         _dgbtrs(trans.ctypes, ints[0:].ctypes, ints[1:].ctypes, ints[2:].ctypes, ints[3:].ctypes, ab.ctypes,
                 ints[4:].ctypes, piv.ctypes, rhs.ctypes, ints[5:].ctypes, ints[6:].ctypes)
     else:
-        _gbtrs(ab, kl, ku, piv, rhs)
+        _gbtrs(ab, kl, ku, piv, rhs, False)
     for i in range(m):
         for s in range(n):
             step[i * n + s] = rhs[i * N + s]
@@ -651,9 +676,9 @@ def _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, lapa
 
 
 @njit(**_opts)
-def _band_factor(ab, kl, ku, piv, lapack):
+def _band_factor(ab, kl, ku, piv, linsolve):
     """The banded LU in place (LAPACK's dgbtrf, or _gbtf2); its info (> 0: singular)."""
-    if not lapack:
+    if linsolve != LAPACK_LU:
         return _gbtf2(ab, kl, ku, piv)
     ints = np.empty(6, dtype=np.int32)
     ints[0] = ab.shape[0]
@@ -723,9 +748,11 @@ def _gbtf2(ab, kl, ku, piv):
 
 
 @njit(**_opts)
-def _gbtrs(ab, kl, ku, piv, b):
+def _gbtrs(ab, kl, ku, piv, b, blas_u):
     """LAPACK's dgbtrs (no transpose, one right-hand side) on _gbtf2's factors, in place: the
-    row interchanges and unit-lower eliminations, then back substitution by columns (dtbsv)."""
+    row interchanges and unit-lower eliminations as dger does them, then the back substitution:
+    blas_u, BLAS's dtbsv itself (then bit for bit dgbtrs), else by columns as reference dtbsv
+    does (OpenBLAS's rounds differently)."""
     n = ab.shape[0]
     ld = ab.shape[1]
     a = ab.reshape(-1)
@@ -742,6 +769,19 @@ def _gbtrs(ab, kl, ku, piv, b):
         uj = np.uint64(j)
         for i in range(np.uint64(1), np.uint64(lm + 1)):
             b[uj + i] = b[uj + i] + da * a[base + i]
+    if blas_u:
+        ints = np.empty(4, dtype=np.int32)
+        ints[0] = n
+        ints[1] = kd
+        ints[2] = ld
+        ints[3] = 1
+        chars = np.empty(3, dtype=np.int8)
+        chars[0] = 85  # 'U'
+        chars[1] = 78  # 'N'
+        chars[2] = 78  # 'N'
+        _dtbsv(chars[0:].ctypes, chars[1:].ctypes, chars[2:].ctypes, ints[0:].ctypes, ints[1:].ctypes, ab.ctypes,
+               ints[2:].ctypes, b.ctypes, ints[3:].ctypes)
+        return
     for i in range(n - 1, -1, -1):
         b[i] = b[i] / a[i * ld + kd]
         length = min(i, kd)
@@ -766,7 +806,7 @@ def _all_converged(col_res, f_mid, tol_r, bc_res, bc_tol):
 
 
 @njit(**_opts)
-def _newton(kind, prm, arc, x, h, xm, aux, y, p, bvp_tol, bc_tol, stall, analytic, deadline, work, lapack):
+def _newton(kind, prm, arc, x, h, xm, aux, y, p, bvp_tol, bc_tol, stall, analytic, deadline, work, linsolve):
     """budmap.bvp._solve_newton (scipy's damped Newton, affine-invariant criterion).
 
     Returns y, p, singular, whether the step stalled (stall > 0, as budmap.bvp's stall), whether
@@ -833,10 +873,10 @@ def _newton(kind, prm, arc, x, h, xm, aux, y, p, bvp_tol, bc_tol, stall, analyti
                 _estimate_fun_jac(kind, prm, arc, aux[5], y_mid, p, aux[2], aux[3], f_mid, dfym, dfpm)
                 _estimate_bc_jac(kind, prm, arc, y[:, 0].copy(), y[:, m - 1].copy(), p, bc_res, A, B, Dp)
             _assemble(n, k, m, h, at_a, dfy, dfym, dfp, dfpm, A, B, Dp, ab, kl, ku)
-            if _band_factor(ab, kl, ku, piv, lapack) > 0:
+            if _band_factor(ab, kl, ku, piv, linsolve) > 0:
                 singular = True
                 break
-            _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, lapack)
+            _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step, linsolve)
             cost = np.dot(step, step)
             if njev == 1:
                 cost0 = cost
@@ -852,7 +892,7 @@ def _newton(kind, prm, arc, x, h, xm, aux, y, p, bvp_tol, bc_tol, stall, analyti
                 return y_new, p_new, singular, False, True, col_res, y_mid, f, f_mid, bc_res
             _collocation(kind, prm, arc, x, h, xm, y_new, p_new, aux, col_res, y_mid, f, f_mid)
             _bc(kind, prm, arc, y_new[:, 0], y_new[:, m - 1], p_new, bc_res)
-            _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step_new, lapack)
+            _band_solve(n, k, m, at_a, ab, kl, ku, piv, col_res, bc_res, rhs, step_new, linsolve)
             cost_new = np.dot(step_new, step_new)
             if cost_new < (1 - 2 * alpha * sigma) * cost:
                 break
@@ -942,14 +982,15 @@ def _modify_mesh(x, rms_res, tol):
 
 @njit(**_opts)
 def solve_bvp(kind, prm, arc, arc_x1, arc_c1, arc_x0, arc_c0, norm, x, y, p, tol, bc_tol, max_nodes,
-              stall, analytic, deadline, lapack):
+              stall, analytic, deadline, linsolve):
     """budmap.bvp.solve_bvp for a shape (kind SHAPE) or an arclength step (kind ARC).
 
     arc: (ds, C0 of the last point, the tangent's C0 component); arc_x1, arc_c1 / arc_x0, arc_c0:
     the last two shapes' interpolants (breakpoints, coefficients (4, m - 1, >= 6)); norm: the
     secant's norm. stall: budmap.bvp.solve_bvp's stall (0: none); deadline: a time.process_time()
-    past which the solve stops (status STATUS_TIME), checked before every Newton trial; lapack:
-    factorise with LAPACK's dgbtrf/dgbtrs instead of _gbtf2/_gbtrs (docs/solver.md compares them).
+    past which the solve stops (status STATUS_TIME), checked before every Newton trial; linsolve:
+    OWN_LU (the default: _gbtf2, then LAPACK's dgbtrs), LAPACK_LU (dgbtrf and dgbtrs) or
+    OWN_LU_OWN_SOLVES (_gbtf2 and _gbtrs; docs/solver.md compares them).
 
     Returns status (scipy's 0-3, 4 stalled, STATUS_TIME), x, y, the slopes f at x, p, the
     interpolant's coefficients (4, m - 1, n), the rms residuals, the Newton solves (niter) and
@@ -970,7 +1011,7 @@ def solve_bvp(kind, prm, arc, arc_x1, arc_c1, arc_x0, arc_c0, norm, x, y, p, tol
         aux = (u1n, taun, u1m, taum, _profile_table(prm, x), _profile_table(prm, xm))
         y, p, singular, stalled, timed_out, col_res, y_mid, f, f_mid, bc_res = _newton(
             kind, prm, arc, x, h, xm, aux, y, p, tol, bc_tol, stall if iteration == 0 else 0.0, analytic,
-            deadline, work, lapack)
+            deadline, work, linsolve)
         iteration += 1
         if timed_out:
             return STATUS_TIME, x, y, f, p, np.empty((4, 0, n)), np.empty(0), iteration, work[0]
@@ -1028,16 +1069,19 @@ def check_points(prm, offsets, nodes):
     edge = np.empty(offsets.shape[0])
     for i in range(offsets.shape[0]):
         edge[i] = prm[A0] + offsets[i] / prm[G]
-    # numpy's geomspace(start, stop, 40): 10 ** linspace(log10 start, log10 stop), ends exact
+    # numpy's geomspace itself (its log10 and power round some points unlike the C library's)
     start = prm[POLE_START]
     stop = max(nodes[1], 2 * start)
-    lo = np.log10(start)
-    step = (np.log10(stop) - lo) / 39
-    pole = np.empty(40)
-    for i in range(40):
-        pole[i] = np.power(10.0, i * step + lo)
-    pole[0] = start
-    pole[39] = stop
+    with numba.objmode(pole="float64[::1]"):
+        # (np.geomspace(start, stop, 40)'s own steps, without its Python-level checks)
+        lg = np.log10(np.array([start, stop]))
+        pole = np.arange(40.0)
+        pole *= (lg[1] - lg[0]) / 39
+        pole += lg[0]
+        pole[-1] = lg[1]
+        pole = np.power(10.0, pole)
+        pole[0] = start
+        pole[-1] = stop
     for seq in (inner, edge, pole):
         for i in range(seq.shape[0] - 1):
             if not seq[i] <= seq[i + 1]:
@@ -1182,6 +1226,73 @@ def _interp(xq, xp, fp, out):
 
 
 @njit(**_opts)
+def _block_sum(v, lo, n):
+    """numpy's pairwise_sum on n <= 128 doubles from v[lo]: 8 accumulators, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += v[i]
+        return res
+    r0, r1, r2, r3 = v[lo], v[lo + 1], v[lo + 2], v[lo + 3]
+    r4, r5, r6, r7 = v[lo + 4], v[lo + 5], v[lo + 6], v[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        j = lo + i
+        r0 += v[j]
+        r1 += v[j + 1]
+        r2 += v[j + 2]
+        r3 += v[j + 3]
+        r4 += v[j + 4]
+        r5 += v[j + 5]
+        r6 += v[j + 6]
+        r7 += v[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += v[lo + i]
+        i += 1
+    return res
+
+
+@njit(**_opts)
+def _pairwise_sum(v, lo, n):
+    """numpy's sum of n doubles from v[lo]: halves (rounded down to multiples of 8) summed
+    recursively above 128, left + right; here with an explicit stack (no recursion in numba)."""
+    if n <= 128:
+        return _block_sum(v, lo, n)
+    # post-order walk of the halving tree: (lo, n, state) frames, partial sums on a value stack
+    f_lo = np.empty(128, dtype=np.int64)
+    f_n = np.empty(128, dtype=np.int64)
+    f_state = np.empty(128, dtype=np.int64)
+    vals = np.empty(128)
+    top = 0
+    nv = 0
+    f_lo[0], f_n[0], f_state[0] = lo, n, 0
+    while top >= 0:
+        cl, cn, st = f_lo[top], f_n[top], f_state[top]
+        if cn <= 128:
+            vals[nv] = _block_sum(v, cl, cn)
+            nv += 1
+            top -= 1
+            continue
+        n2 = cn // 2
+        n2 -= n2 % 8
+        if st == 0:
+            f_state[top] = 1
+            top += 1
+            f_lo[top], f_n[top], f_state[top] = cl, n2, 0
+        elif st == 1:
+            f_state[top] = 2
+            top += 1
+            f_lo[top], f_n[top], f_state[top] = cl + n2, cn - n2, 0
+        else:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+    return vals[0]
+
+
+@njit(**_opts)
 def arc_length_profile(x, y, n):
     """budmap.shapes.arc_length_profile: n points equally spaced in arc length along (x, y)."""
     m = x.shape[0]
@@ -1259,29 +1370,28 @@ def _summarise(prm, a, u, R0, n_profile):
                 neck = u[0, j]
                 break
     y_edge = u[1, npt - 1]
-    # energy: 2 pi [int b (h - c)^2 da + lam0 (a_max - x_edge^2 / 2) (+ the Gaussian step's term)]
-    bend = 0.0
-    gauss = 0.0
-    prev_b = 0.0
-    prev_g = 0.0
+    # energy: 2 pi [int b (h - c)^2 da + lam0 (a_max - x_edge^2 / 2) (+ the Gaussian step's term)],
+    # the trapezoids summed as numpy sums them (scipy's trapezoid)
+    tt = _tanh(prm, a)
+    vb = np.empty(npt)
+    vg = np.zeros(npt)
     for j in range(npt):
-        t, step, dstep, cc, dc, b, db, p, dkg, ddkg = _profiles(prm, prm[C0], a[j])
-        vb = b * (u[3, j] - cc) ** 2
-        vg = 0.0
+        t, step, dstep, cc, dc, b, db, p, dkg, ddkg = _profiles(prm, prm[C0], tt[j])
+        vb[j] = b * (u[3, j] - cc) ** 2
         if prm[DKG] != 0.0:
             x = u[0, j]
             s = np.sin(u[2, j])
             dpsi = (2.0 * x * u[3, j] - s) / (x * x)
-            vg = prm[DKG] * step * dpsi * s
-        if j > 0:
-            d = a[j] - a[j - 1]
-            bend += d * (vb + prev_b) / 2.0
-            gauss += d * (vg + prev_g) / 2.0
-        prev_b = vb
-        prev_g = vg
-    total = bend + prm[LAM0] * (prm[A_MAX] - 0.5 * u[0, npt - 1] ** 2)
+            vg[j] = prm[DKG] * step * dpsi * s
+    tb = np.empty(npt - 1)
+    tg = np.empty(npt - 1)
+    for j in range(npt - 1):
+        d = a[j + 1] - a[j]
+        tb[j] = d * (vb[j + 1] + vb[j]) / 2.0
+        tg[j] = d * (vg[j + 1] + vg[j]) / 2.0
+    total = _pairwise_sum(tb, 0, npt - 1) + prm[LAM0] * (prm[A_MAX] - 0.5 * u[0, npt - 1] ** 2)
     if prm[DKG] != 0.0:
-        total += gauss
+        total += _pairwise_sum(tg, 0, npt - 1)
     energy = 2.0 * np.pi * total
     xr = np.empty(npt)
     yr = np.empty(npt)
