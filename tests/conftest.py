@@ -52,6 +52,14 @@ def start_long_runs(request, tmp_path_factory):
     wait on sbatch), and the fixtures that read them wait for them: minutes off the suite on two
     cores. Whatever is still running at the end is stopped."""
     items = request.session.items
+    starts = any("smoke_run" in item.fixturenames for item in items) or any(
+        hasattr(item.module, "start_long_runs") for item in items)
+    if starts:
+        # The solver kernel first (compiled once, or loaded from numba's cache): the runs' jobs
+        # import this install's budmap and load it, instead of compiling it beside the tests.
+        from budmap import compiled
+
+        compiled.warm()
     if any("smoke_run" in item.fixturenames for item in items):
         _start_smoke(tmp_path_factory)
     modules = {item.module: [i for i in items if i.module is item.module] for item in items}

@@ -31,6 +31,23 @@ def test_start_up_loads_no_heavy_package():
     assert helped.returncode == 0 and "--verify" in helped.stdout and "6r" in helped.stdout
 
 
+def test_sweep_backends_write_the_same_rows(tmp_path, capsys):
+    """budmap sweep --backend numpy and the default (compiled) write the same rows (shapes
+    included), and budmap compile reports the kernel ready."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    tables = {}
+    for backend in ("numpy", None):
+        out = tmp_path / f"{backend}.parquet"
+        argv = ["sweep", "--radius-nm", "50", "--tension-pN-per-nm", "0.02", "--c0-per-nm", "0:0.03:4", "--out", str(out)]
+        assert cli.main(argv + (["--backend", backend] if backend else [])) == 0
+        tables[backend] = pq.read_table(out).drop(["seconds"]).to_pandas()
+    pd.testing.assert_frame_equal(tables["numpy"], tables[None])
+    assert cli.main(["compile"]) == 0
+    assert "solver kernel" in capsys.readouterr().out
+
+
 def test_label_policies_spelled_out_agree_with_the_library():
     assert cli.LABEL_POLICIES == LABEL_POLICIES
 

@@ -80,6 +80,7 @@ MORE_BAD_CONFIGS = [
     ),
     ("unknown-preset", "solver.preset", "turbo", ["solver.preset", "'turbo'"]),
     ("unknown-label-policy", "solver.label_policy", "cheapest", ["solver.label_policy", "'cheapest'"]),
+    ("unknown-backend", "solver.backend", "fortran", ["solver.backend", "'fortran'"]),
     ("zero-fold-budget", "solver.fold_work_budget", 0, ["solver.fold_work_budget", "0"]),
     (
         "file-and-draw",

@@ -228,6 +228,25 @@ def test_a_merge_of_shards_from_two_floating_point_paths_says_so(smoke_j2: Path,
     assert "solved on 2 floating-point paths" in (repo / scene / "logs" / "merge.log").read_text()
 
 
+def test_the_numpy_backend_runs_the_smoke_config(smoke_j2: Path, tmp_path: Path):
+    """solver.backend: numpy, the reference path, still runs the workflow: the smoke config's
+    rigidity dataset solved with it (no compile_solver job in its DAG) equals the smoke run's,
+    solved compiled, row for row (shapes included: the kernel's iterates are numpy's), and its
+    shards and provenance say which backend solved them."""
+    repo = copy_repo(tmp_path / "repo")
+    (repo / "numpy.yaml").write_text("solver:\n  backend: numpy\n")
+    target = "results/rigidity/dataset.parquet"
+    done = snakemake(repo, target, "-j1", "--configfile", "config/smoke.yaml", "numpy.yaml")
+    assert done.returncode == 0, done.stderr[-5000:]
+    assert "compile_solver" not in done.stdout + done.stderr
+    pd.testing.assert_frame_equal(
+        comparable(read_dataset(repo / target)), comparable(read_dataset(smoke_j2 / target))
+    )
+    assert read_provenance(repo / target)["solver"]["settings"]["backend"] == "numpy"
+    assert read_provenance(smoke_j2 / target)["solver"]["settings"]["backend"] == "compiled"
+    assert read_provenance(repo / "results/rigidity/shards/0.parquet")["arithmetic"]["solver_backend"] == "numpy"
+
+
 def test_j1_equals_j2(smoke_j2: Path, tmp_path: Path):
     repo = copy_repo(tmp_path / "repo")
     target = "results/rigidity/dataset.parquet"

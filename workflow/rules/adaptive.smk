@@ -47,6 +47,7 @@ rule adaptive_merge:
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],
+        backend=config["solver"]["backend"],
         split=config["split"],
         repo_dir=workflow.basedir,
     script:

@@ -137,6 +137,18 @@ def _shard_grid_points(wildcards):
 # 100 MB for balanced, 1 GB for paper. Every job that solves shapes asks for it per worker.
 SOLVER_MEM_MB = math.ceil(get_preset(config["solver"]["preset"]).mesh_mb)
 
+KERNEL_SOURCE = str(
+    Path(workflow.basedir) / "workflow" / "scripts" / "budmap" / "kernel.py"
+)
+SOLVER_KERNEL = "results/solver_kernel.json"
+"""compile_solver's record (compiled or loaded, where the cache lies); every job that solves
+takes it as input, so the kernel is compiled before any of them (budmap.compiled)."""
+
+
+def solver_kernel(wildcards):
+    """The compiled backend's kernel, ready (none with solver.backend: numpy)."""
+    return [SOLVER_KERNEL] if config["solver"]["backend"] == "compiled" else []
+
 
 def solve_mem_mb(wildcards):
     """One shard's rows (~10 kB per grid point), the libraries and one solver's mesh."""

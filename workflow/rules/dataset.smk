@@ -17,6 +17,7 @@ rule merge:
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],
+        backend=config["solver"]["backend"],
         split=config["split"],
         repo_dir=workflow.basedir,
     script:

@@ -7,6 +7,8 @@ report: "../report/workflow.rst"
 
 
 rule truth_slice:
+    input:
+        solver_kernel,
     output:
         "results/{scene}/truth_slice.parquet",
     log:
@@ -24,6 +26,7 @@ rule truth_slice:
         at=slice_at,
         tension_steps=FIGURES["truth_slice"]["tension_steps"],
         preset=config["solver"]["preset"],
+        backend=config["solver"]["backend"],
         follow_folds=FOLLOW_FOLDS,
         label_policy=config["solver"]["label_policy"],
         work_budget=config["solver"]["fold_work_budget"],

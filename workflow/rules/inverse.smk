@@ -10,6 +10,7 @@ rule infer:
         regressor="results/{scene}/models/regressor_scaled.pt",
         sidecar="results/{scene}/models/regressor_scaled.meta.json",
         dataset="results/{scene}/dataset.parquet",
+        kernel=solver_kernel,
     output:
         fit="results/{scene}/inverse/{name}.json",
         members="results/{scene}/inverse/{name}.parquet",
@@ -35,5 +36,6 @@ rule infer:
         fit_offset=INVERSE.get("fit_offset", False),
         seed=INVERSE.get("seed", 0),
         preset=config["solver"]["preset"],
+        backend=config["solver"]["backend"],
     script:
         "../scripts/infer.py"

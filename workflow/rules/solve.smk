@@ -1,6 +1,26 @@
+# The solver kernel, compiled (or loaded from numba's cache) once, before any job that solves:
+# a solve job then never compiles. It reruns when the kernel's source changes.
+rule compile_solver:
+    input:
+        KERNEL_SOURCE,
+    output:
+        SOLVER_KERNEL,
+    log:
+        "results/logs/compile_solver.log",
+    conda:
+        "../../envs/solve.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=15,
+    script:
+        "../scripts/compile_solver.py"
+
+
 rule solve:
     input:
         shard_samples,
+        solver_kernel,
     output:
         rows="results/{scene}/shards/{shard}.parquet",
         folds="results/{scene}/shards/{shard}.folds.parquet",
@@ -17,6 +37,7 @@ rule solve:
     params:
         scene=scene_dict,
         preset=config["solver"]["preset"],
+        backend=config["solver"]["backend"],
         follow_folds=FOLLOW_FOLDS,
         label_policy=config["solver"]["label_policy"],
         work_budget=config["solver"]["fold_work_budget"],

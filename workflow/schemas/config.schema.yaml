@@ -28,6 +28,14 @@ properties:
         description: Named solver preset from budmap.presets (e.g. fast, balanced, reference, paper).
         type: string
         default: balanced
+      backend:
+        description: >-
+          How the solves run: `compiled` (budmap.kernel, compiled by numba once per machine and
+          cached on disk; the first rule, compile_solver, does it before any solve job) or `numpy`
+          (budmap.bvp, the reference path, several times slower). Both give the same meshes,
+          iterations, statuses and solver work, and shapes equal to rounding (docs/solver.md).
+        enum: [compiled, numpy]
+        default: compiled
       follow_folds:
         description: >-
           Pass snap-through folds in c0 by pseudo-arclength continuation (budmap.folds) and keep

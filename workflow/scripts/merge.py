@@ -30,7 +30,7 @@ def main(smk) -> None:
             "the shards were solved on %d floating-point paths (%s): their shapes may differ in the last bits, "
             "and a trace at the edge of convergence may resolve on one and not on another "
             "(docs/outcomes.md)", len(paths), "; ".join(f"shards {p['shards']}: {p['arithmetic']}" for p in paths))
-    info = provenance(scene, smk.params.preset, smk.params.split, smk.params.repo_dir, paths)
+    info = provenance(scene, smk.params.preset, smk.params.split, smk.params.repo_dir, paths, smk.params.backend)
     folds = merge_fold_shards(smk.input.fold_shards, samples)
     write_parquet_atomic(with_provenance(folds, info), smk.output.folds)
     write_parquet_atomic(with_provenance(table, info), smk.output.dataset)

@@ -26,15 +26,17 @@ from budmap.dataset import (
 from budmap.folds import fold_records
 from budmap.joblog import run_logged
 from budmap.params import MembraneParams
+from budmap.presets import SolverPreset, get_preset
 
 
 def solve_shard(
-    samples: pd.DataFrame, scene: Scene, shard: int, preset: str, log: logging.Logger,
+    samples: pd.DataFrame, scene: Scene, shard: int, preset: SolverPreset, log: logging.Logger,
     follow_folds: bool = False, label_policy: str = "first", work_budget: float = 3.0,
 ) -> tuple[list[dict], list[dict]]:
     combos = samples[samples["shard"] == shard]
     grid = scene.c0_per_nm.grid()
-    log.info("scene %s shard %d: %d combinations x %d c0 points, preset %s", scene.name, shard, len(combos), len(grid), preset)
+    log.info("scene %s shard %d: %d combinations x %d c0 points, preset %s, %s backend", scene.name, shard,
+             len(combos), len(grid), preset.name, preset.backend)
     records, folds, start = [], [], time.perf_counter()
     for done, combo in enumerate(combos.itertuples(index=False), start=1):
         params = MembraneParams(**{name: getattr(combo, name) for name in PHYSICAL_COLUMNS})
@@ -65,7 +67,7 @@ def main(smk) -> None:
             read_samples(smk.input[0]),
             Scene.from_dict(smk.params.scene),
             int(smk.wildcards.shard),
-            smk.params.preset,
+            get_preset(smk.params.preset, backend=smk.params.backend),
             log,
             smk.params.follow_folds,
             smk.params.label_policy,
@@ -74,7 +76,8 @@ def main(smk) -> None:
         # the folds first: the shard table is the job's completion mark for a reader
         write_parquet_atomic(records_to_table(folds, FOLD_SCHEMA), smk.output.folds)
         # the merge records which floating-point path(s) the shards were solved on
-        write_parquet_atomic(with_provenance(records_to_table(records), {"arithmetic": arithmetic()}), smk.output.rows)
+        path = {**arithmetic(), "solver_backend": smk.params.backend}
+        write_parquet_atomic(with_provenance(records_to_table(records), {"arithmetic": path}), smk.output.rows)
     log.info("wrote %d rows to %s and %d folds to %s", len(records), smk.output.rows, len(folds), smk.output.folds)
 
 

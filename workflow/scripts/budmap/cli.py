@@ -1,5 +1,5 @@
-"""The budmap command line: `budmap sweep` (one combination over a c0 grid), `budmap predict`
-and `budmap infer`.
+"""The budmap command line: `budmap sweep` (one combination over a c0 grid), `budmap predict`,
+`budmap infer` and `budmap compile` (the solver kernel, once per machine).
 
 Importing this module (and building the parser, so `budmap --help`) loads no numpy, pandas,
 pyarrow, torch, scikit-learn or xgboost: each subcommand's handler imports what it needs.
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from .params import KAPPA0_PN_NM, MembraneParams
-from .presets import DEFAULT_PRESET, PRESETS
+from .presets import BACKENDS, DEFAULT_PRESET, PRESETS
 
 # budmap.dataset.LABEL_POLICIES, spelled out here because budmap.dataset loads pandas and pyarrow
 # (tests/test_cli.py checks that the two agree).
@@ -39,6 +39,8 @@ def _add_sweep_parser(sub) -> None:
                    help="the patch's preferred curvatures, 1/nm, as budmap predict takes them: start:stop:count "
                    "(count points, ends included), a comma list or one value (default 0:0.07:100)")
     p.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS), help=f"solver preset (default {DEFAULT_PRESET}); 'paper' runs the paper's protocol")
+    p.add_argument("--backend", default=None, choices=BACKENDS,
+                   help="solver backend: compiled (numba, compiled once per machine; the default) or numpy (the reference path)")
     p.add_argument("--follow-folds", action=argparse.BooleanOptionalAction, default=None,
                    help="pass snap-through folds by arclength continuation and keep every branch (budmap.folds); "
                    "default: on, except with --preset paper (the workflow's default, solver.follow_folds)")
@@ -75,7 +77,9 @@ def _sweep(args) -> int:
         edge_steepness=args.edge_steepness,
         gaussian_modulus_step=args.gaussian_modulus_step,
     )
-    records, folds = sweep_branches(params, grid, args.preset, follow_folds, label_policy)
+    from .presets import get_preset
+
+    records, folds = sweep_branches(params, grid, get_preset(args.preset, backend=args.backend), follow_folds, label_policy)
     write_parquet_atomic(records_to_table(records, _without_keys(SHARD_SCHEMA)), args.out)
     primary = [r for r in records if r["primary"]]
     print(sweep_summary(primary, args.verbose) + f"; wrote {len(records)} rows to {args.out}")
@@ -136,10 +140,31 @@ def _without_keys(schema):
     return schema
 
 
+def _add_compile_parser(sub) -> None:
+    p = sub.add_parser(
+        "compile",
+        help="compile the solver kernel once (numba's on-disk cache), so that no later run has to",
+        description="Compile the compiled solver backend's kernel (budmap.kernel) and store it in numba's on-disk "
+        "cache, or find it there: every later process (a sweep, predict --verify, a workflow job) loads it in well "
+        "under a second. Run once after installing; the workflow's first rule does the same.",
+    )
+    p.set_defaults(handler=_compile)
+
+
+def _compile(args) -> int:
+    from . import compiled
+
+    info = compiled.warm()
+    state = "compiled" if info["compiled"] else "already compiled: loaded from the cache"
+    print(f"solver kernel {state} in {info['seconds']:.1f} s (numba {info['numba']}; cache {info['cache_dir']})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="budmap", description="Where does a membrane form buds? Helfrich shapes, surrogates and phase maps.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_sweep_parser(sub)
+    _add_compile_parser(sub)
     # Registration imports argparse only; the handler loads the models (torch, xgboost) when run.
     from .models.predict import add_predict_parser
 

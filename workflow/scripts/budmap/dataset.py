@@ -133,7 +133,7 @@ row per event, in trace order, the branch events first and then the combination'
 SAMPLES_SCHEMA = pa.schema([SCHEMA.field(name) for name in ("combo_id", "paper_index", "shard", *PHYSICAL_COLUMNS)])
 """The sample table: one row per combination, with its shard."""
 
-PROVENANCE_PACKAGES = ("budmap", "numpy", "scipy", "pandas", "pyarrow", "snakemake")
+PROVENANCE_PACKAGES = ("budmap", "numpy", "scipy", "numba", "pandas", "pyarrow", "snakemake")
 
 
 def primary_mask(frame: pd.DataFrame, policy: str) -> np.ndarray:
@@ -400,13 +400,13 @@ def shard_arithmetic(shard_paths: Sequence[str | Path]) -> list[dict[str, Any]]:
 
 
 def provenance(scene: dict[str, Any], preset: str, split: dict[str, Any], repo_dir: str | Path,
-               arithmetic_paths: list[dict[str, Any]] | None = None) -> dict[str, Any]:
-    """What produced a dataset: the resolved scene, the solver preset and its settings, the
-    split, package versions, the git commit, and the floating-point paths its shards were solved
-    on (`shard_arithmetic`)."""
+               arithmetic_paths: list[dict[str, Any]] | None = None, backend: str | None = None) -> dict[str, Any]:
+    """What produced a dataset: the resolved scene, the solver preset and its settings (with the
+    backend the solves ran on, solver.backend), the split, package versions, the git commit, and
+    the floating-point paths its shards were solved on (`shard_arithmetic`)."""
     return {
         "scene": scene,
-        "solver": {"preset": preset, "settings": asdict(get_preset(preset))},
+        "solver": {"preset": preset, "settings": asdict(get_preset(preset, backend=backend))},
         "split": split,
         "versions": package_versions(),
         "git": git_commit(repo_dir),

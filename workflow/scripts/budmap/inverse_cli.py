@@ -34,6 +34,8 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     p.add_argument("--truth", type=Path, default=None, help="JSON parameter name -> value, marked in the figure and checked against the intervals")
     p.add_argument("--fit-offset", action="store_true", help="fit an unknown vertical offset of the profile")
     p.add_argument("--preset", default="balanced", help="solver preset (default balanced)")
+    p.add_argument("--backend", default=None, choices=("compiled", "numpy"),
+                   help="solver backend: compiled (the default) or numpy (the reference path)")
     p.add_argument("--seed", type=int, default=0, help="seed of the proposals (default 0)")
     p.set_defaults(handler=run_infer)
     return p
@@ -75,7 +77,7 @@ def run_infer(args: argparse.Namespace) -> int:
     truth = read_truth(args.truth)
     sigma = _sigma(args.sigma_nm)
     profile = read_profile(args.profile)
-    first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, args.preset, seed=args.seed)
+    first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, _preset(args), seed=args.seed)
     fit = first.to_json()
     if fit["resampled_polyline"]:
         print(f"warning: {fit['resampled_polyline']} (docs/inverse.md)")
@@ -100,7 +102,7 @@ def run_infer(args: argparse.Namespace) -> int:
             print(fit["message"])
             note = (f"at the noise these data need: sigma {needed:.3g} nm (the Birge ratio {fit['birge_ratio']:.3g} "
                     f"times the given {sigma:g} nm), not the given sigma")
-        result = infer(args.models_dir, profile, needed, args.fit_offset, args.preset, seed=args.seed)
+        result = infer(args.models_dir, profile, needed, args.fit_offset, _preset(args), seed=args.seed)
     fit = write_outputs(result, args.out, args.set_out, args.figure, truth, str(args.profile), note)
     if note:
         print(note + ":")
@@ -125,3 +127,9 @@ def run_infer(args: argparse.Namespace) -> int:
         print(f"truth ({args.truth}): no intervals to check it against")
     print(f"wrote {args.out}")
     return 0
+
+
+def _preset(args):
+    from .presets import get_preset
+
+    return get_preset(args.preset, backend=args.backend)

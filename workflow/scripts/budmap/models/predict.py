@@ -28,7 +28,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from budmap.presets import DEFAULT_PRESET, PRESETS
+from budmap.presets import BACKENDS, DEFAULT_PRESET, PRESETS
 
 FLAGS = {
     "radius_nm": ("--radius-nm", "microparticle (patch) radius r in nm: patch area 4 pi r^2, a flat patch of radius 2r, "
@@ -64,6 +64,8 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--verify", action="store_true", help="also sweep the solver over the grid (fold passing) and report its onset")
     parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
                         help=f"solver preset for --verify (default {DEFAULT_PRESET})")
+    parser.add_argument("--backend", default=None, choices=BACKENDS,
+                        help="solver backend for --verify: compiled (the default) or numpy (the reference path)")
     parser.add_argument("--refine", type=int, default=10,
                         help="with --verify: steps of finer sweeps between the solver's last hill and first omega, and "
                         "between its last shape and the first grid point without one (0: none; default 10)")
@@ -230,7 +232,10 @@ def run_predict(args: argparse.Namespace) -> int:
             _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
         solver = None
         if args.verify:
-            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
+            from budmap.presets import get_preset
+
+            solver, solver_profiles = _verify(MembraneParams(**point), grid,
+                                              get_preset(args.preset, backend=args.backend), args.refine)
             profiles += solver_profiles
         shape_ok = ~no_shape
         if solver is not None:
@@ -357,7 +362,7 @@ def _agreement(onset, solver, grid) -> str:
     return f"onset {off:+.3g} 1/nm from the solver's ({abs(off) / (grid[j] - grid[j - 1]):.2f} grid steps)"
 
 
-def _verify(params, grid, preset: str, refine: int):
+def _verify(params, grid, preset, refine: int):
     """The solver's sweep over the grid with fold passing, as `budmap sweep` runs it (its end
     reads the same), its onset, and sweeps on finer brackets round the onset and round the end
     of the open shapes. Returns ({onset, refined, refined_end, records, has_shape}, profile frames)."""
