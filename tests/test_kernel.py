@@ -188,6 +188,9 @@ def test_kernel_constants_are_the_libraries():
     assert compiled.parameters(prob)[k.POLE_START] == mesh.POLE_SPAN * prob.eps**2
     np.testing.assert_array_equal(prob.d.a0 + k.EDGE_OFFSETS / prob.d.g,
                                   prob.d.a0 + np.arange(-12.0, 12.0 + 1e-9, 0.05) / prob.d.g)
+    from budmap import shapes
+
+    assert compiled.N_PROFILE == shapes.N_PROFILE and compiled.POLE_SPAN == mesh.POLE_SPAN
 
 
 def test_a_second_process_loads_the_kernel_from_the_cache():
@@ -223,3 +226,19 @@ def test_backend_is_validated():
         get_preset("balanced", backend="fortran")
     assert get_preset("balanced", backend=None).backend == "compiled"
     assert get_preset("fast", backend="numpy").backend == "numpy"
+
+
+def test_the_kernels_interpolant_evaluates_as_scipys():
+    """ShapeResult.sol on the compiled path (budmap.compiled.spline) is a PPoly whose values and
+    first derivatives at any points, inside the mesh, on its nodes and beyond its ends, are
+    scipy's PPoly's bit for bit (the kernel evaluates it; other methods are scipy's)."""
+    from scipy.interpolate import PPoly
+
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.uniform(0.1, 1.0, 30))
+    c = rng.normal(size=(4, 29, 6))
+    fast, ref = compiled.spline(x, c), PPoly.construct_fast(c, x, extrapolate=True, axis=1)
+    pts = np.concatenate([rng.uniform(x[0] - 1, x[-1] + 1, 200), x, [np.nan]])
+    for nu in (0, 1):
+        np.testing.assert_array_equal(fast(pts, nu), ref(pts, nu))
+    assert isinstance(fast, PPoly) and fast(pts[:3], 2).shape == (6, 3)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import trapezoid
 
-from . import helfrich
+from . import compiled, helfrich
 from .bvp import solve_bvp
 from .helfrich import PSI, X, Y, Problem
 from .params import R0_NM
@@ -130,8 +130,6 @@ def solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, preset
 
 def _compiled_step(prob, p1, sol1, sol0, norm, ds, tau_C, preset, deadline):
     """The same step in budmap.kernel: the last two shapes' interpolants go in as coefficients."""
-    from . import compiled
-
     t0 = time.perf_counter()
     a1 = p1.result.a
     u1 = sol1(a1)
@@ -159,8 +157,6 @@ def _numpy_solve(fun, bc, a1, guess, C0_guess, fun_jac, bc_jac, preset, max_node
 
 
 def _arc_solve(solve, preset, prob, t0):
-    from . import compiled
-
     try:
         res = solve()
     except (TimeoutError, compiled.Timeout):

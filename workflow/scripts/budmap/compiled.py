@@ -21,7 +21,10 @@ import time
 
 import numpy as np
 
+from .params import R0_NM
+
 BACKENDS = ("compiled", "numpy")
+N_PROFILE = 50  # budmap.shapes.N_PROFILE (tests/test_kernel.py checks they agree)
 DEFAULT_BACKEND = "compiled"
 
 _kernel = None
@@ -76,11 +79,12 @@ def cache_dir() -> str:
     return k.solve_bvp.stats.cache_path
 
 
+POLE_SPAN = 0.1  # budmap.mesh.POLE_SPAN (tests/test_kernel.py checks they agree)
+
+
 def parameters(prob, C0: float | None = None) -> np.ndarray:
     """The problem's dimensionless parameters as budmap.kernel reads them (C0 replaced if given)."""
     d = prob.d
-    from .mesh import POLE_SPAN
-
     return np.array([d.C0 if C0 is None else float(C0), d.g, d.a0, d.delta, d.p, d.dkg, d.lam, prob.eps,
                      d.a_max, POLE_SPAN * prob.eps**2])
 
@@ -93,19 +97,34 @@ def _c(a) -> np.ndarray:
     return np.array(a, dtype=float, order="C")
 
 
+_Spline = None
+
+
 def spline(x: np.ndarray, c: np.ndarray):
     """The kernel's interpolant as scipy's PPoly (breakpoints x, coefficients (4, m - 1, n)):
-    sol(x) and sol(x, 1) give an (n, len(x)) array, as solve_bvp's sol does."""
-    from scipy.interpolate import PPoly
+    sol(x) and sol(x, 1) give an (n, len(x)) array, as solve_bvp's sol does, evaluated by the
+    kernel (scipy's evaluation, bit for bit: tests/test_kernel.py) without PPoly's Python-level
+    overhead; every other PPoly method is scipy's."""
+    global _Spline
+    if _Spline is None:
+        from scipy.interpolate import PPoly
 
-    return PPoly.construct_fast(c, x, extrapolate=True, axis=1)
+        class Spline(PPoly):
+            def __call__(self, x, nu=0, extrapolate=None):
+                if (nu == 0 or nu == 1) and extrapolate is None and isinstance(x, np.ndarray) and x.ndim == 1:
+                    return (_kernel or kernel()).spline_values(self._x, self._c, _c(x), int(nu))
+                return super().__call__(x, nu, extrapolate)
+
+        _Spline = Spline
+    return _Spline.construct_fast(c, x, extrapolate=True, axis=1)
 
 
 def spline_arrays(sol) -> tuple[np.ndarray, np.ndarray]:
     """(breakpoints, coefficients (4, m - 1, 6)) of a shape's interpolant: a PPoly from either
     backend, or budmap.arclength's first-six-components view of one."""
     inner = getattr(sol, "_sol", sol)
-    return _c(inner.x), np.ascontiguousarray(inner.c[:, :, :6], dtype=float)
+    # (PPoly's private arrays: its x and c properties pass them through the array-API layer)
+    return _c(inner._x), np.ascontiguousarray(inner._c[:, :, :6], dtype=float)
 
 
 class Timeout(Exception):
@@ -117,11 +136,11 @@ _EMPTY3 = np.empty((4, 0, 6))
 
 
 def _result(status, x, y, f, p, c, rms, niter, has_p: bool):
-    from scipy.optimize import OptimizeResult
+    from scipy.optimize import OptimizeResult  # (loaded by then: imports cost a dict lookup)
 
     from .bvp import MESSAGES
 
-    k = kernel()
+    k = _kernel or kernel()
     if status == k.STATUS_TIME:
         raise Timeout
     sol = spline(x, c) if c.shape[1] else None
@@ -133,7 +152,7 @@ def _result(status, x, y, f, p, c, rms, niter, has_p: bool):
 def solve_shape_bvp(prob, a, u_guess, tol, bc_tol, max_nodes, stall, analytic, deadline):
     """budmap.bvp.solve_bvp on the shape problem: (result, work), work = the analytic
     Jacobian's points (what budmap.solve counts). Raises Timeout past the deadline."""
-    k = kernel()
+    k = _kernel or kernel()
     out = k.solve_bvp(k.SHAPE, parameters(prob), _EMPTY1, _EMPTY1, _EMPTY3, _EMPTY1, _EMPTY3, 1.0,
                       _c(a).copy(), np.array(u_guess, dtype=float, order="C"), np.empty(0), float(tol),
                       float(bc_tol), int(max_nodes), 0.0 if stall is None else float(stall), bool(analytic),
@@ -164,10 +183,7 @@ def check_residual(prob, sol, nodes, C0: float | None = None):
 def check_and_summarise(prob, sol, nodes, tol: float):
     """check_residual, plus (where the shape passes, max <= tol) budmap.shapes.summarise's
     numbers from the same evaluations: (max, points, per-point max, summary or None)."""
-    from .shapes import N_PROFILE
-    from .params import R0_NM
-
-    k = kernel()
+    k = _kernel or kernel()
     x, c = spline_arrays(sol)
     out = k.check_and_summarise(parameters(prob), k.EDGE_OFFSETS, x, c, _c(nodes), R0_NM, N_PROFILE, float(tol))
     return float(out[0]), out[1], out[2], out[4:] if out[3] else None

@@ -131,10 +131,21 @@ def _profile_table(prm, a):
     """The profiles at every point of a that do not depend on C (columns: tanh, step, its
     derivative, b, b', p, kG', kG''), once per point set: a mesh's nodes and midpoints are
     evaluated at every Newton iteration."""
+    return _table(prm, a, _tanh(prm, a), 0)
+
+
+@njit(**_opts)
+def _profile_tables(prm, a, b):
+    """_profile_table of two point sets, numpy's tanh called once for both."""
+    t = _tanh(prm, np.concatenate((a, b)))
+    return _table(prm, a, t, 0), _table(prm, b, t, a.shape[0])
+
+
+@njit(**_opts)
+def _table(prm, a, tt, offset):
     out = np.empty((a.shape[0], 8))
-    tt = _tanh(prm, a)
     for j in range(a.shape[0]):
-        t, step, dstep, _, _, b, db, p, dkg, ddkg = _profiles(prm, 0.0, tt[j])
+        t, step, dstep, _, _, b, db, p, dkg, ddkg = _profiles(prm, 0.0, tt[offset + j])
         out[j, 0] = t
         out[j, 1] = step
         out[j, 2] = dstep
@@ -935,9 +946,10 @@ def _rms_residuals(kind, prm, arc, arc_x1, arc_c1, arc_x0, arc_c0, norm, x, h, p
     f1 = np.empty((n, m1))
     f2 = np.empty((n, m1))
     u1a, taua = _arc_aux(kind, arc_x1, arc_c1, arc_x0, arc_c0, norm, x1)
-    _fun(kind, prm, arc, _profile_table(prm, x1), y1, p, u1a, taua, f1)
     u1b, taub = _arc_aux(kind, arc_x1, arc_c1, arc_x0, arc_c0, norm, x2)
-    _fun(kind, prm, arc, _profile_table(prm, x2), y2, p, u1b, taub, f2)
+    pr1, pr2 = _profile_tables(prm, x1, x2)
+    _fun(kind, prm, arc, pr1, y1, p, u1a, taua, f1)
+    _fun(kind, prm, arc, pr2, y2, p, u1b, taub, f2)
     out = np.empty(m1)
     for i in range(m1):
         s1 = 0.0
@@ -1008,7 +1020,8 @@ def solve_bvp(kind, prm, arc, arc_x1, arc_c1, arc_x0, arc_c0, norm, x, y, p, tol
             xm[i] = x[i] + 0.5 * h[i]
         u1n, taun = _arc_aux(kind, arc_x1, arc_c1, arc_x0, arc_c0, norm, x)
         u1m, taum = _arc_aux(kind, arc_x1, arc_c1, arc_x0, arc_c0, norm, xm)
-        aux = (u1n, taun, u1m, taum, _profile_table(prm, x), _profile_table(prm, xm))
+        prn, prm_mid = _profile_tables(prm, x, xm)
+        aux = (u1n, taun, u1m, taum, prn, prm_mid)
         y, p, singular, stalled, timed_out, col_res, y_mid, f, f_mid, bc_res = _newton(
             kind, prm, arc, x, h, xm, aux, y, p, tol, bc_tol, stall if iteration == 0 else 0.0, analytic,
             deadline, work, linsolve)
@@ -1137,7 +1150,8 @@ def check_and_summarise(prm, offsets, xb, c, nodes, R0, n_profile, tol):
     du = np.empty((6, npt))
     f = np.empty((6, npt))
     _spline_eval2(xb, c, pts, 6, u, du)
-    _shape_rhs(prm, prm[C0], _profile_table(prm, pts), u, f)
+    prp, prn = _profile_tables(prm, pts, nodes)
+    _shape_rhs(prm, prm[C0], prp, u, f)
     r, worst = _residuals(u, du, f)
     if not worst <= tol:
         return worst, pts, r, False, np.nan, np.nan, np.nan, np.nan, np.empty(0), np.empty(0)
@@ -1147,24 +1161,27 @@ def check_and_summarise(prm, offsets, xb, c, nodes, R0, n_profile, tol):
     _spline_eval(xb, c, nodes, 0, 6, un)
     a = np.empty(na + npt)
     ud = np.empty((6, na + npt))
+    td = np.empty(na + npt)
     i = 0
     j = 0
     k = 0
     while i < na or j < npt:
         if j >= npt or (i < na and nodes[i] < pts[j]):
             a[k] = nodes[i]
+            td[k] = prn[i, 0]
             for q in range(6):
                 ud[q, k] = un[q, i]
             i += 1
         else:
             a[k] = pts[j]
+            td[k] = prp[j, 0]
             for q in range(6):
                 ud[q, k] = u[q, j]
             if i < na and nodes[i] == pts[j]:
                 i += 1
             j += 1
         k += 1
-    max_psi, neck, height, energy, rp, zp = _summarise(prm, a[:k], ud[:, :k], R0, n_profile)
+    max_psi, neck, height, energy, rp, zp = _summarise(prm, a[:k], ud[:, :k], td[:k], R0, n_profile)
     return worst, pts, r, True, max_psi, neck, height, energy, rp, zp
 
 
@@ -1346,11 +1363,12 @@ def summary(prm, offsets, xb, c, nodes, R0, n_profile):
     a = np.unique(np.concatenate((nodes, pts)))
     u = np.empty((6, a.shape[0]))
     _spline_eval(xb, c, a, 0, 6, u)
-    return _summarise(prm, a, u, R0, n_profile)
+    return _summarise(prm, a, u, _tanh(prm, a), R0, n_profile)
 
 
 @njit(**_opts)
-def _summarise(prm, a, u, R0, n_profile):
+def _summarise(prm, a, u, tt, R0, n_profile):
+    """summary's numbers from the dense samples a, their values u and tanh(g (a - a0)) tt."""
     npt = a.shape[0]
     max_psi = 0.0
     for j in range(npt):
@@ -1372,7 +1390,6 @@ def _summarise(prm, a, u, R0, n_profile):
     y_edge = u[1, npt - 1]
     # energy: 2 pi [int b (h - c)^2 da + lam0 (a_max - x_edge^2 / 2) (+ the Gaussian step's term)],
     # the trapezoids summed as numpy sums them (scipy's trapezoid)
-    tt = _tanh(prm, a)
     vb = np.empty(npt)
     vg = np.zeros(npt)
     for j in range(npt):

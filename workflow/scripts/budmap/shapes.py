@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import trapezoid
 
-from . import helfrich
+from . import compiled, helfrich
 from .helfrich import PSI, H, X, Y, Problem
 from .mesh import check_points
 from .params import KAPPA0_PN_NM, R0_NM
@@ -81,8 +81,6 @@ def crosses_itself(x: np.ndarray, y: np.ndarray, psi: np.ndarray, backend: str =
     in budmap.kernel (the same signs: the same answer).
     """
     if backend == "compiled":
-        from . import compiled
-
         return compiled.crosses_itself(x, y, psi, CROSSING_POINTS)
     if np.ptp(psi) < np.pi:
         return False
@@ -120,8 +118,6 @@ def summarise(prob: Problem, sol, nodes: np.ndarray, kappa_pN_nm: float = KAPPA0
     numbers) the compiled check made of this shape (budmap.solve.ShapeResult.summary), used
     when its problem is this one."""
     if backend == "compiled":
-        from . import compiled
-
         if precomputed is not None and precomputed[0] == prob:
             max_abs_psi, neck_x, height, energy_, r, z = precomputed[1]
         else:

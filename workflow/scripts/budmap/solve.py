@@ -17,7 +17,7 @@ from functools import partial
 
 import numpy as np
 
-from . import helfrich
+from . import compiled, helfrich
 from .bvp import solve_bvp
 from .helfrich import PSI, X, Y, Problem
 from .mesh import check_points
@@ -86,8 +86,6 @@ def check_residual(prob: Problem, sol, nodes: np.ndarray, backend: str = "numpy"
     pole points, which numpy's power rounds differently).
     """
     if backend == "compiled":
-        from . import compiled
-
         return compiled.check_residual(prob, sol, nodes)
     pts = check_points(prob, nodes)
     u = sol(pts)
@@ -155,8 +153,6 @@ def _numpy_solver(prob, preset, deadline, max_nodes, work, a, u_guess, stall):
 
 def _compiled_solver(prob, preset, deadline, max_nodes, work, a, u_guess, stall):
     """The same solve in budmap.kernel."""
-    from . import compiled
-
     try:
         res, jac_points = compiled.solve_shape_bvp(prob, a, u_guess, preset.tol, preset.bc_tol, max_nodes, stall,
                                                    preset.analytic_jacobian, deadline)
@@ -194,8 +190,6 @@ def _solve_shape(prob, a, u_guess, preset, max_nodes, solve, stall, t0) -> Shape
                                res.x, res.y, res.sol, seconds=seconds, niter=niter)
         summary = None
         if preset.backend == "compiled":
-            from . import compiled
-
             resid, pts, r, summary = compiled.check_and_summarise(prob, res.sol, res.x, preset.check_tol)
         else:
             resid, pts, r = check_residual(prob, res.sol, res.x)
