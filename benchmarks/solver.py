@@ -97,6 +97,8 @@ def main(argv=None) -> int:
     ap.add_argument("--c0-max", type=float, default=0.07, help="1/nm")
     ap.add_argument("--presets", default=",".join(p for p in PRESETS if p != "reference"))
     ap.add_argument("--out", type=Path, default=None, help="CSV of the per-preset table")
+    ap.add_argument("--backend", default=None, choices=("compiled", "numpy"),
+                    help="the solver backend of the presets timed (default: the library's, compiled)")
     args = ap.parse_args(argv)
 
     grid = np.linspace(0.0, args.c0_max, args.steps)
@@ -126,7 +128,8 @@ def main(argv=None) -> int:
         print(f"# {tag}: reference at {len(ref)}/{grid.size} steps; "
               f"reference vs refined: max {max(ref_check, default=float('nan')):.2e} nm", flush=True)
         for name in names:
-            traced, ledger = timed_trace(params, grid, name)
+            preset = get_preset(name, backend=args.backend)
+            traced, ledger = timed_trace(params, grid, preset)
             cost = ledger.summary()
             seconds = cost["cpu_s"]
             got = primary_by_step(traced)
@@ -149,7 +152,7 @@ def main(argv=None) -> int:
                 grid_points=grid.size, compared=len(errors),
                 max_error_nm=max(errors, default=np.nan), median_error_nm=float(np.median(errors)) if errors else np.nan,
                 label_agreement=float(np.mean(agree)) if agree else np.nan,
-                **timed_default_sweep(params, grid, name),
+                **timed_default_sweep(params, grid, preset),
             ))
             r = rows[-1]
             print(f"  {name:9s} {seconds:7.2f} CPU s  failing step {r['failing_ratio']:.3g}x a converged one  "

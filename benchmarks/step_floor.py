@@ -59,12 +59,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--c0-max", type=float, default=0.07)
+    ap.add_argument("--backend", default=None, choices=("compiled", "numpy"), help="default: the library's, compiled")
     args = ap.parse_args(argv)
     params_list = combos(args.combos, args.seed)
     grid = np.linspace(0.0, args.c0_max, args.steps)
     rows = []
     for name, (base, overrides) in MESHES.items():
-        row = {"mesh": name, **measure(get_preset(base, **overrides), params_list, grid)}
+        row = {"mesh": name, **measure(get_preset(base, backend=args.backend, **overrides), params_list, grid)}
         rows.append(row)
         print(f"{name:30s} {row['ms_per_step']:6.2f} ms per accepted step, median {row['median_nodes']:5.0f} nodes, "
               f"{row['accepted_steps']} steps", flush=True)

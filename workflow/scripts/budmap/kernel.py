@@ -26,7 +26,6 @@ from __future__ import annotations
 import ctypes
 
 import llvmlite.binding as llvm
-import numba
 import numpy as np
 from numba import njit, types
 from numba.extending import get_cython_function_address
@@ -42,6 +41,35 @@ _clock = types.ExternalFunction("budmap_clock", types.int64())
 _ip = types.CPointer(types.int32)
 _dp = types.CPointer(types.float64)
 _dgbtrf = types.ExternalFunction("budmap_dgbtrf", types.void(_ip, _ip, _ip, _ip, _dp, _ip, _ip, _ip))
+
+
+def _ufunc_loop(ufunc, signature: str) -> int:
+    """The address of the C inner loop numpy runs for ufunc on one signature ('d->d'): the
+    PyUFuncObject's functions array (numpy's public struct: after PyObject_HEAD, nin, nout,
+    nargs and identity), checked against the object's own counts and name before use."""
+    base = id(ufunc)
+    read = ctypes.c_void_p.from_address
+    nin, nout, nargs = (ctypes.c_int.from_address(base + 16 + 4 * i).value for i in range(3))
+    ntypes = ctypes.c_int.from_address(base + 48).value
+    name = ctypes.string_at(read(base + 56).value).decode()
+    if (nin, nout, nargs, ntypes, name) != (ufunc.nin, ufunc.nout, ufunc.nargs, ufunc.ntypes, ufunc.__name__):
+        raise ImportError(f"numpy {np.__version__}: the ufunc struct is not laid out as budmap.kernel reads it")
+    index = ufunc.types.index(signature)
+    data = read(base + 40).value
+    if data and read(data + 8 * index).value:
+        raise ImportError(f"numpy's {name} loop for {signature} needs its data pointer")
+    return read(read(base + 32).value + 8 * index).value
+
+
+# numpy's own tanh, log10 and power: its SIMD routines round some points unlike the C library's,
+# and the numpy path computes the profiles and the pole's check points with them
+for _name, _ufunc, _sig in (("tanh", np.tanh, "d->d"), ("log10", np.log10, "d->d"), ("power", np.power, "dd->d")):
+    llvm.add_symbol(f"budmap_np_{_name}", _ufunc_loop(_ufunc, _sig))
+_up = types.uintp
+_loop = types.void(_up, _up, _up, _up)  # (char **args, npy_intp *dimensions, npy_intp *steps, void *data)
+_np_tanh = types.ExternalFunction("budmap_np_tanh", _loop)
+_np_log10 = types.ExternalFunction("budmap_np_log10", _loop)
+_np_power = types.ExternalFunction("budmap_np_power", _loop)
 _cp = types.CPointer(types.int8)
 _dtbsv = types.ExternalFunction("budmap_dtbsv", types.void(_cp, _cp, _cp, _ip, _ip, _dp, _ip, _dp, _ip))
 _dgbtrs = types.ExternalFunction(
@@ -115,14 +143,32 @@ def _profiles(prm, C, t):
 
 
 @njit(**_opts)
+def _ufunc(loop, x, out, x0=0.0, binary=False):
+    """numpy's inner loop on contiguous x into out (binary: x0, broadcast, is the first input)."""
+    first = np.empty(1)
+    first[0] = x0
+    ptrs = np.empty(3, dtype=np.uint64)
+    steps = np.empty(3, dtype=np.int64)
+    if binary:
+        ptrs[0], ptrs[1], ptrs[2] = first.ctypes.data, x.ctypes.data, out.ctypes.data
+        steps[0], steps[1], steps[2] = 0, 8, 8
+    else:
+        ptrs[0], ptrs[1] = x.ctypes.data, out.ctypes.data
+        steps[0], steps[1] = 8, 8
+    dims = np.empty(1, dtype=np.int64)
+    dims[0] = x.shape[0]
+    loop(ptrs.ctypes.data, dims.ctypes.data, steps.ctypes.data, 0)
+
+
+@njit(**_opts)
 def _tanh(prm, a):
     """tanh(g (a - a0)) at every point of a, by numpy's own tanh (its SIMD routine rounds some
     points differently from the C library's, and the numpy path's profiles use it)."""
     arg = np.empty(a.shape[0])
     for j in range(a.shape[0]):
         arg[j] = prm[G] * (a[j] - prm[A0])
-    with numba.objmode(t="float64[::1]"):
-        t = np.tanh(arg)
+    t = np.empty(a.shape[0])
+    _ufunc(_np_tanh, arg, t)
     return t
 
 
@@ -1085,16 +1131,21 @@ def check_points(prm, offsets, nodes):
     # numpy's geomspace itself (its log10 and power round some points unlike the C library's)
     start = prm[POLE_START]
     stop = max(nodes[1], 2 * start)
-    with numba.objmode(pole="float64[::1]"):
-        # (np.geomspace(start, stop, 40)'s own steps, without its Python-level checks)
-        lg = np.log10(np.array([start, stop]))
-        pole = np.arange(40.0)
-        pole *= (lg[1] - lg[0]) / 39
-        pole += lg[0]
-        pole[-1] = lg[1]
-        pole = np.power(10.0, pole)
-        pole[0] = start
-        pole[-1] = stop
+    # np.geomspace(start, stop, 40)'s own steps, with numpy's log10 and power
+    ends = np.empty(2)
+    ends[0] = start
+    ends[1] = stop
+    lg = np.empty(2)
+    _ufunc(_np_log10, ends, lg)
+    expo = np.empty(40)
+    step = (lg[1] - lg[0]) / 39
+    for i in range(40):
+        expo[i] = i * step + lg[0]
+    expo[39] = lg[1]
+    pole = np.empty(40)
+    _ufunc(_np_power, expo, pole, 10.0, True)
+    pole[0] = start
+    pole[39] = stop
     for seq in (inner, edge, pole):
         for i in range(seq.shape[0] - 1):
             if not seq[i] <= seq[i + 1]:
