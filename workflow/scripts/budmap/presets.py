@@ -72,9 +72,10 @@ class SolverPreset:
 PRESETS: dict[str, SolverPreset] = {
     p.name: p
     for p in (
+        # fast: re-chosen with the compiled kernel, whose step costs scale with the mesh (docs/solver.md)
         SolverPreset(
-            name="fast", tol=3e-3, bc_tol=1e-6, n_bulk=80, edge_spacing=0.5, edge_halfwidth=6.0,
-            pole_nodes=6, max_nodes=6000, check_tol=5e-2, max_refinements=1, max_halvings=3,
+            name="fast", tol=4e-3, bc_tol=1e-6, n_bulk=50, edge_spacing=0.5, edge_halfwidth=5.0,
+            pole_nodes=4, max_nodes=6000, check_tol=5e-2, max_refinements=1, max_halvings=3,
             time_limit_s=10.0, node_growth=2.0,
         ),
         SolverPreset(
