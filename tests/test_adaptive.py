@@ -374,6 +374,7 @@ def test_round_dag_resumes_after_a_killed_round(tmp_path):
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("")
         os.utime(path, (1e9 + i, 1e9 + i))  # in the order the jobs would have written them
+    (repo / "results" / "solver_kernel.json").write_text("{}")  # the run's first job, compile_solver
     done = snakemake(repo, "results/pressure/samples.parquet", "-n", "--rerun-triggers", "mtime",
                      "--replace-workflow-config", "--configfile", "config/adaptive.yaml")
     assert done.returncode == 0, done.stderr[-3000:]

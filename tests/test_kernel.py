@@ -208,14 +208,19 @@ def test_a_second_process_loads_the_kernel_from_the_cache():
     assert "compiling" not in done.stderr
 
 
-def test_a_compilation_is_announced():
+def test_a_compilation_is_announced(tmp_path):
     """The first process on a machine says it is compiling: the announcement fires on numba's
-    compile event (a function compiled after the kernel is loaded stands in for the kernel's
-    first compilation, which takes a minute), once."""
-    code = ("from budmap import compiled; compiled.kernel(); import numba\n"
-            "f = numba.njit(lambda x: x + 1); g = numba.njit(lambda x: x + 2); f(1); g(1)")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=run_env(), cwd=ROOT,
-                          timeout=300)
+    compile event for the kernel's functions, once (a kernel function compiled for strided
+    arrays, a signature the solver never uses, stands in for the first compilation, which takes
+    40 s), and not for other numba code."""
+    code = ("import numpy as np, numba; from budmap import compiled; k = compiled.kernel()\n"
+            "numba.njit(lambda x: x + 1)(1)\n"
+            "x = np.linspace(0.0, 1.0, 21); c = np.ones((4, 20, 2))\n"
+            "k.spline_values(x[::2].copy(), c[:, ::2], np.linspace(0, 1, 5)[::2], 0)\n"
+            "k.spline_values(x[::2].copy(), c[:, ::2], np.linspace(0, 1, 5)[::2], 1)")
+    # (an empty cache of its own, so that the call compiles on every run)
+    env = {**run_env(), "NUMBA_CACHE_DIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stderr.count("compiling the solver kernel") == 1, done.stderr
 

@@ -137,17 +137,20 @@ def _shard_grid_points(wildcards):
 # 100 MB for balanced, 1 GB for paper. Every job that solves shapes asks for it per worker.
 SOLVER_MEM_MB = math.ceil(get_preset(config["solver"]["preset"]).mesh_mb)
 
-KERNEL_SOURCE = str(
-    Path(workflow.basedir) / "workflow" / "scripts" / "budmap" / "kernel.py"
-)
 SOLVER_KERNEL = "results/solver_kernel.json"
-"""compile_solver's record (compiled or loaded, where the cache lies); every job that solves
-takes it as input, so the kernel is compiled before any of them (budmap.compiled)."""
+"""compile_solver's record (compiled or loaded, where the cache lies): the jobs that solve wait
+for it where it is missing, so a fresh run compiles the kernel before any of them (budmap.compiled)."""
 
 
 def solver_kernel(wildcards):
-    """The compiled backend's kernel, ready (none with solver.backend: numpy)."""
-    return [SOLVER_KERNEL] if config["solver"]["backend"] == "compiled" else []
+    """compile_solver's record while it is missing (a first run), else nothing: a job made to
+    depend on a file that another job writes would rerun with it, and a recompiled kernel gives
+    the same shapes. After kernel.py changes, numba's cache misses once: the first job that
+    solves compiles it (its log says so; `budmap compile` does it ahead). None with
+    solver.backend: numpy."""
+    if config["solver"]["backend"] != "compiled" or Path(SOLVER_KERNEL).exists():
+        return []
+    return [SOLVER_KERNEL]
 
 
 def solve_mem_mb(wildcards):

@@ -1,8 +1,6 @@
-# The solver kernel, compiled (or loaded from numba's cache) once, before any job that solves:
-# a solve job then never compiles. It reruns when the kernel's source changes.
+# The solver kernel, compiled (or loaded from numba's cache) before the first jobs that solve
+# (solver_kernel in common.smk: only where its record is missing, so that nothing reruns with it).
 rule compile_solver:
-    input:
-        KERNEL_SOURCE,
     output:
         SOLVER_KERNEL,
     log:

@@ -31,7 +31,7 @@ properties:
       backend:
         description: >-
           How the solves run: `compiled` (budmap.kernel, compiled by numba once per machine and
-          cached on disk; the first rule, compile_solver, does it before any solve job) or `numpy`
+          cached on disk; in a first run, compile_solver does it before any job solves) or `numpy`
           (budmap.bvp, the reference path, several times slower). Both give the same meshes,
           iterations, statuses and solver work, and shapes equal to rounding (docs/solver.md).
         enum: [compiled, numpy]

@@ -52,6 +52,9 @@ def solve_arclength(prob: Problem, p0: ArcPoint, p1: ArcPoint, ds: float, preset
     The constraint <(u - u1, C - C1), tau> = ds is an integral; it becomes a boundary-value
     problem with one more state w, w' = sum_i W_i (u_i - u1_i) tau_i / a_max, w(0) = 0 and
     w(a_max) = ds - (C - C1) tau_C, with C0 an unknown parameter of solve_bvp.
+
+    deadline: a cpu_deadline(); the numpy backend checks it at every right-hand side, the
+    compiled one (preset.backend) before every Newton trial.
     """
     a_max = prob.d.a_max
     a1 = p1.result.a

@@ -53,13 +53,11 @@ def kernel():
     if _kernel is None:
         from numba.core import event
 
-        from numba.core.dispatcher import LiftedCode
-
         class _Listener(event.Listener):
             def on_start(self, ev):
-                # (the kernel's few object-mode calls into numpy are lifted and set up anew in
-                # every process, in milliseconds: not a compilation worth announcing)
-                if not isinstance(ev.data.get("dispatcher"), LiftedCode):
+                # (budmap.kernel's functions only: a user's own numba code is not the kernel)
+                func = getattr(ev.data.get("dispatcher"), "py_func", None)
+                if getattr(func, "__module__", None) == "budmap.kernel":
                     _announce()
 
             def on_end(self, ev):
