@@ -139,18 +139,17 @@ SOLVER_MEM_MB = math.ceil(get_preset(config["solver"]["preset"]).mesh_mb)
 
 SOLVER_KERNEL = "results/solver_kernel.json"
 """compile_solver's record (compiled or loaded, where the cache lies): the jobs that solve wait
-for it where it is missing, so a fresh run compiles the kernel before any of them (budmap.compiled)."""
+for it, so a first run compiles the kernel before any of them (budmap.compiled)."""
 
 
 def solver_kernel(wildcards):
-    """compile_solver's record while it is missing (a first run), else nothing: a job made to
-    depend on a file that another job writes would rerun with it, and a recompiled kernel gives
-    the same shapes. After kernel.py changes, numba's cache misses once: the first job that
-    solves compiles it (its log says so; `budmap compile` does it ahead). None with
-    solver.backend: numpy."""
-    if config["solver"]["backend"] != "compiled" or Path(SOLVER_KERNEL).exists():
-        return []
-    return [SOLVER_KERNEL]
+    """compile_solver's record, for every job that solves (none with solver.backend: numpy).
+    compile_solver has no input: it runs where the record is missing (a first run), and a job
+    made to wait for a file another job of the run rewrites would rerun with it; ancient: the
+    record's age reruns nothing either. After kernel.py changes, numba's cache misses once and
+    the first job that solves compiles (its log says so; `budmap compile` does it ahead).
+    """
+    return [ancient(SOLVER_KERNEL)] if config["solver"]["backend"] == "compiled" else []
 
 
 def solve_mem_mb(wildcards):

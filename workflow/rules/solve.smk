@@ -1,5 +1,5 @@
-# The solver kernel, compiled (or loaded from numba's cache) before the first jobs that solve
-# (solver_kernel in common.smk: only where its record is missing, so that nothing reruns with it).
+# The solver kernel, compiled (or loaded from numba's cache) before the jobs that solve; no
+# input, so it runs only where its record is missing (solver_kernel in common.smk says why).
 rule compile_solver:
     output:
         SOLVER_KERNEL,
