@@ -228,6 +228,9 @@ def warm(log=None) -> dict:
     res = shapes[1].result
     summarise(prob, res.sol, res.a, backend="compiled")
     check_and_summarise(prob, res.sol, res.a, 1.0)
+    check_residual(prob, res.sol, res.a)  # (what an arclength step's check calls)
+    res.sol(res.a)  # (the interpolant's evaluation: budmap.kernel.spline_values)
+    res.sol(res.a, 1)
     crosses_itself(np.cos(res.a), np.sin(res.a), 4 * res.a / res.a[-1], backend="compiled")
     stats = compile_stats()
     info = {"seconds": time.perf_counter() - t0, "compiled": stats["misses"] > 0, "cache_dir": cache_dir(),
@@ -240,7 +243,7 @@ def warm(log=None) -> dict:
 
 def ENTRY_POINTS(k):
     """The kernel functions Python calls (each cached on its own, with its callees compiled in)."""
-    return (k.solve_bvp, k.check_residual, k.check_and_summarise, k.summary, k.crosses_itself)
+    return (k.solve_bvp, k.check_residual, k.check_and_summarise, k.summary, k.crosses_itself, k.spline_values)
 
 
 def compile_stats() -> dict:
