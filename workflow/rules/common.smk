@@ -145,6 +145,20 @@ def _shard_grid_points(wildcards):
 # 100 MB for balanced, 1 GB for paper. Every job that solves shapes asks for it per worker.
 SOLVER_MEM_MB = math.ceil(get_preset(config["solver"]["preset"]).mesh_mb)
 
+SOLVER_KERNEL = "results/solver_kernel.json"
+"""compile_solver's record (compiled or loaded, where the cache lies): the jobs that solve wait
+for it, so a first run compiles the kernel before any of them (budmap.compiled)."""
+
+
+def solver_kernel(wildcards):
+    """compile_solver's record, for every job that solves (none with solver.backend: numpy).
+    compile_solver has no input: it runs where the record is missing (a first run), and a job
+    made to wait for a file another job of the run rewrites would rerun with it; ancient: the
+    record's age reruns nothing either. After kernel.py changes, numba's cache misses once and
+    the first job that solves compiles (its log says so; `budmap compile` does it ahead).
+    """
+    return [ancient(SOLVER_KERNEL)] if config["solver"]["backend"] == "compiled" else []
+
 
 def solve_mem_mb(wildcards):
     """One shard's rows (~10 kB per grid point), the libraries and one solver's mesh."""

@@ -28,7 +28,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from budmap.presets import DEFAULT_PRESET, PRESETS
+from budmap.presets import BACKENDS, DEFAULT_PRESET, PRESETS
 
 FLAGS = {
     "radius_nm": ("--radius-nm", "microparticle (patch) radius r in nm: patch area 4 pi r^2, a flat patch of radius 2r, "
@@ -64,6 +64,8 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     parser.add_argument("--verify", action="store_true", help="also sweep the solver over the grid (fold passing) and report its onset")
     parser.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(PRESETS),
                         help=f"solver preset for --verify (default {DEFAULT_PRESET})")
+    parser.add_argument("--backend", default=None, choices=BACKENDS,
+                        help="solver backend for --verify: compiled (the default) or numpy (the reference path)")
     parser.add_argument("--verbose", action="store_true",
                         help="also print where each classifier is unsure, and the solver's status and message where the shapes end")
     parser.add_argument("--extrapolate", action="store_true", help="predict even far outside the models' training ranges")
@@ -225,7 +227,10 @@ def run_predict(args: argparse.Namespace) -> int:
             _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
         solver = None
         if args.verify:
-            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.verbose)
+            from budmap.presets import get_preset
+
+            solver, solver_profiles = _verify(MembraneParams(**point), grid,
+                                              get_preset(args.preset, backend=args.backend), args.verbose)
             profiles += solver_profiles
         shape_ok = ~no_shape
         if solver is not None:
@@ -351,7 +356,7 @@ def _agreement(onset, truth: float | None, grid) -> str:
     return f"onset {off:+.3g} 1/nm from the solver's ({abs(off) / (grid[j] - grid[j - 1]):.2f} grid steps)"
 
 
-def _verify(params, grid, preset: str, verbose: bool = False):
+def _verify(params, grid, preset, verbose: bool = False):
     """The solver's traced branches read at the grid, as `budmap sweep` runs them (fold passing;
     its report reads the same), and the onset located on them. Returns ({report, onset_per_nm,
     records, has_shape}, profile frames)."""
