@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -280,6 +280,8 @@ class _Tracer:
         self.tol = TOLERANCE_C0_R / self.radius  # in 1/nm
         self.turn_tol = TURN_TOL * max(c0_max, 1e-12)
         self.prob0 = problem_at(params, 0.0, preset)
+        self._step_crossings: list[Crossing] = []  # located within the current arclength step
+        self._previous_step: list[Crossing] = []  # ... and the one before
 
     # --- the budget --------------------------------------------------------------------------
     def _fate_unknown(self) -> bool:
@@ -559,13 +561,26 @@ class _Tracer:
             else:
                 f_lo *= 0.5  # Illinois: the end kept counts for half, so both ends move
             hi, f_hi = (x, pt), f
-        ends = sorted((lo[1], hi[1]), key=lambda p: p.c0_per_nm)
-        g0, g1 = ends[0].omega_test, ends[1].omega_test
-        c = ends[0].c0_per_nm + (ends[1].c0_per_nm - ends[0].c0_per_nm) * (-g0) / (g1 - g0)
-        half = 0.5 * abs(ends[1].c0_per_nm - ends[0].c0_per_nm)
-        nearest = min(ends, key=lambda p: abs(p.c0_per_nm - c))
-        branch = nearest.branch_id
-        self.fam.crossings.append(Crossing(branch, float(c), float(half), opens=g1 > 0, point=nearest))
+        (s0, p0), (s1, p1) = sorted((lo, hi), key=lambda t: t[0])  # in the trace's order
+        w = -p0.omega_test / (p1.omega_test - p0.omega_test)
+        c = p0.c0_per_nm + (p1.c0_per_nm - p0.c0_per_nm) * w
+        half = 0.5 * abs(p1.c0_per_nm - p0.c0_per_nm)
+        nearest = min((p0, p1), key=lambda p: abs(p.c0_per_nm - c))
+        if arc_base is None:  # a natural piece: its coordinate is c0
+            branch, opens = nearest.branch_id, p1.omega_test > 0
+        else:
+            if fold_sigma is not None:  # a step that met a fold: the side of the fold the crossing lies on
+                branch = b.branch_id if s0 + (s1 - s0) * w > fold_sigma else a.branch_id
+            else:
+                branch = nearest.branch_id
+            # max |psi| rising along the trace opens a window towards larger c0 on a branch that runs
+            # up in c0 (an even one: each fold turns the trace), towards smaller c0 on one running down
+            opens = (p1.omega_test > 0) == (branch % 2 == 0)
+        self._add_crossing(Crossing(branch, float(c), float(half), opens=opens, point=nearest))
+
+    def _add_crossing(self, crossing: Crossing) -> None:
+        self.fam.crossings.append(crossing)
+        self._step_crossings.append(crossing)
 
     # --- folds -------------------------------------------------------------------------------
     def _pass_fold(self, history: list[BranchPoint], direction: int, branch: int, node_cap: int):
@@ -589,6 +604,7 @@ class _Tracer:
             if not self._budget_left():
                 return _Stop("fold-passing work budget spent")
             base = (pts[-2], pts[-1])
+            self._previous_step, self._step_crossings = self._step_crossings, []
             res, new = self._arc_solve(base, ds, branch)
             if res.status is Status.SELF_CROSSING:
                 return _Stop("the contour crosses itself", TraceEnd.SELF_CONTACT)
@@ -630,6 +646,15 @@ class _Tracer:
             if (folds_here and moved >= 2) or (folds_here == 0 and accepted >= FOLD_SEARCH_STEPS):
                 return pts, branch, direction, None  # natural continuation tries the whole step first
         return _Stop(f"{self.max_arc_steps} arclength steps without handing back")
+
+    def _sigma(self, base: tuple[BranchPoint, BranchPoint], p: BranchPoint) -> float:
+        """p's arclength coordinate along the secant base[0] -> base[1], from base[1]."""
+        prev, last = base
+        a1 = last.result.a
+        du = last.result.u - prev.result.sol(a1)
+        dC = last.arc.C0 - prev.arc.C0
+        norm = float(np.sqrt(inner(a1, du, du, self.prob0.d.a_max) + dC * dC))
+        return (inner(a1, p.result.sol(a1) - last.result.u, du, self.prob0.d.a_max) + (p.arc.C0 - last.arc.C0) * dC) / norm
 
     @staticmethod
     def _fold_bracket(samples, direction: int):
@@ -719,8 +744,16 @@ class _Tracer:
         for s, p in samples:  # shapes past the turning point in the step lie on the next branch
             if s > sigma_f:
                 p.branch_id = branch + 1
-        if sigma_f < 0.0 and last.natural:
-            last.branch_id = branch + 1
+        if sigma_f < 0.0:
+            # the turning point lies before this step's start: the shapes and crossings the step
+            # before located past it (sigma projected on this step's secant) are the next branch's
+            if last.natural:
+                last.branch_id = branch + 1
+            for x in self._previous_step:
+                if x.branch_id == branch and self._sigma(base, x.point) > sigma_f:
+                    self.fam.crossings.remove(x)
+                    x.point.branch_id = branch + 1
+                    self._add_crossing(replace(x, branch_id=branch + 1, opens=not x.opens))  # runs the other way
         # a natural shape of the branch past its located turning point is no shape of it: near a
         # fold a coarse mesh "solves" c0 a little past the turning point (45 nm, 0.02 pN/nm:
         # 0.018272 1/nm at balanced, the fold at 0.0182465 on arclength shapes, 0.0182462 at accurate)
