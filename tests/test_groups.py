@@ -103,3 +103,19 @@ def test_collapse_small_case_same_groups_same_labels():
     assert diff["median_dz_over_radius"] < 1e-4 and diff["max_dz_over_radius"] < 0.03
     assert omega_onset_c0r(small) == omega_onset_c0r(large) == pytest.approx(1.6)
     assert list(small["outcome"].iloc[16:]) == ["omega"] + ["closed_neck"] * 4
+
+
+def test_scan_reads_the_groups_names_without_importing_models():
+    """budmap.scan sits below the models in the house: it takes C0_FEATURES and GROUP_FEATURES
+    from budmap.groups, so importing it loads no budmap.models module (and models.features
+    re-exports the very same objects)."""
+    import subprocess
+
+    code = ("import sys, budmap.scan; bad = [m for m in sys.modules if m.startswith('budmap.models')]; "
+            "print(bad); raise SystemExit(1 if bad else 0)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={"PYTHONPATH": str(ROOT / "workflow" / "scripts"), "PATH": "/usr/bin:/bin"})
+    assert done.returncode == 0, done.stdout + done.stderr
+    from budmap.models import features
+
+    assert features.GROUP_FEATURES is groups.GROUP_FEATURES and features.C0_FEATURES is groups.C0_FEATURES

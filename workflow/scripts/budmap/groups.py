@@ -27,16 +27,24 @@ Two derived groups:
     curvature_bending_length  c0 l = c0 r / sqrt(L), l = sqrt(kappa / tension): the preferred
                       curvature in the length over which tension and bending balance
 
-Functions take numbers or numpy arrays (or pandas Series) in physical units.
+Functions take numbers or numpy arrays (or pandas Series) in physical units. The groups by name
+(GROUP_FEATURES, C0_FEATURES, varied_groups, feature_values) are what the models learn on
+(budmap.models.features) and the coordinates the boundary models answer in (budmap.boundary);
+they live here, at the bottom of the house, so that budmap.scan reads them without importing models.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from budmap.params import KAPPA0_PN_NM, R0_NM
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def curvature_group(c0_per_nm, radius_nm):
@@ -124,3 +132,93 @@ def physical_from_groups(groups: Mapping[str, float], radius_nm: float,
         if name in groups:
             out[name] = float(groups[name])
     return out
+
+
+# --- the groups by name: what models and boundary models read (budmap.models.features, budmap.boundary)
+
+@dataclass(frozen=True)
+class Feature:
+    """A model feature computed from physical columns (`inputs`), with its name for people."""
+
+    inputs: tuple[str, ...]
+    compute: object  # (frame-like of the inputs) -> array
+    text: str
+
+    def __call__(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(self.compute(*(columns[name] for name in self.inputs)), dtype=float)
+
+
+GROUP_FEATURES = {
+    "curvature_group": Feature(("c0_per_nm", "radius_nm"), curvature_group, "c0 r"),
+    "curvature_bending_length": Feature(
+        ("c0_per_nm", "tension_pN_per_nm", "kappa_pN_nm"), curvature_bending_length,
+        "c0 l, l = sqrt(kappa / tension) the bending length"),
+    "log10_tension_group": Feature(
+        ("tension_pN_per_nm", "radius_nm", "kappa_pN_nm"),
+        lambda t, r, k: np.log10(tension_group(t, r, k)), "log10 L, L = tension r^2 / kappa"),
+    "pressure_group": Feature(("pressure_pN_per_nm2", "radius_nm", "kappa_pN_nm"), pressure_group,
+                              "P = pressure r^3 / kappa"),
+    "laplace_fraction": Feature(("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm"), laplace_fraction,
+                                "P / 2L = pressure r / (2 tension), the Laplace bound's fraction"),
+    "edge_group": Feature(("edge_steepness", "radius_nm"), edge_group, "edge width / r = R0^2 / (2 g r^2)"),
+}
+"""The groups a model may learn on (budmap.groups); every other feature name is a physical column."""
+
+C0_FEATURES = ("c0_per_nm", "curvature_group", "curvature_bending_length")
+"""Features that grow with c0 at fixed other parameters, and move along a c0 grid: XGBoost's
+monotone constraint holds on each of them (budmap.models.xgb), and predict leaves a grid point
+whose value lies outside its trained range unanswered instead of refusing the whole point."""
+
+PRESSURE_FEATURE = "laplace_fraction"
+"""How a scene that varies the pressure (or the radius or tension with a pressure) gives it to
+group models: as the Laplace bound's fraction P / 2L (docs/groups.md compares it with P)."""
+
+
+def feature_inputs(features: Sequence[str]) -> tuple[str, ...]:
+    """The physical columns that features are computed from, in first-use order."""
+    out: list[str] = []
+    for name in features:
+        for column in GROUP_FEATURES[name].inputs if name in GROUP_FEATURES else (name,):
+            if column not in out:
+                out.append(column)
+    return tuple(out)
+
+
+def feature_values(frame: pd.DataFrame, features: Sequence[str], fixed: Mapping[str, float] | None = None) -> np.ndarray:
+    """(n, len(features)) float matrix of the features of each row of a physical-unit frame; an
+    input column the frame lacks takes its value in `fixed` (the scene's fixed parameters)."""
+    fixed = dict(fixed or {})
+    missing = [c for c in feature_inputs(features) if c not in frame.columns and c not in fixed]
+    if missing:
+        raise ValueError(f"frame lacks the column(s) {missing} the features {list(features)} are computed from")
+    columns = {c: (frame[c].to_numpy(dtype=float) if c in frame.columns else np.full(len(frame), float(fixed[c])))
+               for c in feature_inputs(features)}
+    out = np.empty((len(frame), len(features)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j, name in enumerate(features):
+            out[:, j] = GROUP_FEATURES[name](columns) if name in GROUP_FEATURES else columns[name]
+    return out
+
+
+def varied_groups(vary: Sequence[str], fixed: Mapping[str, float]) -> tuple[str, ...]:
+    """The groups a scene's varied parameters move, and only those (a scene models only what it
+    varies): curvature_group always; curvature_bending_length and log10_tension_group where it
+    varies tension, radius or kappa (c0 in the bending length sqrt(kappa / tension) as well as in
+    r: where the omega onset lies in c0 r depends on L, and trees split on one feature at a time:
+    docs/groups.md); the pressure (PRESSURE_FEATURE) where it varies the pressure, or the radius,
+    tension or kappa with a nonzero fixed pressure; rigidity_ratio and gaussian_modulus_step where
+    varied; edge_group only where it varies edge_steepness (the radius moves it too, but the
+    shapes barely feel it: docs/groups.md). The models' `groups` features
+    (budmap.models.features.scene_features); without the C0_FEATURES, the coordinates of the
+    boundary models (budmap.boundary)."""
+    moved = set(vary)
+    out = ["curvature_group"]
+    if moved & {"tension_pN_per_nm", "radius_nm", "kappa_pN_nm"}:
+        out += ["curvature_bending_length", "log10_tension_group"]
+    has_pressure = "pressure_pN_per_nm2" in moved or float(fixed.get("pressure_pN_per_nm2", 0.0)) != 0.0
+    if has_pressure and moved & {"pressure_pN_per_nm2", "radius_nm", "tension_pN_per_nm", "kappa_pN_nm"}:
+        out.append(PRESSURE_FEATURE)
+    out += [name for name in ("rigidity_ratio", "gaussian_modulus_step") if name in moved]
+    if "edge_steepness" in moved:
+        out.append("edge_group")
+    return tuple(out)

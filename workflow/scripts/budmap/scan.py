@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from budmap.models.features import C0_FEATURES, GROUP_FEATURES
+from budmap.groups import C0_FEATURES, GROUP_FEATURES
 from budmap.outcomes import SHAPE_OUTCOMES  # a profile is predicted only there
 
 UNSURE = (0.1, 0.9)

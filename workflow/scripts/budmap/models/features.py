@@ -18,6 +18,15 @@ import numpy as np
 import pandas as pd
 
 from budmap import groups
+from budmap.groups import (  # noqa: F401 (the groups' names live in budmap.groups; re-exported for models)
+    C0_FEATURES,
+    GROUP_FEATURES,
+    PRESSURE_FEATURE,
+    Feature,
+    feature_inputs,
+    feature_values,
+    varied_groups,
+)
 
 SPLITS = ("train", "validation", "test")
 N_PROFILE_POINTS = 50
@@ -27,99 +36,18 @@ class OutsideTrainingRange(UserWarning):
     """A prediction was asked for a point outside the ranges the model was trained on."""
 
 
-@dataclass(frozen=True)
-class Feature:
-    """A model feature computed from physical columns (`inputs`), with its name for people."""
-
-    inputs: tuple[str, ...]
-    compute: object  # (frame-like of the inputs) -> array
-    text: str
-
-    def __call__(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
-        return np.asarray(self.compute(*(columns[name] for name in self.inputs)), dtype=float)
-
-
 FEATURE_KINDS = ("groups", "raw")
 """config training.features: the dimensionless groups (default) or the physical parameters."""
-
-GROUP_FEATURES = {
-    "curvature_group": Feature(("c0_per_nm", "radius_nm"), groups.curvature_group, "c0 r"),
-    "curvature_bending_length": Feature(
-        ("c0_per_nm", "tension_pN_per_nm", "kappa_pN_nm"), groups.curvature_bending_length,
-        "c0 l, l = sqrt(kappa / tension) the bending length"),
-    "log10_tension_group": Feature(
-        ("tension_pN_per_nm", "radius_nm", "kappa_pN_nm"),
-        lambda t, r, k: np.log10(groups.tension_group(t, r, k)), "log10 L, L = tension r^2 / kappa"),
-    "pressure_group": Feature(("pressure_pN_per_nm2", "radius_nm", "kappa_pN_nm"), groups.pressure_group,
-                              "P = pressure r^3 / kappa"),
-    "laplace_fraction": Feature(("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm"), groups.laplace_fraction,
-                                "P / 2L = pressure r / (2 tension), the Laplace bound's fraction"),
-    "edge_group": Feature(("edge_steepness", "radius_nm"), groups.edge_group, "edge width / r = R0^2 / (2 g r^2)"),
-}
-"""The groups a model may learn on (budmap.groups); every other feature name is a physical column."""
-
-C0_FEATURES = ("c0_per_nm", "curvature_group", "curvature_bending_length")
-"""Features that grow with c0 at fixed other parameters, and move along a c0 grid: XGBoost's
-monotone constraint holds on each of them (budmap.models.xgb), and predict leaves a grid point
-whose value lies outside its trained range unanswered instead of refusing the whole point."""
-
-PRESSURE_FEATURE = "laplace_fraction"
-"""How a scene that varies the pressure (or the radius or tension with a pressure) gives it to
-group models: as the Laplace bound's fraction P / 2L (docs/groups.md compares it with P)."""
-
-
-def feature_inputs(features: Sequence[str]) -> tuple[str, ...]:
-    """The physical columns that features are computed from, in first-use order."""
-    out: list[str] = []
-    for name in features:
-        for column in GROUP_FEATURES[name].inputs if name in GROUP_FEATURES else (name,):
-            if column not in out:
-                out.append(column)
-    return tuple(out)
-
-
-def feature_values(frame: pd.DataFrame, features: Sequence[str], fixed: Mapping[str, float] | None = None) -> np.ndarray:
-    """(n, len(features)) float matrix of the features of each row of a physical-unit frame; an
-    input column the frame lacks takes its value in `fixed` (the scene's fixed parameters)."""
-    fixed = dict(fixed or {})
-    missing = [c for c in feature_inputs(features) if c not in frame.columns and c not in fixed]
-    if missing:
-        raise ValueError(f"frame lacks the column(s) {missing} the features {list(features)} are computed from")
-    columns = {c: (frame[c].to_numpy(dtype=float) if c in frame.columns else np.full(len(frame), float(fixed[c])))
-               for c in feature_inputs(features)}
-    out = np.empty((len(frame), len(features)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for j, name in enumerate(features):
-            out[:, j] = GROUP_FEATURES[name](columns) if name in GROUP_FEATURES else columns[name]
-    return out
-
 
 def scene_features(vary: Sequence[str], fixed: Mapping[str, float], kind: str = "groups") -> tuple[str, ...]:
     """A scene's model features. raw: c0_per_nm followed by its varied parameters, in config order
     (budmap.config.Scene.features). groups: the groups its varied parameters move, and only those
-    (a scene models only what it varies): curvature_group always; curvature_bending_length and
-    log10_tension_group where it varies tension, radius or kappa (c0 in the bending length
-    sqrt(kappa / tension) as well as in r: where the omega onset lies in c0 r depends on L, and
-    trees split on one feature at a time: docs/groups.md); the pressure (PRESSURE_FEATURE) where it varies the pressure,
-    or the radius, tension or kappa with a nonzero fixed pressure; rigidity_ratio and
-    gaussian_modulus_step where varied; edge_group only where it varies edge_steepness (the
-    radius moves it too, but the shapes barely feel it: docs/groups.md)."""
-    vary = list(vary)
+    (budmap.groups.varied_groups)."""
     if kind == "raw":
         return ("c0_per_nm", *vary)
     if kind != "groups":
         raise ValueError(f"training.features must be one of {list(FEATURE_KINDS)}, got {kind!r}")
-    moved = set(vary)
-    out = ["curvature_group"]
-    if moved & {"tension_pN_per_nm", "radius_nm", "kappa_pN_nm"}:
-        out += ["curvature_bending_length", "log10_tension_group"]
-    has_pressure = "pressure_pN_per_nm2" in moved or float(fixed.get("pressure_pN_per_nm2", 0.0)) != 0.0
-    if has_pressure and moved & {"pressure_pN_per_nm2", "radius_nm", "tension_pN_per_nm", "kappa_pN_nm"}:
-        out.append(PRESSURE_FEATURE)
-    out += [name for name in ("rigidity_ratio", "gaussian_modulus_step") if name in moved]
-    if "edge_steepness" in moved:
-        out.append("edge_group")
-    return tuple(out)
+    return varied_groups(vary, fixed)
 
 
 LAPLACE_INPUTS = ("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm", "kappa_pN_nm", "rigidity_ratio",

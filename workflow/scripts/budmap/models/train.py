@@ -20,10 +20,9 @@ import xgboost
 from sklearn.neighbors import KNeighborsClassifier, KNeighborsRegressor
 from sklearn.utils.class_weight import compute_sample_weight
 
+from budmap.groups import C0_FEATURES, GROUP_FEATURES
 from budmap.models import metrics, nets
 from budmap.models.features import (
-    C0_FEATURES,
-    GROUP_FEATURES,
     SPLITS,
     FeatureScaler,
     OutsideTrainingRange,
