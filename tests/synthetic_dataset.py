@@ -105,3 +105,35 @@ def write_synthetic_dataset(path, **kwargs) -> None:
     from budmap.dataset import SCHEMA
 
     pq.write_table(pa.Table.from_pandas(synthetic_dataset(**kwargs), schema=SCHEMA, preserve_index=False), path)
+
+
+def synthetic_onset_c0r(tension_group, laplace_fraction):
+    """The synthetic events' onset, a smooth surface in the groups: sqrt(1/2 + 4 L) (1 - P / 2L)."""
+    return np.sqrt(0.5 + 4.0 * np.asarray(tension_group)) * (1.0 - np.asarray(laplace_fraction))
+
+
+def synthetic_events(n_combos: int = 120, seed: int = 0, noise: float = 0.002,
+                     tension_groups: tuple[float, float] = (0.05, 100.0)) -> pd.DataFrame:
+    """Boundary events (budmap.dataset.EVENT_SCHEMA's columns) of a pressure scene whose omega
+    onset is synthetic_onset_c0r and whose open shapes end at 1.4 x the onset + 0.3 (neck closed),
+    both times a relative Gaussian noise of `noise`, located to 1e-4 in c0 r: radii 25-500 nm,
+    L = tension r^2 / kappa over tension_groups (log-uniform), P / 2L from 0 to 0.6."""
+    rng = np.random.default_rng(seed)
+    radius = np.exp(rng.uniform(np.log(25.0), np.log(500.0), n_combos))
+    L = 10.0 ** rng.uniform(*np.log10(tension_groups), n_combos)
+    f = rng.uniform(0.0, 0.6, n_combos)
+    tension = L * 320.0 / radius**2
+    pressure = f * 2.0 * tension / radius
+    onset = synthetic_onset_c0r(L, f) * (1.0 + noise * rng.standard_normal(n_combos))
+    end = (1.4 * onset + 0.3) * (1.0 + noise * rng.standard_normal(n_combos))
+    rows = []
+    for i in range(n_combos):
+        base = {"scene": "pressure", "combo_id": i, "paper_index": None, "shard": 0, "radius_nm": radius[i],
+                "tension_pN_per_nm": tension[i], "pressure_pN_per_nm2": pressure[i], "rigidity_ratio": 1.0,
+                "kappa_pN_nm": 320.0, "edge_steepness": 20.0, "gaussian_modulus_step": 0.0, "branch_id": 0,
+                "max_psi_deg": np.nan, "height_nm": np.nan, "neck_radius_nm": np.nan, "energy_pN_nm": np.nan,
+                "message": "synthetic"}
+        for k, (kind, c0r, how) in enumerate((("onset", onset[i], "smooth"), ("end", end[i], "closed_neck"))):
+            rows.append({**base, "event_index": k, "kind": kind, "c0_r": c0r, "c0_per_nm": c0r / radius[i],
+                         "tolerance_c0_r": 1e-4, "how": how})
+    return pd.DataFrame(rows)

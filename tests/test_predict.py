@@ -453,3 +453,94 @@ def test_tension_zero_is_refused_by_the_models_with_the_reason(group_scene_dir, 
     assert rc == 2
     assert "a tensionless membrane has L = tension r^2 / kappa = 0, outside the range" in err
     assert "budmap sweep --tension-pN-per-nm 0" in err
+
+
+# --- the boundary models lead (docs/boundary.md) -----------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def boundary_scene_dir(tmp_path_factory, group_scene_dir):
+    """The group models' scene with boundary models fitted on synthetic events (onset c0 r =
+    sqrt(1/2 + 4 L)(1 - P / 2L), L from 0.05 to 100, P / 2L from 0 to 0.6; tests/synthetic_dataset.py)."""
+    import shutil
+
+    from synthetic_dataset import synthetic_events
+
+    from budmap.boundary_fit import fit_boundaries
+
+    root = tmp_path_factory.mktemp("boundary_results") / "pressure"
+    shutil.copytree(group_scene_dir, root)
+    models, _, arrays, _ = fit_boundaries(synthetic_events(120, seed=4), ["tension_pN_per_nm", "radius_nm",
+                                                                          "pressure_pN_per_nm2"], FIXED)
+    models.save(root / "models" / "boundary.meta.json", arrays)
+    return root
+
+
+def test_predict_at_1000_nm_leads_with_the_boundary_models_onset(boundary_scene_dir, capsys):
+    """r = 1,000 nm, 0.0032 pN/nm, no pressure: L = 0.0032 x 1000^2 / 320 = 10 (trained: 0.05-100),
+    P / 2L = 0. The synthetic onset is c0 r = sqrt(0.5 + 40) = 6.364, c0 = 0.006364 1/nm: predict
+    prints it first, with its 95% interval, before the classifiers' readings; the end too."""
+    point = ("--radius-nm", "1000", "--tension-pN-per-nm", "0.0032", "--pressure-pN-per-nm2", "0")
+    rc, out, err = run(boundary_scene_dir, capsys, c0="0:0.02:21", point=point)
+    assert rc == 0, err
+    lines = out.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.strip().startswith("omega onset:"))
+    assert first < next(i for i, line in enumerate(lines) if line.strip().startswith("xgb"))
+    found = re.search(r"omega onset: +c0 = ([0-9.]+) ± ([0-9.e-]+) 1/nm \(c0 r = ([0-9.]+)", lines[first])
+    assert found, lines[first]
+    c0, u, c0r = (float(v) for v in found.groups())
+    assert c0 == pytest.approx(0.006364, rel=0.01) and 0 < u < 0.0002 and c0r == pytest.approx(c0 * 1000, rel=1e-3)
+    assert "open shapes end:" in out and "window closes:" in out and "not modelled" in out
+
+
+def test_boundary_models_outside_their_groups_are_not_asked(boundary_scene_dir, capsys, tmp_path):
+    """Boundary models fitted on events with L from 2 to 100 only, asked at L = 0.004 x 200^2 / 320 = 0.5
+    (inside the classifiers' range): they say they are not asked, naming L by its formula, and the
+    classifiers still answer."""
+    import shutil
+
+    from synthetic_dataset import synthetic_events
+
+    from budmap.boundary_fit import fit_boundaries
+
+    root = tmp_path / "pressure"
+    shutil.copytree(boundary_scene_dir, root)
+    models, _, arrays, _ = fit_boundaries(synthetic_events(40, seed=8, tension_groups=(2.0, 100.0)),
+                                          ["tension_pN_per_nm", "radius_nm", "pressure_pN_per_nm2"], FIXED)
+    models.save(root / "models" / "boundary.meta.json", arrays)
+    point = ("--radius-nm", "200", "--tension-pN-per-nm", "0.004", "--pressure-pN-per-nm2", "0")
+    rc, out, err = run(root, capsys, point=point)
+    assert rc == 0, err
+    assert "not asked: L = tension r^2 / kappa lies outside the range they were fitted on" in out
+    assert "xgb" in out
+
+
+def test_boundary_and_classifier_disagreement_is_said():
+    """A classifier onset at 0.0100 (unsure over 0.0098 .. 0.0102) against a boundary onset of
+    0.0090 ± 0.0001: the intervals do not meet, and the warning says so; at 0.0099 ± 0.0002 they do."""
+    from budmap.boundary import Answer
+    from budmap.models.predict import boundary_disagreements
+
+    onset = scan.Onset(0.0100, 0.0098, 0.0102)
+    far = {"onset": Answer("onset", "smooth", 1.0, 0.9, 0.01, 100.0)}
+    near = {"onset": Answer("onset", "smooth", 1.0, 0.99, 0.02, 100.0)}
+    said = boundary_disagreements(far, {"xgb": (onset, None)}, {}, (0.0, 0.07))
+    assert len(said) == 1 and "differ by more than their stated uncertainties" in said[0]
+    assert boundary_disagreements(near, {"xgb": (onset, None)}, {}, (0.0, 0.07)) == []
+    none = {"onset": Answer("onset", "none", 0.97, None, None, 100.0)}
+    assert "finds no omega onset" in boundary_disagreements(none, {"xgb": (onset, None)}, {}, (0.0, 0.07))[0]
+
+
+def test_without_a_c0_grid_the_default_is_uniform_in_c0_r(group_scene_dir, capsys):
+    """No --c0-per-nm at r = 1,000 nm: 100 points from 0 to the largest c0 r every model was trained
+    on at this point (c0 r <= its top, c0 sqrt(kappa / tension) <= its top): uniform in c0 r, so
+    c0 steps of top / 99 / 1000, and no grid point cut."""
+    argv = ["predict", "--models-dir", str(group_scene_dir / "models"), "--radius-nm", "1000",
+            "--tension-pN-per-nm", "0.002", "--pressure-pN-per-nm2", "0"]
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    header = re.search(r"c0 0 \.\. ([0-9.e-]+) 1/nm, 100 point\(s\) \(step ([0-9.e-]+)\)", out)
+    assert header, out
+    top, step = (float(v) for v in header.groups())
+    assert step == pytest.approx(top / 99, rel=1e-2) and "is not answered" not in err

@@ -216,6 +216,7 @@ def training_params(wildcards):
 
 def model_targets():
     names = ["xgb", "nn_classifier", *(f"regressor_{v}" for v in REGRESSORS)]
+    names += ["boundary", "boundary_vs_classifiers"]
     return expand("results/{scene}/metrics/{name}.json", scene=SCENE_NAMES, name=names)
 
 

@@ -85,3 +85,60 @@ rule train_regressor:
         training=training_params,
     script:
         "../scripts/train_regressor.py"
+
+
+# The boundary models: the omega onset, the end of the open shapes and a window's close as
+# surfaces over the scene's groups, fitted on the solver's located events (docs/boundary.md).
+# Seconds per scene: first among the training jobs, so the figures that draw them do not wait.
+rule train_boundary:
+    input:
+        events="results/{scene}/events.parquet",
+    output:
+        sidecar="results/{scene}/models/boundary.meta.json",
+        arrays="results/{scene}/models/boundary.npz",
+        metrics="results/{scene}/metrics/boundary.json",
+        held_out="results/{scene}/metrics/boundary_cv.csv",
+    log:
+        "results/{scene}/logs/train_boundary.log",
+    benchmark:
+        "results/{scene}/benchmarks/train_boundary.tsv"
+    priority: 3
+    conda:
+        "../../envs/train.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        scene=scene_dict,
+        settings=TRAINING["boundary"],
+        seed=TRAINING["seed"],
+    script:
+        "../scripts/train_boundary.py"
+
+
+# Which answers the onset better on the test split, the boundary models or the classifiers:
+# budmap predict leads with the boundary models where they do.
+rule compare_boundary:
+    input:
+        events="results/{scene}/events.parquet",
+        dataset="results/{scene}/dataset.parquet",
+        sidecar="results/{scene}/models/boundary.meta.json",
+        arrays="results/{scene}/models/boundary.npz",
+        held_out="results/{scene}/metrics/boundary_cv.csv",
+        classifiers=[f"results/{{scene}}/models/{f}" for f in CLASSIFIER_FILES.values()],
+        sidecars=[f"results/{{scene}}/models/{c}.meta.json" for c in CLASSIFIER_FILES],
+    output:
+        "results/{scene}/metrics/boundary_vs_classifiers.json",
+    log:
+        "results/{scene}/logs/compare_boundary.log",
+    conda:
+        "../../envs/figures.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        scene=scene_dict,
+    script:
+        "../scripts/compare_boundary.py"

@@ -123,6 +123,33 @@ properties:
         type: object
         default: {}
         additionalProperties: {$ref: "#/properties/training/$defs/preset"}
+      boundary:
+        description: >-
+          The boundary models (rule train_boundary, budmap.boundary_fit): the omega onset, the end
+          of the open shapes and the close of an omega window as surfaces over the scene's groups,
+          fitted on the solver's located events (results/{scene}/events.parquet), cross-validated
+          by combination with training.seed (docs/boundary.md).
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          folds: {description: Cross-validation folds (by combination)., type: integer, minimum: 2, default: 5}
+          transform:
+            description: "What the surfaces learn: scaled (c0 r over sqrt(1/2 + 4 L), its leading dependence on L) or log (log c0 r)."
+            enum: [scaled, log]
+            default: scaled
+          pieces:
+            description: >-
+              One surface per kind of transition (smooth onset, snap-through, ...; the events' how)
+              with at least min_events events, joined where the kind changes; false: one surface over
+              every valued event.
+            type: boolean
+            default: true
+          min_events: {description: "Fewer events with a value: no model of that boundary (a kind with fewer: the pooled surface).", type: integer, minimum: 3, default: 10}
+          restarts: {description: "Random restarts of the kernel optimiser in the full fit (each doubles its time).", type: integer, minimum: 0, default: 0}
+          refit_folds: {description: "The folds refit the kernel hyperparameters too (slower; benchmarks/boundary.py compares).", type: boolean, default: false}
+          degree: {description: Polynomial degree of the kind model (multinomial logistic regression)., type: integer, minimum: 1, maximum: 6, default: 3}
+          regularisation: {description: Inverse L2 strength of the kind model (scikit-learn's C)., type: number, exclusiveMinimum: 0, default: 10.0}
     $defs:
       preset:
         type: object
@@ -255,6 +282,24 @@ properties:
             minimum: 0
             maximum: 1
             default: 0.97
+      phase_diagram:
+        description: >-
+          The phase diagram at any radius (figure phase_diagram): c0 against tension at each of
+          these radii, from the boundary models (the onset, the end of the open shapes, a window's
+          close, with their 95% intervals), every parameter besides tension and radius at
+          figures.at, with the solver's events of the combinations nearest in the groups. Radii may
+          lie outside the scene's range: the tensions drawn are those whose groups were trained.
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          radii_nm:
+            type: array
+            items: {type: number, exclusiveMinimum: 0}
+            minItems: 1
+            maxItems: 4
+            default: [50.0, 250.0, 1000.0]
+          points: {description: Tensions per panel., type: integer, minimum: 10, default: 200}
       solver_benchmark:
         description: >-
           Table written by benchmarks/solver.py (CSV or JSON: preset, seconds_per_step,

@@ -5,13 +5,16 @@ uncertainty) and from the solver, and the checks that make `budmap predict` refu
     onset = classifier_onset(grid, outcome_probabilities(model, frame))
     solver = solver_onset(sweep(params, grid))              # budmap.continuation.sweep's records
 
-Onsets are read on the grid: a classifier's omega onset is where omega becomes its most probable
-outcome (P(omega) >= 0.5 for a binary one), interpolated between the two grid points that bracket
-the change; its uncertainty is the bracket [last grid c0 with P(omega) <= 0.1, first grid c0 with
-P(omega) >= 0.9] around it: the c0 range where the model is unsure, never narrower than one grid
-step. The no-open-shape onset is read the same way from the outcomes without a shape (a multi-class
-model only: a binary model cannot know it). The solver's onset is the last hill and the first omega
-along the primary rows of a sweep.
+Onsets are read on the grid, on a grid of step BASE_C0R in c0 r and on points added where they lie
+(refined_probabilities: brackets split down to FINE_C0R in c0 r, and beside a peak of P(omega)
+the grid does not show as omega, so that a step of the user's grid hides no window the
+classifier knows): a classifier's omega onset
+is where omega becomes its most probable outcome (P(omega) >= 0.5 for a binary one),
+interpolated between the two grid points that bracket the change; its uncertainty is the bracket
+[last grid c0 with P(omega) <= 0.1, first grid c0 with P(omega) >= 0.9] around it: the c0 range
+where the model is unsure, never narrower than one grid step. The no-open-shape onset is read the
+same way from the outcomes without a shape (a multi-class model only: a binary model cannot know
+it). The solver's onset is the last hill and the first omega along the primary rows of a sweep.
 """
 
 from __future__ import annotations
@@ -157,6 +160,85 @@ def no_shape_onset(c0, proba: pd.DataFrame) -> Onset:
         return Onset(None, note="not known to this (binary) classifier")
     none = proba[[c for c in proba.columns if c not in SHAPE_OUTCOMES]].to_numpy(dtype=float)
     return first_onset(c0, margin, none.sum(axis=1), "no open shape")
+
+
+BASE_C0R = 0.05
+"""A classifier is read at least this finely in c0 r (refined_probabilities), whatever grid the
+user gave: its training grid's own step in c0 r is 0.02-0.35 (0.0007 1/nm at r = 25-500 nm)."""
+FINE_C0R = 1e-3
+"""How finely a classifier's onsets are read, in c0 r (refined_probabilities): a bracket is split
+until it is this narrow."""
+REFINE_POINTS = 8
+"""Each refined bracket is cut into this many steps per round."""
+RISING = 0.1
+"""A grid point where P(omega) peaks at or above this without omega being the most probable may
+hide an omega window between its neighbours: both steps beside it are refined."""
+
+
+def refine_brackets(c0: np.ndarray, proba: pd.DataFrame, radius_nm: float, fine_c0r: float = FINE_C0R) -> list[int]:
+    """The steps (i, i + 1) of a grid to refine: where omega becomes or stops being the most
+    probable outcome, where an outcome without a shape does, and beside a peak of P(omega) >=
+    RISING that the grid does not show as omega (it may step over a narrow window); only steps
+    wider than fine_c0r in c0 r."""
+    c0 = np.asarray(c0, dtype=float)
+    if len(c0) < 2:
+        return []
+    wide = np.diff(c0) * radius_nm > fine_c0r
+    omega = omega_margin(proba) >= 0
+    steps = set(np.flatnonzero(omega[1:] != omega[:-1]))
+    gone = no_shape_margin(proba)
+    if gone is not None:
+        steps |= set(np.flatnonzero((gone[1:] >= 0) != (gone[:-1] >= 0)))
+    p = proba["omega"].to_numpy(dtype=float)
+    inner = np.arange(1, len(p) - 1)
+    peaks = inner[(p[inner] >= RISING) & (p[inner] >= p[inner - 1]) & (p[inner] >= p[inner + 1]) & ~omega[inner]]
+    for i in peaks:
+        steps |= {int(i) - 1, int(i)}
+    if len(p) >= 2 and not omega[-1] and p[-1] >= RISING and p[-1] > p[-2]:
+        steps.add(len(p) - 2)  # still rising at the grid's end
+    return sorted(int(i) for i in steps if wide[i])
+
+
+def refined_probabilities(evaluate, c0, radius_nm: float, proba: pd.DataFrame | None = None,
+                          fine_c0r: float = FINE_C0R, base_c0r: float = BASE_C0R,
+                          rounds: int = 12) -> tuple[np.ndarray, pd.DataFrame]:
+    """A classifier's outcome probabilities on the grid, on a grid of step base_c0r in c0 r over
+    the same span, and on points added where its onsets lie (refine_brackets), round after round,
+    until every such bracket is at most fine_c0r wide in c0 r: (c0, probabilities) sorted by c0.
+    evaluate(c0 array) -> probabilities DataFrame (one column per outcome); proba: its answer on
+    the grid, if known. So an onset is read to fine_c0r, not to the user's step, and a window
+    narrower than the user's step is found (one narrower than base_c0r where the classifier's
+    P(omega) shows it rising)."""
+    c0 = np.asarray(c0, dtype=float)
+    proba = evaluate(c0) if proba is None else proba.reset_index(drop=True)
+    if len(c0) > 1 and base_c0r > 0:
+        base = np.linspace(c0[0], c0[-1], int(np.ceil((c0[-1] - c0[0]) * radius_nm / base_c0r)) + 1)
+        base = base[~np.isin(base, c0)]
+        if base.size:
+            c0, proba = _merged(c0, proba, base, evaluate(base))
+    for _ in range(rounds):
+        steps = refine_brackets(c0, proba, radius_nm, fine_c0r)
+        if not steps:
+            break
+        cuts = max(2, min(REFINE_POINTS, int(np.ceil(np.max(np.diff(c0)[steps]) * radius_nm / fine_c0r))))
+        new = np.concatenate([np.linspace(c0[i], c0[i + 1], cuts + 1)[1:-1] for i in steps])
+        c0, proba = _merged(c0, proba, new, evaluate(new))
+    return c0, proba
+
+
+def _merged(c0, proba, new, more) -> tuple[np.ndarray, pd.DataFrame]:
+    c0 = np.concatenate([c0, new])
+    proba = pd.concat([proba, more.reset_index(drop=True)], ignore_index=True)
+    order = np.argsort(c0, kind="stable")
+    return c0[order], proba.iloc[order].reset_index(drop=True)
+
+
+def c0r_grid(radius_nm: float, c0r_max: float, points: int = 100) -> np.ndarray:
+    """The default c0 grid of a point: uniform in c0 r from 0 to c0r_max (the shapes depend on c0
+    through c0 r, so the same steps in the physics' units at every radius)."""
+    if not (c0r_max > 0 and math.isfinite(c0r_max)):
+        raise ValueError(f"c0 r range top must be finite and > 0, got {c0r_max!r}")
+    return np.linspace(0.0, c0r_max, points) / radius_nm
 
 
 def most_probable(proba: pd.DataFrame) -> np.ndarray:

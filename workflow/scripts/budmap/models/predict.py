@@ -43,6 +43,11 @@ CLASSIFIER_FILES = ("xgb.ubj", "xgb.json", "nn_classifier.pt")
 NOT_SERVED = ("regressor_paper",)
 SHORT_GRID = 5
 """Grids this short also print each classifier's P(omega) at every c0."""
+DEFAULT_C0R_POINTS = 100
+"""Without --c0-per-nm: this many points uniform in c0 r (budmap.scan.c0r_grid), the same steps in
+the physics' units at every radius; the onsets are refined below them anyway."""
+BOUNDARY_FILE = "boundary.meta.json"
+BOUNDARY_COMPARISON = "boundary_vs_classifiers.json"
 
 
 def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -53,9 +58,10 @@ def add_predict_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     )
     for column, (flag, text) in FLAGS.items():
         parser.add_argument(flag, dest=column, type=float, default=None, help=text)
-    parser.add_argument(C0_FLAG, dest="c0", required=True,
+    parser.add_argument(C0_FLAG, dest="c0", default=None,
                         help="preferred curvature(s) of the patch, 1/nm: one value, a comma list, or start:stop:count "
-                        "(count points, ends included, e.g. 0:0.07:100)")
+                        "(count points, ends included, e.g. 0:0.07:100); default: "
+                        f"{DEFAULT_C0R_POINTS} points uniform in c0 r over the range the models were trained on")
     parser.add_argument("--models-dir", type=Path, required=True, help="results/{scene}/models")
     parser.add_argument("--dataset", type=Path, default=None,
                         help="the scene's dataset, for its fixed parameters (default: models-dir/../dataset.parquet)")
@@ -121,7 +127,7 @@ def run_predict(args: argparse.Namespace) -> int:
     from budmap.models.features import OutsideTrainingRange
     from budmap.params import MembraneParams
 
-    grid = scan.parse_c0_grid(args.c0, C0_FLAG)
+    grid = None if args.c0 is None else scan.parse_c0_grid(args.c0, C0_FLAG)
     given = {c: getattr(args, c) for c in FLAGS if getattr(args, c) is not None}
     if "radius_nm" not in given or "tension_pN_per_nm" not in given:
         raise ValueError("--radius-nm and --tension-pN-per-nm are required")
@@ -150,6 +156,8 @@ def run_predict(args: argparse.Namespace) -> int:
     from budmap.models.portable import outcome_probabilities
 
     models = [(p, _load(p, regressor=False)) for p in classifiers] + [(p, _load(p, regressor=True)) for p in regressors]
+    if grid is None:
+        grid = scan.c0r_grid(point["radius_nm"], _c0r_top(models, point), DEFAULT_C0R_POINTS)
     frame = pd.DataFrame({name: np.full(len(grid), value, dtype=float) for name, value in point.items()})
     frame["c0_per_nm"] = grid
     from budmap.models.features import past_bound
@@ -179,7 +187,7 @@ def run_predict(args: argparse.Namespace) -> int:
         raise ValueError("; ".join(refusals.values()) + " (--extrapolate to predict anyway)")
     if not_answered.any() and not args.extrapolate:
         if not_answered.all():
-            raise ValueError(f"{C0_FLAG} {args.c0}: no c0 of the grid is inside the trained range here: {c0_message} "
+            raise ValueError(f"{C0_FLAG} {args.c0 or '(default)'}: no c0 of the grid is inside the trained range here: {c0_message} "
                              "(--extrapolate to predict anyway)")
         kept = ~not_answered
         _warn(f"c0 outside {grid[kept][0]:.5g} .. {grid[kept][-1]:.5g} 1/nm is not answered ({c0_message} from "
@@ -195,9 +203,14 @@ def run_predict(args: argparse.Namespace) -> int:
     if past:
         print(no_equilibrium_text(point))
 
+    boundary = None if past else _boundary_answers(models_dir, point, args.extrapolate)
+    leads = boundary is not None and boundary["leads"]
+    if leads:
+        _print_boundary(boundary, args.verbose)
+
     table_rows, profiles, refused = [], [], []
     no_shape = np.zeros(len(grid), dtype=bool)
-    omega_onsets = {}
+    omega_onsets, gone_onsets = {}, {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", OutsideTrainingRange)
         # the best classifier (by its test scores, as the maps pick it) leads
@@ -211,13 +224,17 @@ def run_predict(args: argparse.Namespace) -> int:
             proba = outcome_probabilities(model, frame)
             metrics = _metrics(models_dir, model.name)
             problem = scan.metrics_problem(metrics, classifier=True)
-            onset = scan.classifier_onset(grid, proba)
+            # read on the grid and on points added where the onsets lie (down to scan.FINE_C0R in c0 r)
+            fine, fine_proba = scan.refined_probabilities(
+                lambda c0, m=model: outcome_probabilities(m, _frame_at(point, c0)), grid, point["radius_nm"], proba)
+            onset = scan.classifier_onset(fine, fine_proba)
             omega_onsets[model.name] = (onset, metrics)
             lead = " (best by test scores)" if len(cls_models) > 1 and path == cls_models[0][0] else ""
             print(f"  {model.name + lead:<16} {onset.describe(args.verbose)}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
             if len(grid) <= SHORT_GRID:
                 print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
-            gone = scan.no_shape_onset(grid, proba)
+            gone = scan.no_shape_onset(fine, fine_proba)
+            gone_onsets[model.name] = gone
             if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
                 print(f"  {'':<16} no open shape: {gone.describe(args.verbose)}")
             no_shape |= ~np.isin(scan.most_probable(proba), list(scan.SHAPE_OUTCOMES))
@@ -225,6 +242,11 @@ def run_predict(args: argparse.Namespace) -> int:
         if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
             print("  (binary classifiers: they cannot say where no open shape exists; --verify asks the solver)")
 
+        if boundary is not None and not leads:
+            _print_boundary(boundary, args.verbose)
+        if boundary is not None:
+            for text in boundary_disagreements(boundary["answers"], omega_onsets, gone_onsets, (grid[0], grid[-1])):
+                _warn(text)
         disagreement = classifiers_disagree(omega_onsets, grid)
         if disagreement:
             _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
@@ -387,3 +409,133 @@ def _verify(params, grid, preset: str, refine: int):
     ]
     return {"onset": onset, "refined": refined, "refined_end": refined_end, "records": records,
             "has_shape": has_shape}, frames
+
+
+def _frame_at(point, c0):
+    """The point's physical inputs on every c0 of an array, as the models read them."""
+    import numpy as np
+    import pandas as pd
+
+    c0 = np.asarray(c0, dtype=float)
+    frame = pd.DataFrame({name: np.full(len(c0), value, dtype=float) for name, value in point.items()})
+    frame["c0_per_nm"] = c0
+    return frame
+
+
+def _c0r_top(models, point) -> float:
+    """The largest c0 r inside every model's trained c0 ranges at this point (c0 r itself; c0 in
+    the bending length, c0 r / sqrt(L); c0 for raw models, times r): the default grid's top."""
+    import numpy as np
+
+    from budmap import groups
+
+    r = point["radius_nm"]
+    L = float(groups.tension_group(point["tension_pN_per_nm"], r, point.get("kappa_pN_nm", 320.0)))
+    tops = []
+    for _, model in models:
+        ranges = model.training_ranges
+        if "curvature_group" in ranges:
+            tops.append(ranges["curvature_group"][1])
+        if "curvature_bending_length" in ranges and L > 0:
+            tops.append(ranges["curvature_bending_length"][1] * np.sqrt(L))
+        if "c0_per_nm" in ranges:
+            tops.append(ranges["c0_per_nm"][1] * r)
+    if not tops:
+        raise ValueError(f"the models hold no c0 range to build a default grid from: give {C0_FLAG}")
+    return float(min(tops)) * (1.0 - 1e-9)  # the range's own top, not a rounding past it
+
+
+def _boundary_answers(models_dir: Path, point, extrapolate: bool) -> dict | None:
+    """The boundary models' answers at the point (budmap.boundary), whether they lead (their
+    comparison with the classifiers, metrics/boundary_vs_classifiers.json) and why not where
+    they do not answer; None without boundary models."""
+    path = models_dir / BOUNDARY_FILE
+    if not path.exists():
+        return None
+    import pandas as pd
+
+    from budmap.boundary import load_boundaries
+
+    models = load_boundaries(path)
+    frame = pd.DataFrame([point])
+    values = models.values(frame)
+    outside = models.outside(values)
+    comparison_path = models_dir.parent / "metrics" / BOUNDARY_COMPARISON
+    comparison = json.loads(comparison_path.read_text()) if comparison_path.exists() else None
+    leads = True if comparison is None else bool(comparison.get("leads", False))
+    out = {"models": models, "leads": leads, "comparison": comparison, "outside": outside, "answers": {}}
+    if outside and not extrapolate:
+        return out
+    out["answers"] = {what: answers[0] for what, answers in models.answer(frame).items()}
+    return out
+
+
+BOUNDARY_NAMES = {"onset": "omega onset", "end": "open shapes end", "close": "window closes"}
+
+
+def _print_boundary(boundary: dict, verbose: bool) -> None:
+    """The boundary models' lines: each boundary's answer with its 95% interval, or why not."""
+    from budmap import scan
+
+    models = boundary["models"]
+    comparison = boundary["comparison"]
+    if comparison is None:
+        how = "not compared with the classifiers (no metrics/boundary_vs_classifiers.json)"
+    elif boundary["leads"]:
+        how = "they measure better than the classifiers on the test combinations"
+    else:
+        how = "measured worse than the classifiers on the test combinations: the classifiers lead"
+    print(f"boundary models (surfaces in the groups fitted on the solver's located events; ± a 95% interval; {how}):")
+    if not boundary["answers"]:
+        names = " and ".join(scan._describe_feature(n, FLAG_OF)[0] for n in boundary["outside"])
+        print(f"  not asked: {names} lies outside the range they were fitted on (--extrapolate to ask anyway)")
+        return
+    for what, answer in boundary["answers"].items():
+        cv = models.models[what].cv.get("served", {})
+        tail = (f"  [cross-validated: median {_percent(cv['median_percent'])}, 90th percentile "
+                f"{_percent(cv['p90_percent'])}]" if verbose and cv.get("n") else "")
+        print(f"  {BOUNDARY_NAMES[what] + ':':<17} {answer.describe()}{tail}")
+    for what, why in models.not_fitted.items():
+        print(f"  {BOUNDARY_NAMES[what] + ':':<17} not modelled ({why})")
+
+
+def _percent(value) -> str:
+    return "a miss" if value is None else f"{value:.2g}%"
+
+
+def _interval(onset) -> tuple[float, float] | None:
+    """A classifier onset's stated uncertainty: where it is unsure, or the onset alone."""
+    if onset.c0_per_nm is None:
+        return None
+    low = onset.low_per_nm if onset.low_per_nm is not None else onset.c0_per_nm
+    high = onset.high_per_nm if onset.high_per_nm is not None else onset.c0_per_nm
+    return min(low, onset.c0_per_nm), max(high, onset.c0_per_nm)
+
+
+def boundary_disagreements(answers, omega_onsets, gone_onsets, span: tuple[float, float]) -> list[str]:
+    """Warnings where a classifier's onset (or its c0 of no open shape) and the boundary model's
+    differ by more than both their stated uncertainties (the classifier's unsure range, the
+    boundary's 95% interval), or where one finds it inside the grid's span (c0 low, high) and
+    the other does not."""
+    out = []
+    pairs = (("onset", {n: o for n, (o, _) in omega_onsets.items()}, "omega onset"),
+             ("end", gone_onsets, "end of the open shapes"))
+    for what, onsets, words in pairs:
+        answer = answers.get(what)
+        if answer is None:
+            continue
+        ours = answer.interval_per_nm()
+        inside = ours is not None and ours[0] <= span[1] and answer.c0_per_nm >= span[0]
+        for name, onset in onsets.items():
+            if onset.note.startswith("not known"):
+                continue
+            theirs = _interval(onset)
+            if theirs is None and inside and ours[1] <= span[1]:
+                out.append(f"the boundary model's {words} ({answer.describe()}) lies on this grid; {name} finds none")
+            elif theirs is not None and ours is None:
+                out.append(f"the boundary model finds no {words} ({answer.describe()}); {name} finds one at "
+                           f"{onset.c0_per_nm:.5g} 1/nm")
+            elif theirs is not None and (theirs[1] < ours[0] or theirs[0] > ours[1]):
+                out.append(f"the boundary model's {words} (c0 = {answer.c0_per_nm:.5g} ± {answer.uncertainty_per_nm:.2g} "
+                           f"1/nm) and {name}'s ({onset.describe(True)}) differ by more than their stated uncertainties")
+    return out

@@ -1,0 +1,387 @@
+"""Boundary models: where a scene's omega buds start, where its open shapes end and where an omega
+window closes, as surfaces over the scene's groups, fitted on the solver's located events
+(results/{scene}/events.parquet, pivoted by budmap.events.boundaries) by budmap.boundary_fit.
+
+    models = load_boundaries("results/rigidity/models/boundary.meta.json")
+    answers = models.answer(point)          # point: physical inputs (radius, tension, ...)
+    answers["onset"].describe()             # 'c0 = 0.00512 1/nm ± 2.1e-05 (c0 r = 5.121 ± 0.021) ...'
+
+Each boundary is answered in two steps, as its events are kinds of transition (their `how`):
+
+1. which kind holds at the point (onset: smooth, snap_through, at_start, none; end:
+   closed_neck, no_equilibrium; close: closes, open), from a multinomial logistic regression on
+   polynomials of the groups (KindModel), with its probability;
+2. where, for a kind with a value: a Gaussian-process surface (Surface: scikit-learn's fit of a
+   constant x RBF kernel with one length scale per group, plus white noise), one per kind
+   ("pieces", joined where the kind changes) or one for every valued kind ("pooled"), as the
+   fit's settings say. at_start and no_equilibrium sit at c0 r = 0; none and open have no value.
+
+The surfaces learn a transform of c0 r (TRANSFORMS): log c0 r, or c0 r over sqrt(1/2 + 4 L), its
+leading dependence on L (about 0.7 without tension, 2 sqrt(L) where tension dominates:
+docs/boundary.md), which leaves a surface of order one. A surface answers with the Gaussian
+process's standard deviation times its calibration: the factor that holds 95% of the
+cross-validated errors (metrics/boundary.json), so the stated uncertainty is a 95% interval as
+measured on held-out combinations.
+
+This module imports numpy only (predict's start-up stays light): what a Gaussian process needs to
+predict is stored as arrays (<stem>.npz: the training inputs over their length scales, K^-1 y and
+the inverse Cholesky factor of K) beside a JSON sidecar (<stem>.meta.json).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+
+from budmap.groups import C0_FEATURES, feature_values, varied_groups
+
+FORMAT_VERSION = 1
+BOUNDARIES = ("onset", "end", "close")
+"""The boundaries a scene's models answer: the omega onset, the end of the open shapes, the close
+of an omega window (budmap.events.boundaries: onset_c0_r, end_c0_r, close_c0_r)."""
+
+KINDS = {
+    "onset": ("smooth", "snap_through", "at_start", "none"),
+    "end": ("closed_neck", "no_equilibrium"),
+    "close": ("closes", "open"),
+}
+"""Each boundary's kinds of transition, as its events' `how` names them (close: whether the
+window closes before the open shapes end)."""
+
+VALUED = {"onset": ("smooth", "snap_through"), "end": ("closed_neck",), "close": ("closes",)}
+"""The kinds whose c0 r a surface learns."""
+
+AT_ZERO = ("at_start", "no_equilibrium")
+"""Kinds at c0 r = 0: an omega already at c0 = 0; no shape at any c0 (past the Laplace bound)."""
+
+SURE = 0.9
+"""A kind less probable than this at a point is near a seam: the answer names the runner-up too,
+and where both have a value its interval spans both."""
+
+TRANSFORMS = ("log", "scaled")
+
+
+def onset_scale(tension_group):
+    """sqrt(1/2 + 4 L): the leading dependence of the onset c0 r on L (docs/boundary.md)."""
+    return np.sqrt(0.5 + 4.0 * np.asarray(tension_group, dtype=float))
+
+
+def boundary_inputs(vary: Sequence[str], fixed: Mapping[str, float]) -> tuple[str, ...]:
+    """The coordinates of a scene's boundary models: the groups its varied parameters move
+    (budmap.groups.varied_groups) without the curvature ones, which the boundaries are values of."""
+    return tuple(g for g in varied_groups(vary, fixed) if g not in C0_FEATURES)
+
+
+def _to_target(c0_r, tension_group, transform: str):
+    c0_r = np.asarray(c0_r, dtype=float)
+    if transform == "log":
+        return np.log(c0_r)
+    return c0_r / onset_scale(tension_group)
+
+
+def _from_target(t, sd, tension_group, transform: str):
+    """(c0 r, its standard deviation) from the transform's mean and standard deviation (the
+    log's by the delta method, at the mean)."""
+    if transform == "log":
+        value = np.exp(t)
+        return value, value * sd
+    scale = onset_scale(tension_group)
+    return t * scale, sd * scale
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One Gaussian-process surface over the inputs, in a transform of c0 r: arrays from
+    scikit-learn's GaussianProcessRegressor (normalize_y) with kernel C x RBF(length_scales) +
+    White, evaluated here with numpy. calibration: the factor on the standard deviation that
+    held 95% of the cross-validated errors."""
+
+    transform: str
+    length_scales: np.ndarray  # (d,)
+    constant: float  # C, the kernel's variance (normalised units)
+    x: np.ndarray  # (n, d) training inputs over the length scales
+    alpha: np.ndarray  # (n,) K^-1 y, y normalised
+    l_inv: np.ndarray  # (n, n) inverse of the Cholesky factor of K (noise on its diagonal)
+    y_mean: float
+    y_std: float
+    tension_index: int | None  # which input is log10 L (the scaled transform reads it)
+    calibration: float = 1.96
+    white: float = 0.0  # the fitted white noise (normalised units): scatter about the surface, kept in its deviation
+
+    def predict(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c0 r, its standard deviation) at (n, d) input values. The deviation is a new event's:
+        the surface's own plus the fitted white noise (what the groups leave unexplained, e.g. the
+        patch edge's 1 / r^2 term: docs/groups.md), without the events' own tolerances."""
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        z = values / self.length_scales
+        d2 = np.sum((z[:, None, :] - self.x[None, :, :]) ** 2, axis=-1)
+        k = self.constant * np.exp(-0.5 * d2)
+        mean = k @ self.alpha
+        v = k @ self.l_inv.T
+        var = np.clip(self.constant + self.white - np.sum(v * v, axis=1), 0.0, None)
+        t, sd = mean * self.y_std + self.y_mean, np.sqrt(var) * self.y_std
+        L = None if self.tension_index is None else 10.0 ** values[:, self.tension_index]
+        return _from_target(t, sd, L, self.transform)
+
+    def arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        return {f"{prefix}.x": self.x, f"{prefix}.alpha": self.alpha, f"{prefix}.l_inv": self.l_inv,
+                f"{prefix}.length_scales": self.length_scales}
+
+    def meta(self) -> dict:
+        return {"transform": self.transform, "constant": self.constant, "y_mean": self.y_mean, "y_std": self.y_std,
+                "tension_index": self.tension_index, "calibration": self.calibration, "white": self.white}
+
+    @classmethod
+    def load(cls, meta: Mapping, arrays: Mapping[str, np.ndarray], prefix: str) -> "Surface":
+        return cls(meta["transform"], np.asarray(arrays[f"{prefix}.length_scales"], dtype=float), float(meta["constant"]),
+                   np.asarray(arrays[f"{prefix}.x"], dtype=float), np.asarray(arrays[f"{prefix}.alpha"], dtype=float),
+                   np.asarray(arrays[f"{prefix}.l_inv"], dtype=float), float(meta["y_mean"]), float(meta["y_std"]),
+                   meta.get("tension_index"), float(meta.get("calibration", 1.96)), float(meta.get("white", 0.0)))
+
+
+def polynomial_exponents(dimensions: int, degree: int) -> np.ndarray:
+    """(p, d) exponents of every monomial of total degree 1..degree in d variables."""
+    rows = [e for e in product(range(degree + 1), repeat=dimensions) if 0 < sum(e) <= degree]
+    return np.array(sorted(rows, key=lambda e: (sum(e), tuple(-v for v in e))), dtype=int).reshape(-1, dimensions)
+
+
+def polynomial_features(values: np.ndarray, mean: np.ndarray, scale: np.ndarray, exponents: np.ndarray) -> np.ndarray:
+    z = (np.atleast_2d(np.asarray(values, dtype=float)) - mean) / scale
+    return np.prod(z[:, None, :] ** exponents[None, :, :], axis=-1)
+
+
+@dataclass(frozen=True)
+class KindModel:
+    """Which kind of transition holds at a point: softmax(poly(z) coef^T + intercept) over the
+    kinds, z the inputs standardised (mean, scale), poly every monomial up to `degree`. A boundary
+    whose events hold one kind answers it with certainty."""
+
+    kinds: tuple[str, ...]
+    mean: np.ndarray
+    scale: np.ndarray
+    exponents: np.ndarray  # (p, d)
+    coef: np.ndarray  # (k, p)
+    intercept: np.ndarray  # (k,)
+
+    def probabilities(self, values: np.ndarray) -> np.ndarray:
+        """(n, len(kinds)) probabilities."""
+        n = np.atleast_2d(values).shape[0]
+        if len(self.kinds) == 1:
+            return np.ones((n, 1))
+        logits = polynomial_features(values, self.mean, self.scale, self.exponents) @ self.coef.T + self.intercept
+        logits -= logits.max(axis=1, keepdims=True)
+        e = np.exp(logits)
+        return e / e.sum(axis=1, keepdims=True)
+
+    def arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        return {f"{prefix}.mean": self.mean, f"{prefix}.scale": self.scale, f"{prefix}.exponents": self.exponents,
+                f"{prefix}.coef": self.coef, f"{prefix}.intercept": self.intercept}
+
+    @classmethod
+    def load(cls, kinds: Sequence[str], arrays: Mapping[str, np.ndarray], prefix: str) -> "KindModel":
+        return cls(tuple(kinds), *(np.asarray(arrays[f"{prefix}.{k}"]) for k in
+                                   ("mean", "scale", "exponents", "coef", "intercept")))
+
+
+HOW_WORDS = {
+    "smooth": "a smooth onset (the branch from the flat membrane turns past vertical)",
+    "snap_through": "past a snap-through (the branch folds back as a hill; an omega branch lies above the fold)",
+    "at_start": "an omega already at c0 = 0",
+    "none": "no omega before the open shapes end",
+    "closed_neck": "the neck closes past the snap-through",
+    "no_equilibrium": "past the Laplace bound: no shape at any c0",
+    "closes": "the omega gives way to a hill again",
+    "open": "the window stays open until the open shapes end",
+}
+
+
+@dataclass(frozen=True)
+class Answer:
+    """One boundary at one point: the kind, its probability, and where (c0 r with its 95%
+    half-width, None for a kind without a value), at the point's radius."""
+
+    what: str
+    kind: str
+    probability: float
+    c0_r: float | None
+    uncertainty_c0_r: float | None
+    radius_nm: float
+    runner_up: str = ""  # the next kind where the point is near a seam (probability < SURE)
+    runner_up_probability: float = 0.0
+
+    @property
+    def c0_per_nm(self) -> float | None:
+        return None if self.c0_r is None else self.c0_r / self.radius_nm
+
+    @property
+    def uncertainty_per_nm(self) -> float | None:
+        return None if self.uncertainty_c0_r is None else self.uncertainty_c0_r / self.radius_nm
+
+    def interval_per_nm(self) -> tuple[float, float] | None:
+        if self.c0_r is None:
+            return None
+        u = self.uncertainty_per_nm or 0.0
+        return max(self.c0_per_nm - u, 0.0), self.c0_per_nm + u
+
+    def describe(self) -> str:
+        if self.c0_r is None:
+            text = HOW_WORDS.get(self.kind, self.kind)
+        elif self.kind in AT_ZERO:
+            text = f"c0 = 0 ({HOW_WORDS.get(self.kind, self.kind)})"
+        else:
+            text = (f"c0 = {self.c0_per_nm:.5g} ± {self.uncertainty_per_nm:.2g} 1/nm (c0 r = {self.c0_r:.4g} ± "
+                    f"{self.uncertainty_c0_r:.2g}), {HOW_WORDS.get(self.kind, self.kind)}")
+        if self.runner_up:
+            text += (f" [near a seam: {self.kind} P = {self.probability:.2f}, {self.runner_up} "
+                     f"P = {self.runner_up_probability:.2f}]")
+        return text
+
+
+@dataclass(frozen=True)
+class BoundaryModel:
+    """One boundary of a scene: its kinds, the kind model, the surfaces (by kind; pooled surfaces
+    appear under each valued kind they answer for) and its cross-validated summary."""
+
+    what: str
+    kinds: KindModel
+    surfaces: Mapping[str, Surface]
+    cv: Mapping
+
+    def answer(self, values: np.ndarray, radius_nm: np.ndarray) -> list[Answer]:
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        radius = np.broadcast_to(np.asarray(radius_nm, dtype=float), (len(values),))
+        proba = self.kinds.probabilities(values)
+        order = np.argsort(-proba, axis=1)
+        means, sds = {}, {}
+        for kind, surface in self.surfaces.items():
+            means[kind], sd = surface.predict(values)
+            sds[kind] = sd * surface.calibration
+        out = []
+        for i in range(len(values)):
+            best, second = self.kinds.kinds[order[i, 0]], (self.kinds.kinds[order[i, 1]] if proba.shape[1] > 1 else "")
+            p = float(proba[i, order[i, 0]])
+            near = second if p < SURE and second else ""
+            value, u = self._value(best, means, sds, i)
+            if near:
+                other, u2 = self._value(second, means, sds, i)
+                if value is not None and other is not None:  # the interval spans both pieces
+                    lo, hi = min(value - u, other - u2), max(value + u, other + u2)
+                    value, u = value, max(hi - value, value - lo)
+            out.append(Answer(self.what, best, p, value, u, float(radius[i]), near,
+                              float(proba[i, order[i, 1]]) if near else 0.0))
+        return out
+
+    @staticmethod
+    def _value(kind: str, means, sds, i: int) -> tuple[float | None, float | None]:
+        if kind in AT_ZERO:
+            return 0.0, 0.0
+        if kind in means:
+            return float(means[kind][i]), float(sds[kind][i])
+        return None, None
+
+
+@dataclass(frozen=True)
+class BoundaryModels:
+    """A scene's boundary models: the inputs (groups), their training ranges, the scene's fixed
+    parameters (filled where a point leaves them out) and one BoundaryModel per fitted boundary;
+    `not_fitted`: boundary -> why (too few events)."""
+
+    inputs: tuple[str, ...]
+    training_ranges: Mapping[str, tuple[float, float]]
+    fixed: Mapping[str, float]
+    models: Mapping[str, BoundaryModel]
+    not_fitted: Mapping[str, str]
+    meta: Mapping
+
+    def values(self, frame) -> np.ndarray:
+        """(n, d) input values of a frame of physical inputs (budmap.groups.feature_values)."""
+        return feature_values(frame, self.inputs, self.fixed)
+
+    def outside(self, values: np.ndarray, slack: float = 0.025) -> list[str]:
+        """The inputs whose value lies outside its training range (by more than `slack` of the
+        span, as budmap.scan.RANGE_SLACK), at the first row."""
+        row = np.atleast_2d(values)[0]
+        out = []
+        for j, name in enumerate(self.inputs):
+            lo, hi = self.training_ranges[name]
+            pad = slack * (hi - lo) + 1e-12
+            if not lo - pad <= row[j] <= hi + pad:
+                out.append(name)
+        return out
+
+    def answer(self, frame) -> dict[str, list[Answer]]:
+        """Every fitted boundary's answers at each row of a frame of physical inputs."""
+        values = self.values(frame)
+        radius = frame["radius_nm"].to_numpy(dtype=float) if "radius_nm" in frame else float(self.fixed["radius_nm"])
+        return {what: model.answer(values, radius) for what, model in self.models.items()}
+
+    def save(self, path: str | Path, arrays: Mapping[str, np.ndarray]) -> None:
+        """Write the sidecar (path, <stem>.meta.json) and the arrays (<stem>.npz)."""
+        path = Path(path)
+        np.savez_compressed(array_path(path), **arrays)
+        path.write_text(json.dumps(dict(self.meta), indent=2) + "\n")
+
+
+def array_path(path: str | Path) -> Path:
+    """<stem>.npz beside <stem>.meta.json."""
+    path = Path(path)
+    return path.with_name(path.name.removesuffix(".meta.json") + ".npz")
+
+
+def model_arrays(models: Mapping[str, BoundaryModel]) -> dict[str, np.ndarray]:
+    arrays = {}
+    for what, model in models.items():
+        arrays |= model.kinds.arrays(f"{what}.kinds")
+        for prefix, surface in _unique_surfaces(what, model.surfaces).items():
+            arrays |= surface.arrays(prefix)
+    return arrays
+
+
+def _unique_surfaces(what: str, surfaces: Mapping[str, Surface]) -> dict[str, Surface]:
+    """One array prefix per distinct surface (a pooled surface serves several kinds)."""
+    out, seen = {}, {}
+    for kind, surface in surfaces.items():
+        if id(surface) in seen:
+            continue
+        seen[id(surface)] = f"{what}.surface.{kind}"
+        out[seen[id(surface)]] = surface
+    return out
+
+
+def surfaces_meta(what: str, surfaces: Mapping[str, Surface]) -> dict:
+    """{kind: {prefix, meta}}: which stored surface answers each valued kind."""
+    prefixes, out = {}, {}
+    for kind, surface in surfaces.items():
+        prefixes.setdefault(id(surface), f"{what}.surface.{kind}")
+        out[kind] = {"arrays": prefixes[id(surface)], **surface.meta()}
+    return out
+
+
+def load_boundaries(path: str | Path) -> BoundaryModels:
+    """The scene's boundary models from their sidecar (<stem>.meta.json) and arrays (<stem>.npz)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no boundary models at {path}")
+    meta = json.loads(path.read_text())
+    if meta.get("kind") != "boundary":
+        raise ValueError(f"{path} holds a {meta.get('kind')!r} model; expected 'boundary'")
+    with np.load(array_path(path), allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    models = {}
+    for what, entry in meta["boundaries"].items():
+        kinds = KindModel.load(entry["kinds"], arrays, f"{what}.kinds")
+        loaded: dict[str, Surface] = {}
+        surfaces = {}
+        for kind, s in entry["surfaces"].items():
+            if s["arrays"] not in loaded:
+                loaded[s["arrays"]] = Surface.load(s, arrays, s["arrays"])
+            surfaces[kind] = loaded[s["arrays"]]
+        models[what] = BoundaryModel(what, kinds, surfaces, entry.get("cv", {}))
+    ranges = {k: (float(v[0]), float(v[1])) for k, v in meta["training_ranges"].items()}
+    return BoundaryModels(tuple(meta["inputs"]), ranges, dict(meta.get("fixed", {})), models,
+                          dict(meta.get("not_fitted", {})), meta)
