@@ -56,6 +56,10 @@ training:
   device: auto
   knn_neighbors: 5
   flat_height_nm: 0.01
+  boundary: # the boundary models (rule train_boundary; docs/boundary.md)
+    folds: 5
+    transform: scaled
+    pieces: true
   presets:
     # The paper's training exactly (Table 1, sections 2.4.3 and 2.5): about an hour per network.
     paper:
@@ -175,5 +179,13 @@ figures:
     tension_steps: 30
     band_steps: 2
     target_agreement: 0.97
+  # the phase diagram at any radius (from the boundary models): at 1,000 nm a pressure of 1.5e-4
+  # pN/nm^2 is past the Laplace bound (P / 2L = p r / (2 tension) > 1) at every tension whose L was
+  # trained, so the pressure scene's diagram holds a smaller one
+  phase_diagram:
+    radii_nm: [50.0, 250.0, 1000.0]
+    points: 200
+    at:
+      pressure: {pressure_pN_per_nm2: 2.0e-5}
   solver_benchmark: resources/solver_benchmark.csv
   tier_benchmark: resources/tier_benchmark.csv

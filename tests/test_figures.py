@@ -428,6 +428,7 @@ SMOKE_FIGURES = [
         "regression_errors_paper",  # config/smoke.yaml: training.compare_with_paper true
         "regression_errors_scaled",
         "collapse",
+        "phase_diagram",
     )
 ] + ["results/figures/speed_accuracy.png", "results/figures/tiers.png"]
 
@@ -578,3 +579,68 @@ def test_example_shapes_come_from_the_primary_shapes():
     frame = pd.DataFrame([row(1, 0, True, "hill", 40.0), row(2, 0, True, "omega", 120.0), row(1, 3, False, "hill", 75.0)])
     hill, omega = pick_examples(frame)
     assert bool(hill["primary"]) and hill["max_psi_deg"] == 40.0 and bool(omega["primary"])
+
+
+# --- the boundary models' figures (docs/boundary.md) ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def boundary_fit():
+    """Boundary models fitted on synthetic events (onset c0 r = sqrt(1/2 + 4 L)(1 - P / 2L), end
+    1.4 x onset + 0.3; L 0.05-100, P / 2L 0-0.6: tests/synthetic_dataset.py), and the events."""
+    from synthetic_dataset import synthetic_events
+
+    from budmap.boundary_fit import fit_boundaries
+
+    events = synthetic_events(120, seed=9)
+    models, _, _, _ = fit_boundaries(events, list(SCENE.vary), SCENE.fixed)
+    return models, events
+
+
+def test_phase_diagram_draws_the_fitted_lines_and_the_events_at_the_same_groups(boundary_fit, tmp_path):
+    """At r = 50 nm and 1,000 nm with p = 2e-5 pN/nm^2 (P / 2L = p r^3 / (2 kappa L)): the onset line
+    is the synthetic surface's c0 = c0 r / r within 2% wherever drawn; at 1,000 nm only tensions
+    with P / 2L <= 0.6 (L >= 52) are inside the fitted groups; events at the same groups are drawn."""
+    from synthetic_dataset import synthetic_onset_c0r
+
+    from budmap.plots.phase_diagram import diagram_lines, plot_phase_diagram
+
+    models, events = boundary_fit
+    base = {**SCENE.fixed, "pressure_pN_per_nm2": 2e-5}
+    for radius in (50.0, 1000.0):
+        lines = diagram_lines(models, base, radius, 200)
+        inside = lines["inside"] & np.isfinite(lines["onset"][0])
+        assert inside.sum() > 10
+        L = lines["tension"] * radius**2 / 320.0
+        f = 2e-5 * radius / (2 * lines["tension"])
+        expected = synthetic_onset_c0r(L, f) / radius
+        np.testing.assert_allclose(lines["onset"][0][inside], expected[inside], rtol=0.02)
+        assert (lines["onset"][1][inside] <= lines["onset"][0][inside]).all()
+        if radius == 1000.0:
+            assert (f[lines["inside"]] <= 0.6 * 1.05).all()
+    fig = plot_phase_diagram(models, events, SCENE, "pressure", {"pressure_pN_per_nm2": 2e-5}, [50.0, 1000.0], 80)
+    labels = [t for ax in fig.axes for t in ax.get_legend_handles_labels()[1]]
+    assert any(t.startswith("solver's onset") for t in labels)
+    render(fig, tmp_path, "phase_diagram")
+
+
+def test_onset_map_and_collapse_draw_the_fitted_surfaces_with_the_events(boundary_fit, frame, tmp_path):
+    """The onset map's surface at p = 1.5e-4 pN/nm^2 is the synthetic onset over tension x radius
+    (within 2% where drawn); the collapse draws the events and five fitted lines per panel."""
+    from synthetic_dataset import synthetic_onset_c0r
+
+    from budmap.plots.collapse import plot_collapse
+    from budmap.plots.onset_map import boundary_grid, plot_onset_map
+
+    models, events = boundary_fit
+    grid = boundary_grid(models, SCENE, HELD, 12)
+    rr, tt = np.meshgrid(grid["radius"], grid["tension"], indexing="ij")
+    L, f = tt * rr**2 / 320.0, HELD["pressure_pN_per_nm2"] * rr / (2 * tt)
+    drawn = np.isfinite(grid["onset"])
+    assert drawn.sum() > 20
+    np.testing.assert_allclose(grid["onset"][drawn], (synthetic_onset_c0r(L, f) / rr)[drawn], rtol=0.02)
+    render(plot_onset_map(ThresholdClassifier("exact"), frame, SCENE, "pressure", HELD, 12, models, events),
+           tmp_path, "onset_map_boundary")
+    fig = plot_collapse(frame, SCENE, "pressure", models, events)
+    assert sum(len(ax.get_lines()) for ax in fig.axes) >= 2 * 5
+    render(fig, tmp_path, "collapse_boundary")

@@ -259,6 +259,23 @@ def held_values(wildcards):
     return {name: at[name] for name in held_parameters(SCENES[wildcards.scene])}
 
 
+def phase_diagram_held(wildcards):
+    """What the phase diagram holds besides tension and radius: figures.phase_diagram.at's entry
+    for the scene, else the onset map's (held_values); checked to name exactly those parameters.
+    """
+    scene = SCENES[wildcards.scene]
+    names = held_parameters(scene)
+    given = FIGURES["phase_diagram"]["at"].get(wildcards.scene)
+    if given is None:
+        return held_values(wildcards)
+    if sorted(given) != sorted(names):
+        raise WorkflowError(
+            f"figures.phase_diagram.at.{wildcards.scene}: scene '{wildcards.scene}' holds "
+            f"{names} besides tension and radius: give a value for each, got {given}"
+        )
+    return dict(given)
+
+
 def all_classifiers(wildcards):
     return [
         f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[c]}"
@@ -291,6 +308,11 @@ SCENE_FIGURES = {
         for c in CLASSIFIER_FILES
     },
     "onset_map": ("onset_map", "Onset maps", {"figure": "onset map"}),
+    "phase_diagram": (
+        "phase_diagram",
+        "Onset maps",
+        {"figure": "phase diagram at any radius"},
+    ),
     **{
         f"regression_errors_{v}": (
             "regression_errors",
@@ -339,6 +361,9 @@ def scene_figure_inputs(wildcards):
         "regressor_sidecars": [f"{models}/regressor_{v}.meta.json" for v in REGRESSORS],
         "slice": f"results/{wildcards.scene}/truth_slice.parquet",
         "agreement": f"results/{wildcards.scene}/metrics/truth_slice_agreement.json",
+        "events": f"results/{wildcards.scene}/events.parquet",
+        "boundary": f"{models}/boundary.meta.json",
+        "boundary_arrays": f"{models}/boundary.npz",
     }
 
 

@@ -83,6 +83,9 @@ rule plot_scene:
         points=FIGURES["map_points"],
         band_steps=FIGURES["truth_slice"]["band_steps"],
         flat_height_nm=config["training"]["flat_height_nm"],
+        phase_radii=FIGURES["phase_diagram"]["radii_nm"],
+        phase_points=FIGURES["phase_diagram"]["points"],
+        phase_held=phase_diagram_held,
     script:
         "../scripts/plot_scene.py"
 

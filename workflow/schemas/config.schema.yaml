@@ -300,6 +300,17 @@ properties:
             maxItems: 4
             default: [50.0, 250.0, 1000.0]
           points: {description: Tensions per panel., type: integer, minimum: 10, default: 200}
+          at:
+            description: >-
+              Per scene, the parameters besides tension and radius (physical units) the diagram
+              holds, where they should differ from figures.at: a pressure holds P / 2L = p r / (2
+              tension) inside its fitted range at fewer tensions the larger the radius.
+            type: object
+            default: {}
+            additionalProperties:
+              type: object
+              minProperties: 1
+              additionalProperties: {type: number}
       solver_benchmark:
         description: >-
           Table written by benchmarks/solver.py (CSV or JSON: preset, seconds_per_step,

@@ -1,6 +1,7 @@
 """Every figure of one scene (rule plot_scene): the solver's phase maps, example shapes and
-collapse, each classifier's phase map, the best classifier's onset map, each served regressor's
-errors and the truth slice. One process reads the dataset and the models once and draws them all:
+collapse (its events with the boundary models' surfaces), each classifier's phase map, the onset
+map (the boundary models beside the best classifier), the phase diagram at the configured radii,
+each served regressor's errors and the truth slice. One process reads the dataset and the models once and draws them all:
 a process per figure spent more time starting than drawing."""
 
 import json
@@ -10,6 +11,7 @@ from pathlib import Path
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
+from budmap.boundary import load_boundaries
 from budmap.config import Scene
 from budmap.dataset import read_dataset
 from budmap.joblog import run_logged
@@ -21,6 +23,7 @@ from budmap.plots.data_phase_map import plot_data_phase_map
 from budmap.plots.example_shapes import plot_example_shapes
 from budmap.plots.model_phase_map import plot_model_phase_map
 from budmap.plots.onset_map import plot_onset_map
+from budmap.plots.phase_diagram import plot_phase_diagram
 from budmap.plots.regression_errors import plot_regression_errors
 from budmap.plots.truth_slice import plot_truth_slice
 from budmap.scan import classifier_score
@@ -38,10 +41,14 @@ def main(smk) -> None:
 
     frame = read_dataset(smk.input.dataset)
     folds = pd.read_parquet(smk.input.folds)
+    events = pd.read_parquet(smk.input.events)
+    boundary = load_boundaries(smk.input.boundary)
     for policy in p.policies:
         draw(f"data_phase_map_{policy}", plot_data_phase_map(frame, scene, name, p.radius_bins, policy, folds))
     draw("example_shapes", plot_example_shapes(frame, name, list(scene.vary)))
-    draw("collapse", plot_collapse(frame, scene, name))
+    draw("collapse", plot_collapse(frame, scene, name, boundary, events))
+    draw("phase_diagram", plot_phase_diagram(boundary, events, scene, name, p.phase_held, p.phase_radii,
+                                             p.phase_points))
 
     classifiers = {c: load_for_evaluation(path) for c, path in zip(p.classifiers, smk.input.classifiers)}
     for c, model in classifiers.items():
@@ -50,7 +57,7 @@ def main(smk) -> None:
     scores = {c: classifier_score(json.loads(Path(m).read_text())) for c, m in zip(p.classifiers, smk.input.metrics)}
     best = max(scores, key=scores.get)  # ties: the first listed (xgb)
     logging.info("test average precision: %s; the onset map draws %s", scores, best)
-    draw("onset_map", plot_onset_map(classifiers[best], frame, scene, name, p.held_values, p.points))
+    draw("onset_map", plot_onset_map(classifiers[best], frame, scene, name, p.held_values, p.points, boundary, events))
 
     for variant, path in zip(p.regressors, smk.input.regressors):
         draw(f"regression_errors_{variant}", plot_regression_errors(load_for_evaluation(path), frame, name,

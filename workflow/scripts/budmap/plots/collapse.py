@@ -47,12 +47,64 @@ def collapse_table(dataset: pd.DataFrame, scene: Scene) -> pd.DataFrame:
     return table
 
 
-def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str):
+def events_table(events: pd.DataFrame, scene: Scene) -> pd.DataFrame:
+    """collapse_table's columns from located events (budmap.events.boundaries): onset_c0r and
+    no_shape_c0r = the end of the open shapes (NaN where none, or where the end is censored at
+    the range's top: the events' end_how "range")."""
+    from budmap.events import boundaries
+
+    table = boundaries(events)
+    for p in PARAMETERS:
+        if p not in table.columns:
+            table[p] = float(scene.fixed.get(p, 0.0 if p != "rigidity_ratio" else 1.0))
+    r = table["radius_nm"].to_numpy()
+    table["tension_group"] = groups.tension_group(table["tension_pN_per_nm"], r, table["kappa_pN_nm"])
+    table["laplace_fraction"] = groups.laplace_fraction(table["pressure_pN_per_nm2"], table["tension_pN_per_nm"], r)
+    table["onset_c0r"] = table["onset_c0_r"]
+    table["no_shape_c0r"] = table["end_c0_r"].where(~table["end_how"].isin(["range", "no_equilibrium"]))
+    table["past_bound"] = (table["end_how"] == "no_equilibrium").to_numpy()
+    return table
+
+
+SURFACE_LINES = 5
+"""Fitted surfaces drawn at this many values of the third group: its 10th to 90th percentiles over
+the points of the panel."""
+SUPPORTED = 0.1
+"""... where their stated (95%) uncertainty is within this fraction of their value: elsewhere no
+event is near enough to hold them."""
+
+
+def draw_surfaces(ax, boundary, what: str, third, at: np.ndarray, cmap, vmin: float, vmax: float) -> None:
+    """The boundary model's c0 r against L at the third group's values `at` (coloured as the
+    points), where the model has a value and the events hold it (SUPPORTED)."""
+    if what not in boundary.models or "log10_tension_group" not in boundary.inputs:
+        return
+    lo, hi = boundary.training_ranges["log10_tension_group"]
+    L = np.logspace(lo, hi, 120)
+    values = [None] if third is None or not len(at) else at
+    for v in values:
+        row = np.zeros((len(L), len(boundary.inputs)))
+        for j, name in enumerate(boundary.inputs):
+            row[:, j] = np.log10(L) if name == "log10_tension_group" else (v if name == (third or [None])[0] else
+                                                                           np.mean(boundary.training_ranges[name]))
+        answers = boundary.models[what].answer(row, 1.0)
+        # drawn where the events hold the surface: its 95% half-width within SUPPORTED of its value
+        c0r = np.array([np.nan if a.c0_r is None or a.kind in ("at_start", "no_equilibrium")
+                        or a.uncertainty_c0_r > SUPPORTED * a.c0_r else a.c0_r for a in answers])
+        colour = "k" if v is None else cmap((v - vmin) / max(vmax - vmin, 1e-12))
+        ax.plot(L, c0r, color=colour, lw=1.2, alpha=0.9)
+    ax.plot([], [], color="0.3", lw=1.2, label=f"boundary model at {len(values)} values of the third group" if third
+            else "boundary model")
+
+
+def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str, boundary=None,
+                  events: pd.DataFrame | None = None):
     """A: the omega onset c0 r against L, one point per combination with an omega, coloured by the
     third group; B: the first c0 r without an open shape the same way, with the combinations past
     the Laplace bound (budmap.groups.past_laplace_bound: no shape at any c0) as crosses at 0. Marker size grows with the radius, so that points at two radii that
-    coincide show the collapse."""
-    table = collapse_table(dataset, scene)
+    coincide show the collapse. With events (budmap.events) the points are the located onsets and
+    ends, and with boundary models their fitted surfaces are drawn as lines."""
+    table = collapse_table(dataset, scene) if events is None else events_table(events, scene)
     third = third_group(scene)
     colour = table[third[0]].to_numpy() if third else np.zeros(len(table))
     c0r_max = float(scene.c0_per_nm.max * table["radius_nm"].max())
@@ -78,7 +130,12 @@ def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str):
             ax.scatter(table.loc[none, "tension_group"], np.full(none.sum(), c0r_max), marker="^", s=14,
                        facecolors="none", edgecolors="0.5", linewidths=0.6,
                        label=f"none up to the grid's last c0 ({none.sum()} combinations)")
-        if none.any() or (column == "no_shape_c0r" and past.any()):
+        if boundary is not None:  # at the quantiles of the third group where the points are
+            at = (np.quantile(colour[has], np.linspace(0.1, 0.9, SURFACE_LINES)) if third and has.any()
+                  else np.array([]))
+            draw_surfaces(ax, boundary, "onset" if column == "onset_c0r" else "end", third, at,
+                          plt.get_cmap("viridis"), vmin, vmax)
+        if none.any() or (column == "no_shape_c0r" and past.any()) or boundary is not None:
             ax.legend(loc="upper left", fontsize=8)
         ax.set_xscale("log")
         ax.set_xlabel(r"$L = \lambda r^2/\kappa$ (tension against bending at the patch's scale)")

@@ -1,5 +1,7 @@
 """Where does the bud start? The omega onset c0 (and where no open shape remains) over tension x
-radius, from the best classifier, with the solver's own onsets on the scene's combinations."""
+radius: from the boundary models' surfaces (budmap.boundary) with the solver's located events as
+points where they are given, the best classifier's onset drawn beside them; else from the best
+classifier, with the solver's grid onsets on the scene's combinations."""
 
 from __future__ import annotations
 
@@ -47,13 +49,112 @@ def classifier_onsets_at(classifier, scene: Scene, combos: pd.DataFrame) -> np.n
     return scan.crossings(c0, margin)
 
 
+def boundary_grid(boundary, scene: Scene, held: Mapping[str, float] | None, points: int) -> dict:
+    """The boundary models' onset and end (c0 in 1/nm) on a points x points grid over tension x
+    radius (scene ranges), every other varied parameter at `held`: {tension, radius, onset, end},
+    arrays (radius, tension), NaN where a boundary has no value (no omega; past the range of the
+    events' groups)."""
+    tension = np.linspace(*value_range(scene, "tension_pN_per_nm"), points)
+    radius = np.linspace(*value_range(scene, "radius_nm"), points)
+    rr, tt = np.meshgrid(radius, tension, indexing="ij")
+    base = held_point(scene, held)
+    frame = pd.DataFrame({name: np.full(rr.size, value) for name, value in base.items()})
+    frame["radius_nm"], frame["tension_pN_per_nm"] = rr.ravel(), tt.ravel()
+    values = boundary.values(frame)
+    inside = np.array([not boundary.outside(v[None, :]) for v in values])
+    answers = boundary.answer(frame)
+    out = {"tension": tension, "radius": radius}
+    for what in ("onset", "end"):
+        got = answers.get(what)
+        c0 = np.full(rr.size, np.nan) if got is None else np.array(
+            [np.nan if a.c0_per_nm is None else a.c0_per_nm for a in got])
+        c0[~inside] = np.nan
+        out[what] = c0.reshape(points, points)
+    return out
+
+
+def boundary_errors(boundary, table: pd.DataFrame, what: str) -> np.ndarray:
+    """The boundary model's c0 minus each event's (1/nm), at the event's own parameters (NaN where
+    the model has no value there)."""
+    answers = boundary.answer(table)[what]
+    model = np.array([np.nan if a.c0_per_nm is None else a.c0_per_nm for a in answers])
+    return model - table[f"{what}_per_nm"].to_numpy(dtype=float)
+
+
+def plot_boundary_map(boundary, events: pd.DataFrame, classifier, scene: Scene, scene_name: str,
+                      held: Mapping[str, float] | None, points: int = 40):
+    """A: the boundary models' omega onset c0 (filled contours; every parameter besides tension
+    and radius at `held`), the best classifier's onset as contour lines beside it, and each
+    combination's located onset as a point coloured by the surface's error at its own parameters.
+    B: the end of the open shapes the same way."""
+    from budmap.events import boundaries
+
+    held = dict(held or {})
+    grid = boundary_grid(boundary, scene, held, points)
+    classified = onset_grid(classifier, scene, held, points)
+    table = boundaries(events)
+    for name, value in scene.fixed.items():
+        if name not in table.columns:
+            table[name] = value
+    c_lo, c_hi = value_range(scene, "c0_per_nm")
+    levels = np.linspace(c_lo, c_hi, 15)
+    where = f" at {held_text(held)}" if held else ""
+    fig, axes = plt.subplots(1, 2, figsize=(15, 6.5), layout="constrained")
+    for ax, what, title, cmap, theirs in (
+            (axes[0], "onset", "A) omega onset", "viridis", classified["omega"]),
+            (axes[1], "end", "B) open shapes end (no open shape above)", "magma", classified["no_shape"])):
+        surface = grid[what]
+        if np.isfinite(surface).any():
+            filled = ax.contourf(grid["tension"], grid["radius"], surface, levels=levels, cmap=cmap, extend="max")
+            fig.colorbar(filled, ax=ax, location="right", label=r"filled contours: boundary model's $c_0$ (1/nm)")
+        if np.isnan(surface).any():
+            ax.contourf(grid["tension"], grid["radius"], np.isnan(surface).astype(float), levels=[0.5, 1.5],
+                        colors="none", hatches=["xx"])
+            ax.fill([], [], facecolor="none", hatch="xx", edgecolor="k",
+                    label="no omega (boundary model), or groups outside the fitted ranges" if what == "onset"
+                    else "groups outside the fitted ranges")
+        if theirs is not None and np.isfinite(theirs).any():
+            lines = ax.contour(classified["tension"], classified["radius"], theirs, levels=levels[1::2], colors="w",
+                               linewidths=0.7, linestyles="--")
+            ax.clabel(lines, fontsize=6, fmt="%.3g")
+            ax.plot([], [], "w--", lw=0.7, label=f"{classifier.name}'s {what} (contour lines)")
+        has = table[f"{what}_per_nm"].notna().to_numpy() & (table[f"{what}_how"] != "range").to_numpy()
+        has &= table[f"{what}_per_nm"].to_numpy(dtype=float) > 0
+        if has.any():
+            error = boundary_errors(boundary, table[has], what)
+            found = np.isfinite(error)
+            # the scale spans 95% of the errors (the colour bar's ends extend past it)
+            bound = max(float(np.quantile(np.abs(error[found]), 0.95)) if found.any() else 1e-4, 1e-7)
+            sc = ax.scatter(table.loc[has, "tension_pN_per_nm"][found], table.loc[has, "radius_nm"][found],
+                            c=error[found], cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -bound, bound), s=22, edgecolors="k",
+                            linewidths=0.4, label=f"solver's located {what} ({found.sum()} combinations, at their own parameters)")
+            fig.colorbar(sc, ax=ax, location="bottom", shrink=0.8, extend="both",
+                         label=r"points: boundary model - solver's event, $c_0$ (1/nm; red: model late)")
+            within = np.abs(error[found]) <= 0.01 * table.loc[has, f"{what}_per_nm"].to_numpy()[found]
+            ax.set_title(f"{title}{where}: {within.sum()} of {found.sum()} events within 1% of the surface", fontsize=10)
+        else:
+            ax.set_title(f"{title}{where} (no located event)", fontsize=10)
+        ax.set_xlabel(axis_label("tension_pN_per_nm"))
+        ax.set_ylabel(axis_label("radius_nm"))
+        ax.set_xlim(grid["tension"][0], grid["tension"][-1])
+        ax.set_ylim(grid["radius"][0], grid["radius"][-1])
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+    fig.suptitle(f"Where does the bud start? Scene '{scene_name}': the boundary models (surfaces in the groups "
+                 "fitted on the solver's located events) and the best classifier")
+    return fig
+
+
 def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: str,
-                   held: Mapping[str, float] | None, points: int = 40):
+                   held: Mapping[str, float] | None, points: int = 40, boundary=None, events: pd.DataFrame | None = None):
     """A: the omega onset c0 (filled contours; every parameter besides tension and radius at its
     value in `held`, named in the title) with the solver's onset on each combination as a point
     coloured by the classifier's error there (at the combination's own parameters). B: the c0
     past which no open shape remains, from the classifier where it knows the outcomes without a
-    shape, with the solver's own (the first grid point without a shape) as points."""
+    shape, with the solver's own (the first grid point without a shape) as points. With boundary
+    models and their events: plot_boundary_map."""
+    if boundary is not None and events is not None:
+        return plot_boundary_map(boundary, events, classifier, scene, scene_name, held, points)
     held = dict(held or {})
     grid = onset_grid(classifier, scene, held, points)
     c_lo, c_hi = value_range(scene, "c0_per_nm")
