@@ -236,3 +236,32 @@ def test_default_grid_is_uniform_in_c0_r():
     np.testing.assert_allclose(np.diff(grid * 1000.0), 20.0 / 99)
     with pytest.raises(ValueError, match="finite and > 0"):
         scan.c0r_grid(1000.0, 0.0)
+
+
+def test_the_patch_edge_shifts_the_answer_at_small_radii():
+    """An edge table whose onset slope is 0.7 everywhere (the measured order: docs/boundary.md):
+    at r = 15 nm and L = 10, u = R0^2 / (2 g r) / sqrt(kappa / tension) = 400 / 600 x sqrt(10) / 15
+    = 0.1405 (budmap.groups.edge_over_bending_length), so the onset is 1 + 0.7 x 0.1405 = 1.098
+    times the one at r = 1,000 nm (u = 3.2e-5), at the same groups; without the table, the same at
+    both radii. (The synthetic events have no edge shift of their own, so the surface with the table,
+    which takes one out of them, sits a little lower: within 1%.)"""
+    from budmap.boundary_fit import fit_edge_shifts
+
+    rng = np.random.default_rng(10)
+    n = 40
+    table = pd.DataFrame({"L": 10 ** rng.uniform(0, 2, n), "P/2L": rng.uniform(0, 0.6, n), "delta": np.ones(n),
+                          "radius_nm": 20.0, "u": rng.uniform(0.02, 0.4, n)})
+    table["onset_slope"] = 0.7
+    shifts = fit_edge_shifts(table, FitSettings())
+    assert set(shifts) == {"onset"}
+    assert groups.edge_over_bending_length(20.0, 15.0, 10 * 320 / 15**2) == pytest.approx(0.1405, abs=1e-4)
+    events = synthetic_events(80, seed=11)
+    with_edge, _, arrays, _ = fit_boundaries(events, VARY, FIXED, edge_table=table)
+    plain, _, _, _ = fit_boundaries(events, VARY, FIXED)
+    points = pd.DataFrame([{"radius_nm": r, "tension_pN_per_nm": 10 * 320 / r**2, "pressure_pN_per_nm2": 0.0, **FIXED}
+                           for r in (15.0, 1000.0)])
+    small, large = (a.c0_r for a in with_edge.answer(points)["onset"])
+    assert small / large == pytest.approx(1 + 0.7 * 0.1405, rel=2e-3)
+    at_15, at_1000 = (a.c0_r for a in plain.answer(points)["onset"])
+    assert at_15 == pytest.approx(at_1000, rel=1e-12) and large == pytest.approx(at_1000, rel=0.01)
+    assert "onset.edge_shift.x" in arrays

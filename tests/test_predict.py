@@ -544,3 +544,19 @@ def test_without_a_c0_grid_the_default_is_uniform_in_c0_r(group_scene_dir, capsy
     assert header, out
     top, step = (float(v) for v in header.groups())
     assert step == pytest.approx(top / 99, rel=1e-2) and "is not answered" not in err
+
+
+def test_the_boundary_models_load_without_scikit_learn(boundary_scene_dir):
+    """A fresh interpreter answers with the boundary models (their Gaussian processes as arrays)
+    without importing scikit-learn, torch or XGBoost."""
+    import os
+    import subprocess
+
+    argv = ["predict", "--models-dir", str(boundary_scene_dir / "models"), "--c0-per-nm", "0:0.02:21", "--radius-nm",
+            "1000", "--tension-pN-per-nm", "0.0032", "--pressure-pN-per-nm2", "0"]
+    code = ("import sys; from budmap.cli import main; rc = main(sys.argv[1:]); "
+            "print('HEAVY', [m for m in ('torch', 'xgboost', 'sklearn') if m in sys.modules]); sys.exit(rc)")
+    env = os.environ | {"PYTHONPATH": str(ROOT / "workflow" / "scripts")}
+    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "HEAVY []" in done.stdout and "omega onset:" in done.stdout

@@ -214,6 +214,12 @@ def training_params(wildcards):
     return settings | {"presets": {TRAINING["preset"]: TRAINING_PRESET}}
 
 
+def boundary_edge_table(wildcards):
+    """The patch edge's measured shifts the boundary models read ([] for none: "")."""
+    path = TRAINING["boundary"]["edge_table"]
+    return [path] if path else []
+
+
 def model_targets():
     names = ["xgb", "nn_classifier", *(f"regressor_{v}" for v in REGRESSORS)]
     names += ["boundary", "boundary_vs_classifiers"]

@@ -93,6 +93,7 @@ rule train_regressor:
 rule train_boundary:
     input:
         events="results/{scene}/events.parquet",
+        edge_table=boundary_edge_table,
     output:
         sidecar="results/{scene}/models/boundary.meta.json",
         arrays="results/{scene}/models/boundary.npz",

@@ -148,6 +148,13 @@ properties:
           min_events: {description: "Fewer events with a value: no model of that boundary (a kind with fewer: the pooled surface).", type: integer, minimum: 3, default: 10}
           restarts: {description: "Random restarts of the kernel optimiser in the full fit (each doubles its time).", type: integer, minimum: 0, default: 0}
           refit_folds: {description: "The folds refit the kernel hyperparameters too (slower; benchmarks/boundary.py compares).", type: boolean, default: false}
+          edge_table:
+            description: >-
+              The patch edge's measured shift of the onset and the end at small radii
+              (benchmarks/edge_shift.py's table), which moves the surfaces, fitted at r -> infinity,
+              to the radius asked; "" for none (docs/boundary.md).
+            type: string
+            default: resources/edge_shift.csv
           degree: {description: Polynomial degree of the kind model (multinomial logistic regression)., type: integer, minimum: 1, maximum: 6, default: 3}
           regularisation: {description: Inverse L2 strength of the kind model (scikit-learn's C)., type: number, exclusiveMinimum: 0, default: 10.0}
     $defs:

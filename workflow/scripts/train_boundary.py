@@ -17,7 +17,10 @@ def main(smk) -> None:
     scene = Scene.from_dict(smk.params.scene)
     settings = FitSettings.from_config(smk.params.settings, seed=smk.params.seed)
     events = pd.read_parquet(smk.input.events)
-    models, metrics, arrays, held = fit_boundaries(events, list(scene.vary), scene.fixed, settings)
+    tables = smk.input.edge_table  # [] where training.boundary.edge_table is ""
+    tables = [tables] if isinstance(tables, str) else list(tables)
+    edge = pd.read_csv(tables[0]) if tables else None
+    models, metrics, arrays, held = fit_boundaries(events, list(scene.vary), scene.fixed, settings, edge)
     models.save(smk.output.sidecar, arrays)
     Path(smk.output.metrics).write_text(json.dumps({"scene": smk.wildcards.scene, **metrics}, indent=2,
                                                    allow_nan=False, default=float) + "\n")

@@ -16,7 +16,10 @@ Each boundary is answered in two steps, as its events are kinds of transition (t
    ("pieces", joined where the kind changes) or one for every valued kind ("pooled"), as the
    fit's settings say. at_start and no_equilibrium sit at c0 r = 0; none and open have no value.
 
-The surfaces learn a transform of c0 r (TRANSFORMS): log c0 r, or c0 r over sqrt(1/2 + 4 L), its
+The surfaces are the boundaries at r -> infinity, where the groups decide alone; at a finite
+radius the patch edge, whose width is fixed in area, shifts them by a factor 1 + s u, u = the
+edge's width over the bending length (EdgeShift, measured by benchmarks/edge_shift.py). They
+learn a transform of c0 r (TRANSFORMS): log c0 r, or c0 r over sqrt(1/2 + 4 L), its
 leading dependence on L (about 0.7 without tension, 2 sqrt(L) where tension dominates:
 docs/boundary.md), which leaves a surface of order one. A surface answers with the Gaussian
 process's standard deviation times its calibration: the factor that holds 95% of the
@@ -32,7 +35,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
 
@@ -64,6 +67,14 @@ SURE = 0.9
 and where both have a value its interval spans both."""
 
 TRANSFORMS = ("log", "scaled")
+"""The surfaces' transforms of c0 r (the edge shift's slope surface learns its slope as it is: "identity")."""
+
+EDGE = "edge_over_bending_length"
+"""The one term that breaks the collapse (docs/groups.md): the patch edge's width R0^2 / (2 g r)
+over the bending length sqrt(kappa / tension) (budmap.groups.edge_over_bending_length). Solved at
+fixed groups, the onset in c0 r rises in proportion to it (by about 0.7 times it: 3.5% at r =
+25 nm and L = 10, 12% at L = 100; docs/boundary.md): the surfaces are the boundaries at
+r -> infinity, and an EdgeShift moves them to the radius asked."""
 
 
 def onset_scale(tension_group):
@@ -81,6 +92,8 @@ def _to_target(c0_r, tension_group, transform: str):
     c0_r = np.asarray(c0_r, dtype=float)
     if transform == "log":
         return np.log(c0_r)
+    if transform == "identity":
+        return c0_r
     return c0_r / onset_scale(tension_group)
 
 
@@ -90,6 +103,8 @@ def _from_target(t, sd, tension_group, transform: str):
     if transform == "log":
         value = np.exp(t)
         return value, value * sd
+    if transform == "identity":
+        return t, sd
     scale = onset_scale(tension_group)
     return t * scale, sd * scale
 
@@ -142,6 +157,29 @@ class Surface:
                    np.asarray(arrays[f"{prefix}.x"], dtype=float), np.asarray(arrays[f"{prefix}.alpha"], dtype=float),
                    np.asarray(arrays[f"{prefix}.l_inv"], dtype=float), float(meta["y_mean"]), float(meta["y_std"]),
                    meta.get("tension_index"), float(meta.get("calibration", 1.96)), float(meta.get("white", 0.0)))
+
+
+EDGE_COORDINATES = ("log10_tension_group", "laplace_fraction", "rigidity_ratio", EDGE)
+"""What the edge shift's slope is a function of: L, P / 2L and delta (what both scenes vary) and
+u itself (the shift is first order in u, with a little curvature)."""
+
+
+@dataclass(frozen=True)
+class EdgeShift:
+    """The patch edge's shift of one boundary: c0 r at radius r is c0 r at r -> infinity times
+    1 + s u, u the edge's width over the bending length (EDGE) and s a surface over
+    EDGE_COORDINATES fitted on benchmarks/edge_shift.py's solves (resources/edge_shift.csv), so
+    that the boundary models answer at radii whose edge the events never had (the default run's
+    events reach u = 0.005; r = 15 nm at L = 100 has u = 0.44 and an onset 34% higher)."""
+
+    slope: Surface
+
+    def factor(self, coordinates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(1 + s u, its standard deviation u sd(s)) at (n, 4) EDGE_COORDINATES values."""
+        coordinates = np.atleast_2d(np.asarray(coordinates, dtype=float))
+        s, sd = self.slope.predict(coordinates)
+        u = coordinates[:, -1]
+        return 1.0 + s * u, np.abs(u) * sd
 
 
 def polynomial_exponents(dimensions: int, degree: int) -> np.ndarray:
@@ -252,15 +290,19 @@ class BoundaryModel:
     surfaces: Mapping[str, Surface]
     cv: Mapping
 
-    def answer(self, values: np.ndarray, radius_nm: np.ndarray) -> list[Answer]:
+    def answer(self, values: np.ndarray, radius_nm: np.ndarray, shift=None) -> list[Answer]:
+        """Answers at (n, d) input values and radii; shift: the patch edge's factor on c0 r and its
+        standard deviation at each (EdgeShift.factor), None for the surfaces at r -> infinity."""
         values = np.atleast_2d(np.asarray(values, dtype=float))
         radius = np.broadcast_to(np.asarray(radius_nm, dtype=float), (len(values),))
         proba = self.kinds.probabilities(values)
         order = np.argsort(-proba, axis=1)
+        factor, factor_sd = (np.ones(len(values)), np.zeros(len(values))) if shift is None else shift
         means, sds = {}, {}
         for kind, surface in self.surfaces.items():
-            means[kind], sd = surface.predict(values)
-            sds[kind] = sd * surface.calibration
+            mean, sd = surface.predict(values)
+            means[kind] = mean * factor
+            sds[kind] = np.hypot(sd * surface.calibration * factor, 1.96 * mean * factor_sd)
         out = []
         for i in range(len(values)):
             best, second = self.kinds.kinds[order[i, 0]], (self.kinds.kinds[order[i, 1]] if proba.shape[1] > 1 else "")
@@ -297,6 +339,7 @@ class BoundaryModels:
     models: Mapping[str, BoundaryModel]
     not_fitted: Mapping[str, str]
     meta: Mapping
+    shifts: Mapping[str, EdgeShift] = field(default_factory=dict)  # boundary -> the patch edge's shift
 
     def values(self, frame) -> np.ndarray:
         """(n, d) input values of a frame of physical inputs (budmap.groups.feature_values)."""
@@ -314,11 +357,21 @@ class BoundaryModels:
                 out.append(name)
         return out
 
+    def shift(self, what: str, frame) -> tuple[np.ndarray, np.ndarray] | None:
+        """The patch edge's factor on a boundary's c0 r and its standard deviation at each row of a
+        frame (EdgeShift), None without a shift for it."""
+        shift = self.shifts.get(what)
+        if shift is None:
+            return None
+        return shift.factor(feature_values(frame, EDGE_COORDINATES, {"pressure_pN_per_nm2": 0.0, "rigidity_ratio": 1.0,
+                                                                    **self.fixed}))
+
     def answer(self, frame) -> dict[str, list[Answer]]:
-        """Every fitted boundary's answers at each row of a frame of physical inputs."""
+        """Every fitted boundary's answers at each row of a frame of physical inputs, at its radius
+        (the patch edge's shift included)."""
         values = self.values(frame)
         radius = frame["radius_nm"].to_numpy(dtype=float) if "radius_nm" in frame else float(self.fixed["radius_nm"])
-        return {what: model.answer(values, radius) for what, model in self.models.items()}
+        return {what: model.answer(values, radius, self.shift(what, frame)) for what, model in self.models.items()}
 
     def save(self, path: str | Path, arrays: Mapping[str, np.ndarray]) -> None:
         """Write the sidecar (path, <stem>.meta.json) and the arrays (<stem>.npz)."""
@@ -333,8 +386,10 @@ def array_path(path: str | Path) -> Path:
     return path.with_name(path.name.removesuffix(".meta.json") + ".npz")
 
 
-def model_arrays(models: Mapping[str, BoundaryModel]) -> dict[str, np.ndarray]:
+def model_arrays(models: Mapping[str, BoundaryModel], shifts: Mapping[str, EdgeShift] | None = None) -> dict[str, np.ndarray]:
     arrays = {}
+    for what, shift in (shifts or {}).items():
+        arrays |= shift.slope.arrays(f"{what}.edge_shift")
     for what, model in models.items():
         arrays |= model.kinds.arrays(f"{what}.kinds")
         for prefix, surface in _unique_surfaces(what, model.surfaces).items():
@@ -383,5 +438,7 @@ def load_boundaries(path: str | Path) -> BoundaryModels:
             surfaces[kind] = loaded[s["arrays"]]
         models[what] = BoundaryModel(what, kinds, surfaces, entry.get("cv", {}))
     ranges = {k: (float(v[0]), float(v[1])) for k, v in meta["training_ranges"].items()}
+    shifts = {what: EdgeShift(Surface.load(m, arrays, f"{what}.edge_shift"))
+              for what, m in meta.get("edge_shifts", {}).items()}
     return BoundaryModels(tuple(meta["inputs"]), ranges, dict(meta.get("fixed", {})), models,
-                          dict(meta.get("not_fitted", {})), meta)
+                          dict(meta.get("not_fitted", {})), meta, shifts)

@@ -14,7 +14,8 @@ The events are pivoted to one row per combination (budmap.events.boundaries). Pe
 - the kind model: multinomial logistic regression on every monomial of the standardised groups
   up to FitSettings.degree;
 - the surfaces: a Gaussian process per valued kind with at least FitSettings.min_events events
-  (pieces) or one over every valued event (pooled), on the transform of c0 r; each event's own
+  (pieces; a kind with fewer joins the largest piece) or one over every valued event (pooled),
+  on the transform of c0 r, at r -> infinity (each event's patch-edge shift, EdgeShift, taken out); each event's own
   tolerance enters as its noise (a bracket of half-width t: variance t^2 / 3), with a fitted
   white noise on top;
 - cross-validation by combination (KFold, FitSettings.folds, shuffled with the seed): every
@@ -39,11 +40,13 @@ import pandas as pd
 from budmap.boundary import (
     AT_ZERO,
     BOUNDARIES,
+    EDGE_COORDINATES,
     FORMAT_VERSION,
     KINDS,
     VALUED,
     BoundaryModel,
     BoundaryModels,
+    EdgeShift,
     KindModel,
     Surface,
     _to_target,
@@ -71,6 +74,7 @@ class FitSettings:
     min_events: int = 10  # fewer valued events: no model of that boundary; a kind with fewer: the pooled surface
     restarts: int = 0  # the kernel optimiser's random restarts in the full fit (each doubles its time)
     refit_folds: bool = False  # the folds refit the kernel too (from the full fit's); else they keep it (seconds)
+    edge_table: str = "resources/edge_shift.csv"  # the patch edge's measured shifts (benchmarks/edge_shift.py); "" for none
     degree: int = 3  # the kind model's polynomials
     regularisation: float = 10.0  # the kind model's inverse L2 strength (scikit-learn's C)
 
@@ -124,6 +128,30 @@ def rows_of(table: pd.DataFrame, what: str) -> pd.DataFrame:
     return rows.reset_index(drop=True)
 
 
+EDGE_RADIUS_NM = 250.0
+"""The edge table's reference radius (benchmarks/edge_shift.py): its slopes are relative to it."""
+
+
+def fit_edge_shifts(edge_table: pd.DataFrame, settings: FitSettings) -> dict[str, EdgeShift]:
+    """The patch edge's shift of the onset (and of the end where the table measures it, else the
+    onset's is not assumed: none) from benchmarks/edge_shift.py's table (columns L, P/2L, delta,
+    radius_nm, u, onset_slope, end_slope): a Gaussian process of the slope over
+    EDGE_COORDINATES (budmap.boundary), each solved radius's slope against the reference's."""
+    out = {}
+    for what in ("onset", "end"):
+        column = f"{what}_slope"
+        if column not in edge_table:
+            continue
+        rows = edge_table[np.isfinite(edge_table[column].to_numpy(dtype=float))]
+        if len(rows) < settings.min_events:
+            continue
+        x = np.column_stack([np.log10(rows["L"]), rows["P/2L"], rows["delta"], rows["u"]]).astype(float)
+        slope = rows[column].to_numpy(dtype=float)
+        surface, _ = _fit_gp(x, slope, np.zeros(len(rows)), np.ones(len(rows)), "identity", None, settings, None, None)
+        out[what] = EdgeShift(surface)
+    return out
+
+
 def fit_kind_model(values: np.ndarray, kinds: Sequence[str], order: Sequence[str], settings: FitSettings) -> KindModel:
     """The kind model over the kinds present (in `order`)."""
     present = [k for k in order if k in set(kinds)]
@@ -149,14 +177,19 @@ def fit_kind_model(values: np.ndarray, kinds: Sequence[str], order: Sequence[str
 
 def fit_surface(values: np.ndarray, c0_r: np.ndarray, tolerance: np.ndarray, L: np.ndarray, transform: str,
                 tension_index: int | None, settings: FitSettings, kernel=None, restarts: int | None = None):
-    """A Gaussian-process surface on the events (values (n, d), c0 r, tolerances in c0 r) and the
-    fitted kernel (the start of the folds' fits)."""
+    """A Gaussian-process surface on the events (values (n, d), c0 r, tolerances in c0 r: each
+    event's own noise) and the fitted kernel (the start of the folds' fits)."""
+    return _fit_gp(values, c0_r, tolerance, L, transform, tension_index, settings, kernel, restarts)
+
+
+def _fit_gp(values, c0_r, tolerance, L, transform, tension_index, settings: FitSettings, kernel, restarts):
+    """One Gaussian process on c0 r's transform; restarts -1: the kernel kept as given."""
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, WhiteKernel
     from sklearn.gaussian_process.kernels import ConstantKernel as C
 
     y = _to_target(c0_r, L, transform)
-    dy = np.abs(_to_target(c0_r + tolerance, L, transform) - y) if transform == "scaled" else tolerance / c0_r
+    dy = tolerance / c0_r if transform == "log" else np.abs(_to_target(c0_r + tolerance, L, transform) - y)
     std = float(np.std(y)) or 1.0
     noise = (dy**2 / 3.0) / std**2 + 1e-10  # a bracket's half-width t: uniform, variance t^2 / 3
     if kernel is None:
@@ -164,10 +197,10 @@ def fit_surface(values: np.ndarray, c0_r: np.ndarray, tolerance: np.ndarray, L: 
         span[span <= 0] = 1.0
         kernel = C(1.0, (1e-3, 1e3)) * RBF(span / 3.0, (1e-3 * span.max(), 1e2 * span.max())) + WhiteKernel(
             1e-4, (1e-10, 1.0))
-    optimise = restarts is None or settings.refit_folds
+    optimise = (restarts is None) or (restarts >= 0 and settings.refit_folds)
     gp = GaussianProcessRegressor(kernel, alpha=noise, normalize_y=True, random_state=settings.seed,
                                   optimizer="fmin_l_bfgs_b" if optimise else None,
-                                  n_restarts_optimizer=settings.restarts if restarts is None else restarts)
+                                  n_restarts_optimizer=settings.restarts if restarts is None else max(restarts, 0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # bounds reached: the fit is still the measured one (the CV says)
         gp.fit(values, y)
@@ -194,17 +227,26 @@ def fit_one(rows: pd.DataFrame, what: str, inputs: Sequence[str], settings: FitS
     counts = rows.loc[valued, "kind"].value_counts()
     own = [k for k in VALUED[what] if settings.pieces and counts.get(k, 0) >= settings.min_events]
     rest = [k for k in VALUED[what] if k not in own and counts.get(k, 0) > 0]
-    groups = {k: rows["kind"].to_numpy() == k for k in own}
-    if rest:  # kinds with too few events of their own: one surface over every valued event
-        groups["pooled"] = valued
+    kind = rows["kind"].to_numpy()
+    groups = {k: kind == k for k in own}
+    answers = {k: [k] for k in own}
+    if rest and own:  # kinds with too few events of their own join the largest piece
+        largest = max(own, key=lambda k: counts[k])
+        groups[largest] = groups[largest] | np.isin(kind, rest)
+        answers[largest] += rest
+    elif rest:  # no piece of its own: one surface over every valued event
+        groups["pooled"], answers["pooled"] = valued, rest
     surfaces, fitted = {}, {}
     for key, mask in groups.items():
-        surface, kernel = fit_surface(values[mask], rows["c0_r"].to_numpy()[mask], rows["tolerance_c0_r"].to_numpy()[mask],
+        # the events at r -> infinity: their own edge shift taken out (rows_of: factor)
+        factor = rows["edge_factor"].to_numpy()[mask]
+        surface, kernel = fit_surface(values[mask], rows["c0_r"].to_numpy()[mask] / factor,
+                                      rows["tolerance_c0_r"].to_numpy()[mask] / factor,
                                       rows["tension_group"].to_numpy()[mask], transform, t_index, settings,
                                       None if kernels is None else kernels.get(key), restarts)
         fitted[key] = kernel
-        for kind in ([key] if key != "pooled" else rest):
-            surfaces[kind] = surface
+        for k in answers[key]:
+            surfaces[k] = surface
     return kinds, surfaces, fitted
 
 
@@ -214,7 +256,7 @@ def cross_validate(rows: pd.DataFrame, what: str, inputs: Sequence[str], setting
     from sklearn.model_selection import KFold
 
     values = rows[list(inputs)].to_numpy(dtype=float)
-    out = rows[["combo_id", "kind", "c0_r", "tolerance_c0_r", "radius_nm", *inputs]].copy()
+    out = rows[["combo_id", "kind", "c0_r", "tolerance_c0_r", "radius_nm", "edge_factor", *inputs]].copy()
     for column in ("predicted_kind",):
         out[column] = ""
     for column in ("probability", "served_c0_r", "served_sd", "own_c0_r", "own_sd"):
@@ -228,7 +270,8 @@ def cross_validate(rows: pd.DataFrame, what: str, inputs: Sequence[str], setting
         best = np.asarray(kinds.kinds)[np.argmax(proba, axis=1)]
         out.iloc[test, out.columns.get_loc("predicted_kind")] = best
         out.iloc[test, out.columns.get_loc("probability")] = proba.max(axis=1)
-        preds = {k: s.predict(values[test]) for k, s in surfaces.items()}
+        factor = rows["edge_factor"].to_numpy()[test]
+        preds = {k: tuple(v * factor for v in s.predict(values[test])) for k, s in surfaces.items()}
         served, served_sd, own, own_sd = (np.full(len(test), np.nan) for _ in range(4))
         for i, (b, k) in enumerate(zip(best, rows["kind"].to_numpy()[test])):
             if b in AT_ZERO:
@@ -294,22 +337,26 @@ def summarise(held: pd.DataFrame, what: str) -> dict:
     }
 
 
-def censored_check(table: pd.DataFrame, model: BoundaryModel, inputs: Sequence[str], c0_top: float | None) -> dict | None:
+def censored_check(table: pd.DataFrame, model: BoundaryModel, inputs: Sequence[str]) -> dict | None:
     """Ends censored at the range's top (end_how range): the share the end model places at or
     above the top (c0 max x r) within its uncertainty."""
     rows = table[table["end_how"] == "range"]
     if rows.empty:
         return None
-    answers = model.answer(rows[list(inputs)].to_numpy(dtype=float), rows["radius_nm"].to_numpy())
+    answers = model.answer(rows[list(inputs)].to_numpy(dtype=float), rows["radius_nm"].to_numpy(),
+                           (rows["end_factor"].to_numpy(), np.zeros(len(rows))))
     top = rows["end_c0_r"].to_numpy()
     ok = [a.c0_r is not None and a.c0_r + (a.uncertainty_c0_r or 0.0) >= t for a, t in zip(answers, top)]
     return {"censored": int(len(rows)), "consistent": float(np.mean(ok))}
 
 
 def fit_boundaries(events: pd.DataFrame, vary: Sequence[str], fixed: Mapping[str, float],
-                   settings: FitSettings = FitSettings()) -> tuple[BoundaryModels, dict, dict[str, np.ndarray], pd.DataFrame]:
+                   settings: FitSettings = FitSettings(), edge_table: pd.DataFrame | None = None
+                   ) -> tuple[BoundaryModels, dict, dict[str, np.ndarray], pd.DataFrame]:
     """Fit every boundary with enough events: (models, metrics, arrays to save, the held-out
-    answers of every boundary, one row per combination and boundary)."""
+    answers of every boundary, one row per combination and boundary). edge_table: the patch
+    edge's measured shifts (benchmarks/edge_shift.py, resources/edge_shift.csv), or None for
+    none (the surfaces then answer as if at r -> infinity at every radius)."""
     started = time.perf_counter()
     inputs = boundary_inputs(vary, fixed)
     if not inputs:
@@ -319,8 +366,12 @@ def fit_boundaries(events: pd.DataFrame, vary: Sequence[str], fixed: Mapping[str
         raise ValueError("no events to fit boundary models on")
     ranges = {name: (float(table[name].min()), float(table[name].max())) for name in inputs}
     models, not_fitted, cv, held_all, entries = {}, {}, {}, [], {}
+    shifts = {} if edge_table is None else fit_edge_shifts(edge_table, settings)
     for what in BOUNDARIES:
         rows = rows_of(table, what)
+        shift = shifts.get("end" if what == "end" else "onset")
+        rows["edge_factor"] = 1.0 if shift is None else shift.factor(
+            feature_values(rows, EDGE_COORDINATES, {"pressure_pN_per_nm2": 0.0, "rigidity_ratio": 1.0, **fixed}))[0]
         valued = int(rows["kind"].isin(VALUED[what]).sum())
         if valued < settings.min_events:
             not_fitted[what] = f"{valued} events with a value, at least {settings.min_events} needed"
@@ -336,20 +387,26 @@ def fit_boundaries(events: pd.DataFrame, vary: Sequence[str], fixed: Mapping[str
         held_all.append(held.assign(boundary=what))
         entries[what] = {"kinds": list(kinds.kinds), "surfaces": surfaces_meta(what, surfaces), "cv": summary,
                          "kernels": {k: str(v) for k, v in kernels.items()}}
+    shifts = {w: s for w, s in shifts.items() if w in models}
     if "end" in models:
-        check = censored_check(table, models["end"], inputs, None)
+        end_shift = shifts.get("end")
+        table["end_factor"] = 1.0 if end_shift is None else end_shift.factor(
+            feature_values(table, EDGE_COORDINATES, {"pressure_pN_per_nm2": 0.0, "rigidity_ratio": 1.0, **fixed}))[0]
+        check = censored_check(table, models["end"], inputs)
         if check:
             cv["end"]["censored_at_range_top"] = check
     seconds = time.perf_counter() - started
     meta = {"format_version": FORMAT_VERSION, "kind": "boundary", "name": "boundary", "inputs": list(inputs),
             "training_ranges": {k: list(v) for k, v in ranges.items()},
             "fixed": {k: float(v) for k, v in fixed.items()}, "boundaries": entries, "not_fitted": not_fitted,
-            "settings": asdict(settings), "events": int(len(events)), "combinations": int(len(table))}
-    result = BoundaryModels(tuple(inputs), ranges, dict(meta["fixed"]), models, not_fitted, meta)
+            "settings": asdict(settings), "events": int(len(events)), "combinations": int(len(table)),
+            "edge_shifts": {w: s.slope.meta() for w, s in shifts.items()}}
+    result = BoundaryModels(tuple(inputs), ranges, dict(meta["fixed"]), models, not_fitted, meta, shifts)
     metrics = {"model": "boundary", "inputs": list(inputs), "combinations": int(len(table)), "seconds": seconds,
                "settings": asdict(settings), "boundaries": cv, "not_fitted": not_fitted}
     held = pd.concat(held_all, ignore_index=True) if held_all else pd.DataFrame()
-    return result, metrics, model_arrays(models), held
+    metrics["edge_shifts"] = {w: s.slope.meta() | {"points": int(len(s.slope.x))} for w, s in shifts.items()}
+    return result, metrics, model_arrays(models, shifts), held
 
 
 def asdict_surface(s: Surface) -> dict:

@@ -67,6 +67,14 @@ def edge_group(edge_steepness, radius_nm):
     return R0_NM**2 / (2.0 * np.multiply(edge_steepness, np.square(radius_nm)))
 
 
+def edge_over_bending_length(edge_steepness, radius_nm, tension_pN_per_nm, kappa_pN_nm=KAPPA0_PN_NM):
+    """The patch edge's width R0^2 / (2 g r) over the bending length sqrt(kappa / tension): the
+    edge group times sqrt(L). What the patch edge moves the omega onset by, to first order (its
+    onset in c0 r rises by about 0.7 times this: docs/boundary.md)."""
+    return np.multiply(edge_group(edge_steepness, radius_nm), np.sqrt(tension_group(tension_pN_per_nm, radius_nm,
+                                                                                       kappa_pN_nm)))
+
+
 def curvature_bending_length(c0_per_nm, tension_pN_per_nm, kappa_pN_nm=KAPPA0_PN_NM):
     """c0 sqrt(kappa / tension) = c0 r / sqrt(L): infinite for a tensionless membrane."""
     with np.errstate(divide="ignore"):
@@ -89,6 +97,29 @@ goes to 0), and under tension the branch from the flat membrane ends before it (
 
 BOUND_MARGIN = 0.03
 """How far past the measured bound, in P, the no-equilibrium rule starts: twice the fit's error."""
+
+
+ONSET_LAW = (0.1236, 0.0553)
+"""(a, b) of the onset law c0 r = 2 sqrt(L) - a - b / sqrt(L): the omega onset at rigidity ratio 1
+and no pressure, where it is smooth (L from about 1 up; below, the branch from the flat membrane
+snaps through before any omega, or buds near c0 r = 0.7 under little tension). Its large-L limit
+is c0 -> 2 sqrt(tension / kappa), where the patch's preferred curvature's own tension (kappa c0^2 /
+4) meets the membrane's; a and b are the finite patch's corrections. benchmarks/onset_law.py
+fits them on the default run's events (docs/boundary.md has the errors and the L range)."""
+
+ONSET_LAW_RIGIDITY = 1.49
+"""q of the law's extension in the rigidity ratio delta: c0 r = law(L / delta^q) (a softer patch
+buds as if the tension were higher; benchmarks/onset_law.py, docs/boundary.md)."""
+
+
+def onset_law_c0r(tension_group, rigidity_ratio=1.0, law=ONSET_LAW, rigidity=ONSET_LAW_RIGIDITY):
+    """The onset law: c0 r = 2 sqrt(L') - a - b / sqrt(L'), L' = L / delta^q (ONSET_LAW,
+    ONSET_LAW_RIGIDITY); at rigidity ratio 1 (and no pressure) L' = L. For smooth onsets, L' from
+    about 1 up (docs/boundary.md); no one-parameter extension in P / 2L holds (benchmarks/onset_law.py)."""
+    a, b = law
+    L = np.asarray(tension_group, dtype=float) / np.power(np.asarray(rigidity_ratio, dtype=float), rigidity)
+    root = np.sqrt(L)
+    return 2.0 * root - a - b / root
 
 
 def pressure_group_max(tension_group, bound_fit=BOUND_FIT):
@@ -161,6 +192,9 @@ GROUP_FEATURES = {
     "laplace_fraction": Feature(("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm"), laplace_fraction,
                                 "P / 2L = pressure r / (2 tension), the Laplace bound's fraction"),
     "edge_group": Feature(("edge_steepness", "radius_nm"), edge_group, "edge width / r = R0^2 / (2 g r^2)"),
+    "edge_over_bending_length": Feature(
+        ("edge_steepness", "radius_nm", "tension_pN_per_nm", "kappa_pN_nm"), edge_over_bending_length,
+        "edge width / bending length = R0^2 / (2 g r) / sqrt(kappa / tension)"),
 }
 """The groups a model may learn on (budmap.groups); every other feature name is a physical column."""
 

@@ -226,7 +226,7 @@ def run_predict(args: argparse.Namespace) -> int:
             problem = scan.metrics_problem(metrics, classifier=True)
             # read on the grid and on points added where the onsets lie (down to scan.FINE_C0R in c0 r)
             fine, fine_proba = scan.refined_probabilities(
-                lambda c0, m=model: outcome_probabilities(m, _frame_at(point, c0)), grid, point["radius_nm"], proba)
+                lambda c0, m=model: _quiet_probabilities(m, point, c0), grid, point["radius_nm"], proba)
             onset = scan.classifier_onset(fine, fine_proba)
             omega_onsets[model.name] = (onset, metrics)
             lead = " (best by test scores)" if len(cls_models) > 1 and path == cls_models[0][0] else ""
@@ -420,6 +420,17 @@ def _frame_at(point, c0):
     frame = pd.DataFrame({name: np.full(len(c0), value, dtype=float) for name, value in point.items()})
     frame["c0_per_nm"] = c0
     return frame
+
+
+def _quiet_probabilities(model, point, c0):
+    """Outcome probabilities on points added between the grid's: within the grid's span, whose own
+    answer already warned of any feature outside the trained ranges."""
+    from budmap.models.features import OutsideTrainingRange
+    from budmap.models.portable import outcome_probabilities
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutsideTrainingRange)
+        return outcome_probabilities(model, _frame_at(point, c0))
 
 
 def _c0r_top(models, point) -> float:
