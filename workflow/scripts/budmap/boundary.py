@@ -309,6 +309,10 @@ class BoundaryModel:
             p = float(proba[i, order[i, 0]])
             near = second if p < SURE and second else ""
             value, u = self._value(best, means, sds, i)
+            if value is not None and value <= 0.0 and best not in AT_ZERO and "at_start" in self.kinds.kinds:
+                best, value, u = "at_start", 0.0, 0.0  # a surface reaching c0 r = 0: the omega is there at c0 = 0
+            elif value is not None and value < 0.0:
+                value = 0.0
             if near:
                 other, u2 = self._value(second, means, sds, i)
                 if value is not None and other is not None:  # the interval spans both pieces
