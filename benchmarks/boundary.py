@@ -19,13 +19,14 @@ timing: budmap.boundary_fit.fit_boundaries per scene with the config's settings,
 points: --points cases per scene, radius log-uniform over 15-1,500 nm, L log-uniform and the third
 group (P / 2L or the rigidity ratio) uniform over the inner 90% of the ranges the boundary models
 were fitted on (P / 2L: of the combinations with a shape); seeded. Each case is swept by the
-solver (the workflow's preset, fold passing, fates past the snap-through not resolved, as
-`budmap predict --verify`): 400 points in c0 r from 0 to 1.5 x the boundary model's end (at most
-the classifiers' trained c0 r), then the onset's and the end's brackets each 40 times finer. The
-solver's onset is the refined bracket's midpoint; predict's is the boundary model's where
-metrics/boundary_vs_classifiers.json says it leads, else the best classifier's (read as predict
-reads it, budmap.scan.refined_probabilities). Within: |predict - solver| <= 1% of the solver's
-onset or one step of the refined grid (2% for the end), or neither finding one.
+solver's traced branches (the workflow's preset, fates past the snap-through not resolved, as
+`budmap predict --verify`) over c0 r from 0 to 1.5 x the boundary model's end (at most the
+classifiers' trained c0 r), its onset and end located on them to 1e-4 in c0 r (budmap.events);
+predict's onset is the boundary model's where metrics/boundary_vs_classifiers.json says it leads,
+else the best classifier's (read as predict reads it, budmap.scan.refined_probabilities).
+Within: |predict - solver| <= 1% of the solver's onset or the event's tolerance (2% for the
+end), or neither finding one; the end is scored where the solver knows its fate (closed neck or
+no equilibrium: an unresolved end, or one censored at the range's top, is left out and counted).
 """
 
 from __future__ import annotations
@@ -112,15 +113,21 @@ def spline_cv(events: pd.DataFrame, scene, settings: FitSettings) -> dict:
     return out
 
 
+def _edge_table(settings: FitSettings) -> pd.DataFrame | None:
+    """The patch edge's measured shifts the config names (training.boundary.edge_table), as the rule reads them."""
+    return pd.read_csv(ROOT / settings.edge_table) if settings.edge_table else None
+
+
 def run_cv(results: Path, config: Path) -> pd.DataFrame:
     scenes, base = _scenes(config), _settings(config)
+    edge = _edge_table(base)
     rows = []
     for name in SCENES:
         events = pd.read_parquet(results / name / "events.parquet")
         scene = scenes[name]
         for family, change in FAMILIES.items():
             started = time.perf_counter()
-            _, metrics, _, _ = fit_boundaries(events, list(scene.vary), scene.fixed, replace(base, **change))
+            _, metrics, _, _ = fit_boundaries(events, list(scene.vary), scene.fixed, replace(base, **change), edge)
             seconds = time.perf_counter() - started
             for what, cv in metrics["boundaries"].items():
                 rows.append({"scene": name, "family": family, "boundary": what, "seconds": seconds,
@@ -136,13 +143,15 @@ def run_cv(results: Path, config: Path) -> pd.DataFrame:
 
 def run_timing(results: Path, config: Path, repeats: int) -> pd.DataFrame:
     scenes, settings = _scenes(config), _settings(config)
+    edge = _edge_table(settings)
     rows = []
     for name in SCENES:
         events = pd.read_parquet(results / name / "events.parquet")
         for i in range(repeats):
-            started = time.perf_counter()
-            fit_boundaries(events, list(scenes[name].vary), scenes[name].fixed, settings)
-            rows.append({"scene": name, "repeat": i, "seconds": time.perf_counter() - started})
+            started, cpu = time.perf_counter(), time.process_time()
+            fit_boundaries(events, list(scenes[name].vary), scenes[name].fixed, settings, edge)
+            rows.append({"scene": name, "repeat": i, "seconds": time.perf_counter() - started,
+                         "cpu_seconds": time.process_time() - cpu})
     return pd.DataFrame(rows)
 
 
@@ -176,42 +185,34 @@ def draw_cases(name: str, scene, boundary, table: pd.DataFrame, n: int, seed: in
 
 
 def solve_case(args) -> dict:
-    """The solver's onset and end of the open shapes (c0 r) on 400 points up to c0r_top, each
-    bracket refined 40 times finer; NaN where none, with the refined half-steps."""
+    """The solver's located onset and end of the open shapes (c0 r, with their tolerances) on the
+    combination's traced branches over c0 r 0 to c0r_top (budmap.folds.trace_branches: events to
+    1e-4 in c0 r, whatever the grid), fates past the snap-through not resolved (as predict
+    --verify); NaN where none; an end censored at the top (how "range") is NaN too. An at_start
+    onset whose shape is no omega is read as the boundary models read it (checked_onsets)."""
     case, c0r_top, preset = args
     from threadpoolctl import threadpool_limits
 
-    from budmap import scan
-    from budmap.continuation import sweep
+    from budmap.folds import trace_branches
     from budmap.params import MembraneParams
 
     r = case["radius_nm"]
     params = MembraneParams(**{k: v for k, v in case.items() if k in MembraneParams.__dataclass_fields__})
-    grid = np.linspace(0.0, c0r_top, 400) / r
-    out = {"onset": np.nan, "onset_step": np.nan, "end": np.nan, "end_step": np.nan, "end_outcome": ""}
+    out = {"onset": np.nan, "onset_step": np.nan, "onset_how": "none", "end": np.nan, "end_step": np.nan,
+           "end_outcome": ""}
     started = time.perf_counter()
     with threadpool_limits(limits=1):
-        coarse = scan.solver_onset(sweep(params, grid, preset, resolve=False))
-        if coarse.first_omega_per_nm is not None:
-            if coarse.last_hill_per_nm is None:
-                out["onset"], out["onset_step"] = 0.0, 0.0
-            else:
-                fine = scan.solver_onset(sweep(params, scan.refine_grid(grid, coarse.last_hill_per_nm,
-                                                                        coarse.first_omega_per_nm, 40), preset,
-                                               resolve=False))
-                if fine.onset_per_nm is not None:
-                    hill = fine.last_hill_per_nm if fine.last_hill_per_nm is not None else fine.first_omega_per_nm
-                    out["onset"] = fine.onset_per_nm * r
-                    out["onset_step"] = (fine.first_omega_per_nm - hill) * r
-        if coarse.no_shape_per_nm is not None and coarse.last_shape_per_nm is not None:
-            fine = scan.solver_onset(sweep(params, scan.refine_grid(grid, coarse.last_shape_per_nm, coarse.no_shape_per_nm,
-                                                                    40), preset, resolve=False))
-            if fine.no_shape_per_nm is not None and fine.last_shape_per_nm is not None:
-                out["end"] = 0.5 * (fine.no_shape_per_nm + fine.last_shape_per_nm) * r
-                out["end_step"] = (fine.no_shape_per_nm - fine.last_shape_per_nm) * r
-                out["end_outcome"] = fine.no_shape_outcome
-        elif coarse.last_shape_per_nm is None:
-            out["end"], out["end_step"], out["end_outcome"] = 0.0, 0.0, coarse.no_shape_outcome
+        traced = trace_branches(params, np.array([0.0, c0r_top / r]), preset, resolve=False)
+    from budmap.boundary_fit import checked_onsets
+
+    events = pd.DataFrame(traced.events).assign(combo_id=0) if traced.events else pd.DataFrame()
+    for _, event in (checked_onsets(events).iterrows() if len(events) else ()):
+        if event["kind"] == "onset":
+            out["onset"], out["onset_step"], out["onset_how"] = event["c0_r"], event["tolerance_c0_r"], event["how"]
+        elif event["kind"] == "end":
+            out["end_outcome"] = event["how"]
+            if event["how"] not in ("range", "unresolved"):  # censored, or a fate the solver does not know
+                out["end"], out["end_step"] = event["c0_r"], event["tolerance_c0_r"]
     out["seconds"] = time.perf_counter() - started
     return out
 
@@ -279,6 +280,7 @@ def run_points(results: Path, config: Path, n: int, seed: int, preset: str, jobs
                    "boundary_end": np.nan if end is None or end.c0_r is None else end.c0_r,
                    "boundary_end_u": np.nan if end is None or end.uncertainty_c0_r is None else end.uncertainty_c0_r,
                    "solver_onset": truth["onset"], "solver_onset_step": truth["onset_step"],
+                   "solver_onset_how": truth["onset_how"],
                    "solver_end": truth["end"], "solver_end_step": truth["end_step"], "solver_end_outcome": truth["end_outcome"],
                    "solver_seconds": truth["seconds"], **reading}
             row["served_onset"] = row["boundary_onset"] if leads else row["classifier_onset"]
@@ -302,9 +304,11 @@ def summarise_points(table: pd.DataFrame) -> pd.DataFrame:
         for who in ("served", "boundary", "classifier"):
             entry[f"{who}_onset_within_1pct"] = float(within(rows[f"{who}_onset"], rows["solver_onset"],
                                                               rows["solver_onset_step"], 0.01).mean())
+        known = rows["solver_end_outcome"].isin(["closed_neck", "no_equilibrium"]).to_numpy()
+        entry["end_cases"] = int(known.sum())  # an unresolved or censored end is no truth to score against
         for who in ("boundary", "classifier"):
             entry[f"{who}_end_within_2pct"] = float(within(rows[f"{who}_end"], rows["solver_end"], rows["solver_end_step"],
-                                                            0.02).mean())
+                                                            0.02)[known].mean())
         e = percent(rows["boundary_onset"], rows["solver_onset"])
         entry["boundary_onset_median_pct"] = float(np.nanmedian(np.where(np.isinf(e), np.nan, e)))
         entry["solver_seconds"] = float(rows["solver_seconds"].sum())
@@ -331,7 +335,7 @@ def main() -> None:
                        "surface_median_percent", "surface_p90_percent", "kind_accuracy", "calibration"]]
     elif args.what == "timing":
         table = run_timing(args.results, args.config, args.repeats)
-        shown = table.groupby("scene")["seconds"].describe()
+        shown = table.groupby("scene")[["seconds", "cpu_seconds"]].describe().T
     else:
         table = run_points(args.results, args.config, args.points, args.seed, args.preset, args.jobs)
         shown = summarise_points(table)

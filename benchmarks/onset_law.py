@@ -14,9 +14,9 @@ Then the extensions, each one parameter on top of the law's, where the law holds
 from LAW_FROM up): several in P / 2L on the pressure scene's smooth onsets (PRESSURE_FORMS),
 law(L / delta^q) on the rigidity scene's. Prints each form's
 parameters, median and largest error in percent, and the L range; --limits sweeps the solver at
-rigidity ratio 1 and no pressure over L from 0.01 to 2,000 (r = 200 and 500 nm, 400 points in
-c0 r, the onset's bracket refined 50 times finer) and prints its onset beside the law's, which
-is how the law's limits at small and large L are checked.
+rigidity ratio 1 and no pressure over L from 0.01 to 2,000 (r = 200 and 500 nm, the onset located
+on the traced branches to 1e-4 in c0 r) and prints it beside the law's, which is how the law's
+limits at small and large L are checked.
 """
 
 from __future__ import annotations
@@ -117,27 +117,22 @@ def fit_extensions(results: Path) -> None:
 
 
 def solver_onset(args) -> dict:
-    """The solver's onset c0 r at one L (rigidity ratio 1, no pressure): 400 points in c0 r, then
-    the bracket 50 times finer (continuation from c0 = 0 each time)."""
+    """The solver's onset c0 r at one L (rigidity ratio 1, no pressure), located on the traced
+    branches (budmap.folds.trace_branches, to 1e-4 in c0 r) over c0 r 0 to 2.6 sqrt(L) + 2.5."""
     L, radius = args
     from threadpoolctl import threadpool_limits
 
-    from budmap import scan
-    from budmap.continuation import sweep
+    from budmap.folds import trace_branches
     from budmap.params import MembraneParams
 
     params = MembraneParams(radius_nm=radius, tension_pN_per_nm=L * 320.0 / radius**2)
-    grid = np.linspace(0.0, (2.6 * np.sqrt(L) + 2.5) / radius, 400)
+    top = (2.6 * np.sqrt(L) + 2.5) / radius
     with threadpool_limits(1):
-        got = scan.solver_onset(sweep(params, grid, "balanced", resolve=False))
-        out = {"L": L, "radius_nm": radius, "onset_c0_r": np.nan, "tolerance_c0_r": np.nan}
-        if got.last_hill_per_nm is not None and got.first_omega_per_nm is not None:
-            fine = scan.solver_onset(sweep(params, scan.refine_grid(grid, got.last_hill_per_nm, got.first_omega_per_nm, 50),
-                                           "balanced", resolve=False))
-            if fine.onset_per_nm is not None and fine.last_hill_per_nm is not None:
-                out["onset_c0_r"] = fine.onset_per_nm * radius
-                out["tolerance_c0_r"] = 0.5 * (fine.first_omega_per_nm - fine.last_hill_per_nm) * radius
-    return out
+        events = trace_branches(params, np.array([0.0, top]), "balanced", resolve=False).events
+    onset = next((e for e in events if e["kind"] == "onset"), None)
+    return {"L": L, "radius_nm": radius, "onset_c0_r": np.nan if onset is None else onset["c0_r"],
+            "how": "none" if onset is None else onset["how"],
+            "tolerance_c0_r": np.nan if onset is None else onset["tolerance_c0_r"]}
 
 
 def limits(jobs: int) -> None:

@@ -107,7 +107,7 @@ def test_a_held_out_event_is_reproduced_within_its_stated_uncertainty():
         rows = truth[truth["kind"] == what].sort_values("combo_id")
         answers = models.answer(rows)[what]
         for answer, (_, event) in zip(answers, rows.iterrows()):
-            assert answer.kind == ("smooth" if what == "onset" else "closed_neck")
+            assert answer.kind == ("smooth" if what == "onset" else "neck_contact")  # no fold among the events
             assert abs(answer.c0_r - event["c0_r"]) <= answer.uncertainty_c0_r, (what, event["combo_id"])
             assert answer.uncertainty_c0_r < 0.03 * event["c0_r"]
             assert answer.c0_per_nm == pytest.approx(answer.c0_r / event["radius_nm"])
@@ -265,3 +265,35 @@ def test_the_patch_edge_shifts_the_answer_at_small_radii():
     at_15, at_1000 = (a.c0_r for a in plain.answer(points)["onset"])
     assert at_15 == pytest.approx(at_1000, rel=1e-12) and large == pytest.approx(at_1000, rel=0.01)
     assert "onset.edge_shift.x" in arrays
+
+
+def test_past_the_laplace_bound_no_shape_whatever_the_kind_model():
+    """r = 200 nm, 0.01 pN/nm, 3e-4 pN/nm^2: P / 2L = 3 (L = 1.25, P = 7.5 against the measured
+    P_max = 2.37): the boundary models answer no omega and no shape at any c0 (end at c0 = 0), as
+    the classifiers' rule does, even though their events reach P / 2L 0.6 only."""
+    models, _, _, _ = fit_boundaries(synthetic_events(60, seed=12), VARY, FIXED)
+    point = pd.DataFrame([{"radius_nm": 200.0, "tension_pN_per_nm": 0.01, "pressure_pN_per_nm2": 3e-4, **FIXED}])
+    answers = models.answer(point)
+    assert answers["onset"][0].kind == "none" and answers["onset"][0].c0_r is None
+    assert answers["end"][0].kind == "no_equilibrium" and answers["end"][0].c0_r == 0.0
+
+
+def test_an_at_start_onset_that_is_a_flat_hill_is_read_from_the_window_that_opens():
+    """An onset `at_start` whose shape has max |psi| = 0 (no omega at c0 = 0) beside a window that
+    opens at a snap-through at c0 r = 0.87: the boundary models learn the onset at 0.87
+    (snap_through); with no window, no onset of that combination at all."""
+    from budmap.boundary_fit import checked_onsets
+
+    base = {"combo_id": 0, "branch_id": 0, "tolerance_c0_r": 1e-5, "message": ""}
+    events = pd.DataFrame([
+        {**base, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 0.0},
+        {**base, "kind": "window_opens", "how": "snap_through", "c0_r": 0.8719, "max_psi_deg": 150.9, "branch_id": 2},
+        {**base, "kind": "end", "how": "closed_neck", "c0_r": 0.9054, "max_psi_deg": 156.7},
+        {**base, "combo_id": 1, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 0.0},
+        {**base, "combo_id": 2, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 111.8},
+    ])
+    checked = checked_onsets(events)
+    onsets = checked[checked["kind"] == "onset"].set_index("combo_id")
+    assert onsets.loc[0, "c0_r"] == 0.8719 and onsets.loc[0, "how"] == "snap_through"
+    assert 1 not in onsets.index and onsets.loc[2, "how"] == "at_start"  # a real omega at c0 = 0 stays
+    assert (checked["kind"] == "window_opens").sum() == 0

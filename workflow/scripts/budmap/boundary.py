@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from budmap.groups import C0_FEATURES, feature_values, varied_groups
+from budmap.groups import C0_FEATURES, feature_values, past_laplace_bound, varied_groups
 
 FORMAT_VERSION = 1
 BOUNDARIES = ("onset", "end", "close")
@@ -50,13 +50,16 @@ of an omega window (budmap.events.boundaries: onset_c0_r, end_c0_r, close_c0_r).
 
 KINDS = {
     "onset": ("smooth", "snap_through", "at_start", "none"),
-    "end": ("closed_neck", "no_equilibrium"),
+    "end": ("at_fold", "at_later_fold", "neck_contact", "no_equilibrium"),
     "close": ("closes", "open"),
 }
-"""Each boundary's kinds of transition, as its events' `how` names them (close: whether the
-window closes before the open shapes end)."""
+"""Each boundary's kinds of transition, as its events name them: the onset's `how`; the end's
+`how` and where on the traced family it lies (a neck that closes past the first upper fold, past
+an upper fold of a later branch, or where the branch itself ends as its contour touches, with no
+fold: budmap.boundary_fit.end_kinds); close: whether the window closes before the open shapes end."""
 
-VALUED = {"onset": ("smooth", "snap_through"), "end": ("closed_neck",), "close": ("closes",)}
+VALUED = {"onset": ("smooth", "snap_through"), "end": ("at_fold", "at_later_fold", "neck_contact"),
+          "close": ("closes",)}
 """The kinds whose c0 r a surface learns."""
 
 AT_ZERO = ("at_start", "no_equilibrium")
@@ -86,6 +89,25 @@ def boundary_inputs(vary: Sequence[str], fixed: Mapping[str, float]) -> tuple[st
     """The coordinates of a scene's boundary models: the groups its varied parameters move
     (budmap.groups.varied_groups) without the curvature ones, which the boundaries are values of."""
     return tuple(g for g in varied_groups(vary, fixed) if g not in C0_FEATURES)
+
+
+KERNELS = ("rbf", "matern52", "matern32")
+"""The surfaces' correlations: squared exponential (infinitely smooth) or Matern with nu = 5/2
+or 3/2 (twice / once differentiable: a rougher surface), scikit-learn's RBF and Matern."""
+
+
+def correlation(kernel: str, d2: np.ndarray) -> np.ndarray:
+    """The kernel's correlation at squared distances d2 (in length scales)."""
+    if kernel == "rbf":
+        return np.exp(-0.5 * d2)
+    d = np.sqrt(np.clip(d2, 0.0, None))
+    if kernel == "matern52":
+        a = np.sqrt(5.0) * d
+        return (1.0 + a + a * a / 3.0) * np.exp(-a)
+    if kernel == "matern32":
+        a = np.sqrt(3.0) * d
+        return (1.0 + a) * np.exp(-a)
+    raise ValueError(f"kernel must be one of {list(KERNELS)}, got {kernel!r}")
 
 
 def _to_target(c0_r, tension_group, transform: str):
@@ -127,6 +149,7 @@ class Surface:
     tension_index: int | None  # which input is log10 L (the scaled transform reads it)
     calibration: float = 1.96
     white: float = 0.0  # the fitted white noise (normalised units): scatter about the surface, kept in its deviation
+    kernel: str = "rbf"  # the correlation in distance d (over the length scales): KERNELS
 
     def predict(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(c0 r, its standard deviation) at (n, d) input values. The deviation is a new event's:
@@ -135,7 +158,7 @@ class Surface:
         values = np.atleast_2d(np.asarray(values, dtype=float))
         z = values / self.length_scales
         d2 = np.sum((z[:, None, :] - self.x[None, :, :]) ** 2, axis=-1)
-        k = self.constant * np.exp(-0.5 * d2)
+        k = self.constant * correlation(self.kernel, d2)
         mean = k @ self.alpha
         v = k @ self.l_inv.T
         var = np.clip(self.constant + self.white - np.sum(v * v, axis=1), 0.0, None)
@@ -149,14 +172,16 @@ class Surface:
 
     def meta(self) -> dict:
         return {"transform": self.transform, "constant": self.constant, "y_mean": self.y_mean, "y_std": self.y_std,
-                "tension_index": self.tension_index, "calibration": self.calibration, "white": self.white}
+                "tension_index": self.tension_index, "calibration": self.calibration, "white": self.white,
+                "kernel": self.kernel}
 
     @classmethod
     def load(cls, meta: Mapping, arrays: Mapping[str, np.ndarray], prefix: str) -> "Surface":
         return cls(meta["transform"], np.asarray(arrays[f"{prefix}.length_scales"], dtype=float), float(meta["constant"]),
                    np.asarray(arrays[f"{prefix}.x"], dtype=float), np.asarray(arrays[f"{prefix}.alpha"], dtype=float),
                    np.asarray(arrays[f"{prefix}.l_inv"], dtype=float), float(meta["y_mean"]), float(meta["y_std"]),
-                   meta.get("tension_index"), float(meta.get("calibration", 1.96)), float(meta.get("white", 0.0)))
+                   meta.get("tension_index"), float(meta.get("calibration", 1.96)), float(meta.get("white", 0.0)),
+                   meta.get("kernel", "rbf"))
 
 
 EDGE_COORDINATES = ("log10_tension_group", "laplace_fraction", "rigidity_ratio", EDGE)
@@ -230,8 +255,11 @@ HOW_WORDS = {
     "smooth": "a smooth onset (the branch from the flat membrane turns past vertical)",
     "snap_through": "past a snap-through (the branch folds back as a hill; an omega branch lies above the fold)",
     "at_start": "an omega already at c0 = 0",
-    "none": "no omega before the open shapes end",
+    "none": "no omega before the open shapes end (or none at all)",
     "closed_neck": "the neck closes past the snap-through",
+    "at_fold": "the branch folds back there (a snap-through) and the neck closes past it",
+    "at_later_fold": "at a later branch's fold, past which the neck closes",
+    "neck_contact": "the neck closes on the branch itself (its walls touch), with no fold",
     "no_equilibrium": "past the Laplace bound: no shape at any c0",
     "closes": "the omega gives way to a hill again",
     "open": "the window stays open until the open shapes end",
@@ -370,12 +398,30 @@ class BoundaryModels:
         return shift.factor(feature_values(frame, EDGE_COORDINATES, {"pressure_pN_per_nm2": 0.0, "rigidity_ratio": 1.0,
                                                                     **self.fixed}))
 
+    def past_bound(self, frame) -> np.ndarray:
+        """Rows past the measured Laplace bound (budmap.groups.past_laplace_bound): no shape at
+        any c0, whatever a kind model says (the rule the classifiers apply first too)."""
+        columns = ("pressure_pN_per_nm2", "tension_pN_per_nm", "radius_nm", "kappa_pN_nm", "rigidity_ratio",
+                   "gaussian_modulus_step")
+        defaults = {"pressure_pN_per_nm2": 0.0, "kappa_pN_nm": 320.0, "rigidity_ratio": 1.0, "gaussian_modulus_step": 0.0}
+        n = len(frame)
+        get = {c: (frame[c].to_numpy(dtype=float) if c in frame else np.full(n, float(self.fixed.get(c, defaults.get(c,
+               np.nan))))) for c in columns}
+        return np.asarray(past_laplace_bound(*(get[c] for c in columns)), dtype=bool).reshape(n)
+
     def answer(self, frame) -> dict[str, list[Answer]]:
         """Every fitted boundary's answers at each row of a frame of physical inputs, at its radius
-        (the patch edge's shift included)."""
+        (the patch edge's shift included); past the Laplace bound, no omega and no shape at any c0."""
         values = self.values(frame)
         radius = frame["radius_nm"].to_numpy(dtype=float) if "radius_nm" in frame else float(self.fixed["radius_nm"])
-        return {what: model.answer(values, radius, self.shift(what, frame)) for what, model in self.models.items()}
+        out = {what: model.answer(values, radius, self.shift(what, frame)) for what, model in self.models.items()}
+        past = self.past_bound(frame)
+        for what, answers in out.items():
+            for i in np.flatnonzero(past):
+                r = answers[i].radius_nm
+                answers[i] = (Answer(what, "no_equilibrium", 1.0, 0.0, 0.0, r) if what == "end"
+                              else Answer(what, "none" if what == "onset" else "open", 1.0, None, None, r))
+        return out
 
     def save(self, path: str | Path, arrays: Mapping[str, np.ndarray]) -> None:
         """Write the sidecar (path, <stem>.meta.json) and the arrays (<stem>.npz)."""

@@ -70,6 +70,7 @@ class FitSettings:
     folds: int = 5
     seed: int = 23
     transform: str = "scaled"  # budmap.boundary.TRANSFORMS; "scaled" needs L among the inputs
+    kernel: str = "rbf"  # budmap.boundary.KERNELS
     pieces: bool = True  # one surface per valued kind (with min_events), else one for every valued kind
     min_events: int = 10  # fewer valued events: no model of that boundary; a kind with fewer: the pooled surface
     restarts: int = 0  # the kernel optimiser's random restarts in the full fit (each doubles its time)
@@ -89,9 +90,52 @@ class FitSettings:
         return cls(**section)
 
 
+FOLD_MATCH_C0R = 1e-3
+"""An end within this (or the fold's own tolerance) of an upper fold's c0 r lies at that fold."""
+
+
+def end_kinds(events: pd.DataFrame) -> pd.Series:
+    """Per combination whose open shapes end in a closed neck, where on its traced family the end
+    lies: "at_fold" (the first upper fold, on branch 0: a snap-through), "at_later_fold" (an
+    upper fold of a later branch reaches higher c0) or "neck_contact" (no fold there: the branch
+    ends where its contour touches itself)."""
+    out = {}
+    for combo, rows in events.groupby("combo_id"):
+        end = rows[(rows["kind"] == "end") & (rows["how"] == "closed_neck")]
+        if end.empty:
+            continue
+        c0r = float(end["c0_r"].iloc[0])
+        folds = rows[(rows["kind"] == "fold_upper")
+                     & (np.abs(rows["c0_r"] - c0r) <= np.maximum(rows["tolerance_c0_r"], FOLD_MATCH_C0R))]
+        out[combo] = "neck_contact" if folds.empty else ("at_fold" if int(folds["branch_id"].iloc[0]) == 0
+                                                        else "at_later_fold")
+    return pd.Series(out, name="end_kind", dtype=object)
+
+
+def checked_onsets(events: pd.DataFrame) -> pd.DataFrame:
+    """The events with each `at_start` onset whose shape is no omega (max |psi| under 90 deg at
+    c0 = 0: a flat hill, where a window that closes at a snap-through's fold was read as open from
+    the start) replaced by the combination's first window_opens (its c0 r, tolerance and how),
+    or left out where there is none: the boundary models learn no onset the shapes contradict."""
+    bad = (events["kind"] == "onset") & (events["how"] == "at_start") & (events["max_psi_deg"] < 90.0)
+    if not bad.any():
+        return events
+    out = events[~bad].copy()
+    fixes = []
+    for combo in events.loc[bad, "combo_id"]:
+        opens = events[(events["combo_id"] == combo) & (events["kind"] == "window_opens")].sort_values("c0_r")
+        if len(opens):
+            fixes.append(opens.iloc[[0]].assign(kind="onset"))
+            out = out.drop(opens.index[:1])
+    return pd.concat([out, *fixes], ignore_index=True) if fixes else out.reset_index(drop=True)
+
+
 def boundary_table(events: pd.DataFrame, inputs: Sequence[str], fixed: Mapping[str, float]) -> pd.DataFrame:
-    """One row per combination (budmap.events.boundaries) with its input groups and L."""
+    """One row per combination (budmap.events.boundaries, the onsets checked: checked_onsets) with
+    its input groups, L and where a closed neck's end lies (end_kinds)."""
+    events = checked_onsets(events)
     table = boundaries(events)
+    table["end_kind"] = table["combo_id"].map(end_kinds(events)).fillna(table["end_how"])
     values = feature_values(table, inputs, fixed)
     for j, name in enumerate(inputs):
         table[name] = values[:, j]
@@ -109,8 +153,8 @@ def rows_of(table: pd.DataFrame, what: str) -> pd.DataFrame:
         rows["kind"] = rows["onset_how"]
         rows["c0_r"], rows["tolerance_c0_r"] = rows["onset_c0_r"], rows["onset_tolerance_c0_r"]
     elif what == "end":
-        rows = table[table["end_how"].isin(KINDS["end"])].copy()
-        rows["kind"] = rows["end_how"]
+        rows = table[table["end_kind"].isin(KINDS["end"])].copy()
+        rows["kind"] = rows["end_kind"]
         rows["c0_r"], rows["tolerance_c0_r"] = rows["end_c0_r"], rows["end_tolerance_c0_r"]
     elif what == "close":
         has_omega = table["onset_how"].isin(["smooth", "snap_through", "at_start"])
@@ -185,7 +229,7 @@ def fit_surface(values: np.ndarray, c0_r: np.ndarray, tolerance: np.ndarray, L: 
 def _fit_gp(values, c0_r, tolerance, L, transform, tension_index, settings: FitSettings, kernel, restarts):
     """One Gaussian process on c0 r's transform; restarts -1: the kernel kept as given."""
     from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+    from sklearn.gaussian_process.kernels import RBF, Matern, WhiteKernel
     from sklearn.gaussian_process.kernels import ConstantKernel as C
 
     y = _to_target(c0_r, L, transform)
@@ -195,8 +239,10 @@ def _fit_gp(values, c0_r, tolerance, L, transform, tension_index, settings: FitS
     if kernel is None:
         span = np.ptp(values, axis=0)
         span[span <= 0] = 1.0
-        kernel = C(1.0, (1e-3, 1e3)) * RBF(span / 3.0, (1e-3 * span.max(), 1e2 * span.max())) + WhiteKernel(
-            1e-4, (1e-10, 1.0))
+        bounds = (1e-3 * span.max(), 1e2 * span.max())
+        shape = (RBF(span / 3.0, bounds) if settings.kernel == "rbf" else
+                 Matern(span / 3.0, bounds, nu={"matern52": 2.5, "matern32": 1.5}[settings.kernel]))
+        kernel = C(1.0, (1e-3, 1e3)) * shape + WhiteKernel(1e-4, (1e-10, 1.0))
     optimise = (restarts is None) or (restarts >= 0 and settings.refit_folds)
     gp = GaussianProcessRegressor(kernel, alpha=noise, normalize_y=True, random_state=settings.seed,
                                   optimizer="fmin_l_bfgs_b" if optimise else None,
@@ -211,8 +257,14 @@ def _fit_gp(values, c0_r, tolerance, L, transform, tension_index, settings: FitS
     l_inv = np.linalg.inv(gp.L_)
     surface = Surface(transform, scales, float(k.k1.k1.constant_value), values / scales, np.asarray(gp.alpha_, float),
                       l_inv, float(np.ravel(gp._y_train_mean)[0]), float(np.ravel(gp._y_train_std)[0]), tension_index,
-                      white=float(k.k2.noise_level))
+                      white=float(k.k2.noise_level), kernel=_kernel_name(k.k1.k2))
     return surface, k
+
+
+def _kernel_name(shape) -> str:
+    """budmap.boundary.KERNELS' name of a fitted scikit-learn RBF or Matern."""
+    nu = getattr(shape, "nu", None)
+    return "rbf" if nu is None else {2.5: "matern52", 1.5: "matern32"}[float(nu)]
 
 
 def fit_one(rows: pd.DataFrame, what: str, inputs: Sequence[str], settings: FitSettings, kernels=None,
@@ -464,7 +516,7 @@ def compare_with_classifiers(events: pd.DataFrame, held: pd.DataFrame, splits: M
     ids = {c for c, s in splits.items() if s == split}
     table = table[table["combo_id"].isin(ids)].reset_index(drop=True)
     out = {"split": split, "combinations": int(len(table)), "boundaries": {}}
-    valued = table[table["onset_how"].isin(VALUED["onset"]) | table["end_how"].isin(VALUED["end"])]
+    valued = table[table["onset_how"].isin(VALUED["onset"]) | table["end_kind"].isin(VALUED["end"])]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OutsideTrainingRange)  # a classifier answers as predict would
         readings = {getattr(m, "name", str(i)): classifier_onsets(m, valued, c0_grid, fixed)

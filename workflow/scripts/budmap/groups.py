@@ -99,7 +99,7 @@ BOUND_MARGIN = 0.03
 """How far past the measured bound, in P, the no-equilibrium rule starts: twice the fit's error."""
 
 
-ONSET_LAW = (0.1236, 0.0553)
+ONSET_LAW = (0.1246, 0.0654)
 """(a, b) of the onset law c0 r = 2 sqrt(L) - a - b / sqrt(L): the omega onset at rigidity ratio 1
 and no pressure, where it is smooth (L from about 1 up; below, the branch from the flat membrane
 snaps through before any omega, or buds near c0 r = 0.7 under little tension). Its large-L limit
@@ -107,7 +107,7 @@ is c0 -> 2 sqrt(tension / kappa), where the patch's preferred curvature's own te
 4) meets the membrane's; a and b are the finite patch's corrections. benchmarks/onset_law.py
 fits them on the default run's events (docs/boundary.md has the errors and the L range)."""
 
-ONSET_LAW_RIGIDITY = 1.49
+ONSET_LAW_RIGIDITY = 1.45
 """q of the law's extension in the rigidity ratio delta: c0 r = law(L / delta^q) (a softer patch
 buds as if the tension were higher; benchmarks/onset_law.py, docs/boundary.md)."""
 

@@ -295,6 +295,12 @@ def run_predict(args: argparse.Namespace) -> int:
             print("  " + line)
         for name, (onset, _) in omega_onsets.items():
             print(f"  {name}: {_agreement(onset, solver['onset_per_nm'], grid)}")
+        answer = (boundary or {}).get("answers", {}).get("onset")
+        if answer is not None and answer.c0_per_nm is not None and solver["onset_per_nm"] is not None:
+            off = answer.c0_per_nm - solver["onset_per_nm"]
+            inside = abs(off) <= (answer.uncertainty_per_nm or 0.0)
+            print(f"  boundary models: onset {off:+.3g} 1/nm from the solver's ("
+                  + ("inside" if inside else "outside") + " their 95% interval)")
     _report_refused(refused)
     if args.out is not None and profiles:
         table = pd.concat(profiles, ignore_index=True)
@@ -494,6 +500,9 @@ def _print_boundary(boundary: dict, verbose: bool) -> None:
         cv = models.models[what].cv.get("served", {})
         tail = (f"  [cross-validated: median {_percent(cv['median_percent'])}, 90th percentile "
                 f"{_percent(cv['p90_percent'])}]" if verbose and cv.get("n") else "")
+        entry = ((comparison or {}).get("boundaries") or {}).get(what)
+        if entry is not None and not entry.get("leads", True):
+            tail += "  [the classifiers measure better for this one here: see their readings]"
         print(f"  {BOUNDARY_NAMES[what] + ':':<17} {answer.describe()}{tail}")
     for what, why in models.not_fitted.items():
         print(f"  {BOUNDARY_NAMES[what] + ':':<17} not modelled ({why})")

@@ -93,8 +93,8 @@ def draw_surfaces(ax, boundary, what: str, third, at: np.ndarray, cmap, vmin: fl
                         or a.uncertainty_c0_r > SUPPORTED * a.c0_r else a.c0_r for a in answers])
         colour = "k" if v is None else cmap((v - vmin) / max(vmax - vmin, 1e-12))
         ax.plot(L, c0r, color=colour, lw=1.2, alpha=0.9)
-    ax.plot([], [], color="0.3", lw=1.2, label=f"boundary model at {len(values)} values of the third group" if third
-            else "boundary model")
+    ax.plot([], [], color="0.3", lw=1.2, label=f"boundary model at r -> infinity, {len(values)} values of the third "
+            "group" if third else "boundary model at r -> infinity")
 
 
 def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str, boundary=None,
@@ -135,7 +135,7 @@ def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str, boundary
                   else np.array([]))
             draw_surfaces(ax, boundary, "onset" if column == "onset_c0r" else "end", third, at,
                           plt.get_cmap("viridis"), vmin, vmax)
-        if none.any() or (column == "no_shape_c0r" and past.any()) or boundary is not None:
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper left", fontsize=8)
         ax.set_xscale("log")
         ax.set_xlabel(r"$L = \lambda r^2/\kappa$ (tension against bending at the patch's scale)")

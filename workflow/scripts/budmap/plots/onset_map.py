@@ -76,7 +76,9 @@ def boundary_grid(boundary, scene: Scene, held: Mapping[str, float] | None, poin
 def boundary_errors(boundary, table: pd.DataFrame, what: str) -> np.ndarray:
     """The boundary model's c0 minus each event's (1/nm), at the event's own parameters (NaN where
     the model has no value there)."""
-    answers = boundary.answer(table)[what]
+    answers = boundary.answer(table).get(what)
+    if answers is None:  # not modelled (too few events)
+        return np.full(len(table), np.nan)
     model = np.array([np.nan if a.c0_per_nm is None else a.c0_per_nm for a in answers])
     return model - table[f"{what}_per_nm"].to_numpy(dtype=float)
 
@@ -132,6 +134,9 @@ def plot_boundary_map(boundary, events: pd.DataFrame, classifier, scene: Scene, 
                          label=r"points: boundary model - solver's event, $c_0$ (1/nm; red: model late)")
             within = np.abs(error[found]) <= 0.01 * table.loc[has, f"{what}_per_nm"].to_numpy()[found]
             ax.set_title(f"{title}{where}: {within.sum()} of {found.sum()} events within 1% of the surface", fontsize=10)
+            if what in boundary.not_fitted:
+                ax.text(0.5, 0.5, f"no boundary model of the {what}: {boundary.not_fitted[what]}", ha="center",
+                        va="center", transform=ax.transAxes, fontsize=9, wrap=True)
         else:
             ax.set_title(f"{title}{where} (no located event)", fontsize=10)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
