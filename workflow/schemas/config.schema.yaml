@@ -138,6 +138,10 @@ properties:
             description: "What the surfaces learn: scaled (c0 r over sqrt(1/2 + 4 L), its leading dependence on L) or log (log c0 r)."
             enum: [scaled, log]
             default: scaled
+          kernel:
+            description: "The surfaces' correlation: rbf (squared exponential), or matern52 / matern32 for rougher surfaces (budmap.boundary.KERNELS)."
+            enum: [rbf, matern52, matern32]
+            default: rbf
           pieces:
             description: >-
               One surface per kind of transition (smooth onset, snap-through, ...; the events' how)

@@ -101,15 +101,18 @@ BOUND_MARGIN = 0.03
 
 ONSET_LAW = (0.1246, 0.0654)
 """(a, b) of the onset law c0 r = 2 sqrt(L) - a - b / sqrt(L): the omega onset at rigidity ratio 1
-and no pressure, where it is smooth (L from about 1 up; below, the branch from the flat membrane
-snaps through before any omega, or buds near c0 r = 0.7 under little tension). Its large-L limit
-is c0 -> 2 sqrt(tension / kappa), where the patch's preferred curvature's own tension (kappa c0^2 /
-4) meets the membrane's; a and b are the finite patch's corrections. benchmarks/onset_law.py
-fits them on the default run's events (docs/boundary.md has the errors and the L range)."""
+and no pressure, where it is smooth (L from 1 to 2,000; below L = 1 the branch from the flat
+membrane snaps through before any omega, or buds near c0 r = 0.7 under little tension). Its
+large-L limit is c0 -> 2 sqrt(tension / kappa), where the patch's preferred curvature's own
+tension (kappa c0^2 / 4) meets the membrane's; a and b are the finite patch's corrections.
+benchmarks/onset_law.py fits them on the default run's located events: within a median 0.01% and
+at most 0.08% of its 14 smooth onsets at rigidity ratio 1 and no pressure (L 2.8 to 109), within
+0.12% of the solver's from L = 1.2 to 2,000 (docs/boundary.md)."""
 
 ONSET_LAW_RIGIDITY = 1.45
 """q of the law's extension in the rigidity ratio delta: c0 r = law(L / delta^q) (a softer patch
-buds as if the tension were higher; benchmarks/onset_law.py, docs/boundary.md)."""
+buds as if the tension were higher): a median 0.48%, at most 12%, of the rigidity scene's smooth
+onsets with L / delta^q >= 1 (benchmarks/onset_law.py, docs/boundary.md)."""
 
 
 def onset_law_c0r(tension_group, rigidity_ratio=1.0, law=ONSET_LAW, rigidity=ONSET_LAW_RIGIDITY):

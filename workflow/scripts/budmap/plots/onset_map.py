@@ -130,7 +130,7 @@ def plot_boundary_map(boundary, events: pd.DataFrame, classifier, scene: Scene, 
             sc = ax.scatter(table.loc[has, "tension_pN_per_nm"][found], table.loc[has, "radius_nm"][found],
                             c=error[found], cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -bound, bound), s=22, edgecolors="k",
                             linewidths=0.4, label=f"solver's located {what} ({found.sum()} combinations, at their own parameters)")
-            fig.colorbar(sc, ax=ax, location="bottom", shrink=0.8, extend="both",
+            fig.colorbar(sc, ax=ax, location="bottom", shrink=0.8, extend="both", format="%.1e",
                          label=r"points: boundary model - solver's event, $c_0$ (1/nm; red: model late)")
             within = np.abs(error[found]) <= 0.01 * table.loc[has, f"{what}_per_nm"].to_numpy()[found]
             ax.set_title(f"{title}{where}: {within.sum()} of {found.sum()} events within 1% of the surface", fontsize=10)
