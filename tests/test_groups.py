@@ -119,3 +119,17 @@ def test_scan_reads_the_groups_names_without_importing_models():
     from budmap.models import features
 
     assert features.GROUP_FEATURES is groups.GROUP_FEATURES and features.C0_FEATURES is groups.C0_FEATURES
+
+
+def test_the_onset_law_at_one_L_by_hand():
+    """L = 4 (e.g. r = 200 nm at 0.032 pN/nm: 0.032 x 200^2 / 320 = 4), rigidity ratio 1, no
+    pressure: c0 r = 2 sqrt(4) - 0.1246 - 0.0654 / sqrt(4) = 4 - 0.1246 - 0.0327 = 3.8427, so c0 =
+    0.0192135 1/nm at 200 nm. A patch half as rigid buds as at L / 0.5^1.45 = 4 x 2.73208 = 10.9283:
+    2 x 3.30580 - 0.1246 - 0.0654 / 3.30580 = 6.4672. At large L the law's c0 r / (2 sqrt(L)) tends
+    to 1 (c0 -> 2 sqrt(tension / kappa)): (89.443 - 0.1246 - 0.0015) / 89.443 = 0.99859 at L = 2,000."""
+    L = groups.tension_group(0.032, 200.0, 320.0)
+    assert L == pytest.approx(4.0)
+    assert groups.onset_law_c0r(L) == pytest.approx(3.8427, abs=1e-4)
+    assert groups.onset_law_c0r(L) / 200.0 == pytest.approx(0.0192135, rel=1e-5)
+    assert groups.onset_law_c0r(4.0, rigidity_ratio=0.5) == pytest.approx(6.4672, abs=1e-4)
+    assert groups.onset_law_c0r(2000.0) / (2 * np.sqrt(2000.0)) == pytest.approx(0.99859, abs=1e-5)
