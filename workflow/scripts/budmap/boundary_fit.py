@@ -59,6 +59,11 @@ from budmap.boundary import (
 from budmap.events import boundaries
 from budmap.groups import feature_values, tension_group
 
+HELD_COLUMNS = ["boundary", "combo_id", "kind", "c0_r", "tolerance_c0_r", "radius_nm", "edge_factor", "predicted_kind",
+                "probability", "served_c0_r", "served_sd", "own_c0_r", "own_sd"]
+"""The held-out table's columns (cross_validate; and the scene's inputs), written even where no
+boundary has enough events to be fitted."""
+
 COVERAGE = 0.95
 """The share of cross-validated errors the stated uncertainty holds."""
 
@@ -456,7 +461,7 @@ def fit_boundaries(events: pd.DataFrame, vary: Sequence[str], fixed: Mapping[str
     result = BoundaryModels(tuple(inputs), ranges, dict(meta["fixed"]), models, not_fitted, meta, shifts)
     metrics = {"model": "boundary", "inputs": list(inputs), "combinations": int(len(table)), "seconds": seconds,
                "settings": asdict(settings), "boundaries": cv, "not_fitted": not_fitted}
-    held = pd.concat(held_all, ignore_index=True) if held_all else pd.DataFrame()
+    held = pd.concat(held_all, ignore_index=True) if held_all else pd.DataFrame(columns=HELD_COLUMNS + list(inputs))
     metrics["edge_shifts"] = {w: s.slope.meta() | {"points": int(len(s.slope.x))} for w, s in shifts.items()}
     return result, metrics, model_arrays(models, shifts), held
 
