@@ -236,8 +236,15 @@ def training_params(wildcards):
     return settings | {"presets": {TRAINING["preset"]: TRAINING_PRESET}}
 
 
+def boundary_edge_table(wildcards):
+    """The patch edge's measured shifts the boundary models read ([] for none: "")."""
+    path = TRAINING["boundary"]["edge_table"]
+    return [path] if path else []
+
+
 def model_targets():
     names = ["xgb", "nn_classifier", *(f"regressor_{v}" for v in REGRESSORS)]
+    names += ["boundary", "boundary_vs_classifiers"]
     return expand("results/{scene}/metrics/{name}.json", scene=SCENE_NAMES, name=names)
 
 
@@ -280,6 +287,23 @@ def held_values(wildcards):
     return {name: at[name] for name in held_parameters(SCENES[wildcards.scene])}
 
 
+def phase_diagram_held(wildcards):
+    """What the phase diagram holds besides tension and radius: figures.phase_diagram.at's entry
+    for the scene, else the onset map's (held_values); checked to name exactly those parameters.
+    """
+    scene = SCENES[wildcards.scene]
+    names = held_parameters(scene)
+    given = FIGURES["phase_diagram"]["at"].get(wildcards.scene)
+    if given is None:
+        return held_values(wildcards)
+    if sorted(given) != sorted(names):
+        raise WorkflowError(
+            f"figures.phase_diagram.at.{wildcards.scene}: scene '{wildcards.scene}' holds "
+            f"{names} besides tension and radius: give a value for each, got {given}"
+        )
+    return dict(given)
+
+
 def all_classifiers(wildcards):
     return [
         f"results/{wildcards.scene}/models/{CLASSIFIER_FILES[c]}"
@@ -312,6 +336,11 @@ SCENE_FIGURES = {
         for c in CLASSIFIER_FILES
     },
     "onset_map": ("onset_map", "Onset maps", {"figure": "onset map"}),
+    "phase_diagram": (
+        "phase_diagram",
+        "Onset maps",
+        {"figure": "phase diagram at any radius"},
+    ),
     **{
         f"regression_errors_{v}": (
             "regression_errors",
@@ -360,6 +389,9 @@ def scene_figure_inputs(wildcards):
         "regressor_sidecars": [f"{models}/regressor_{v}.meta.json" for v in REGRESSORS],
         "slice": f"results/{wildcards.scene}/truth_slice.parquet",
         "agreement": f"results/{wildcards.scene}/metrics/truth_slice_agreement.json",
+        "events": f"results/{wildcards.scene}/events.parquet",
+        "boundary": f"{models}/boundary.meta.json",
+        "boundary_arrays": f"{models}/boundary.npz",
     }
 
 
