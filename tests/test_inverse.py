@@ -363,3 +363,184 @@ def test_cli_prints_the_truth_check(traced, tmp_path, monkeypatch, capsys):
     assert f"truth ({truth}): inside the intervals for 4 of 4 parameter(s)" in printed
     assert "; radius_nm = 45 inside" in printed
     assert json.loads(out.read_text())["truth_inside"] == {n: True for n in NAMES}
+
+
+# ----------------------------------------------------------------------------- the answer, as a user reads it
+
+
+def _polyline(traced, sigma=0.25, clicks=8, seed=4):
+    """The hill clicked at `clicks` points and joined by straight chords, with noise sigma: no set
+    fits at sigma (test_a_polyline_trace_gets_the_noise_it_needs)."""
+    grid, tr = traced
+    pairs = [(rec, res) for rec, res in zip(tr.records, tr.results) if res is not None and rec["branch_id"] == 0]
+    rec, res = min(pairs, key=lambda p: abs(p[0]["c0_per_nm"] - 0.009))
+    params = TRUTH.with_c0(rec["c0_per_nm"])
+    r, z, _ = contour_nm(params, res, get_preset("balanced"))
+    rng = np.random.default_rng(seed)
+    pts = synthetic_profile(r, z, 0.0, clicks, rng)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(pts["r_nm"]), np.diff(pts["z_nm"])))])
+    si = np.linspace(0.0, s[-1], 120)
+    frame = pd.DataFrame({"r_nm": np.abs(np.interp(si, s, pts["r_nm"]) + rng.normal(0.0, sigma, 120)),
+                          "z_nm": np.interp(si, s, pts["z_nm"]) + rng.normal(0.0, sigma, 120)})
+    return params, rec, frame
+
+
+def test_the_second_search_reuses_the_first(traced):
+    """Where nothing fits at the given noise, Search.answer scores every shape the first search
+    solved again at the noise the data need (the Birge ratio x sigma; chi2 scales as 1 / sigma^2)
+    and explores the set there: no proposal, seed trace or least squares is repeated (the fit's
+    optimum does not depend on sigma), only the walks, samples and the trace that locates the
+    best shape's branch run. Both searches are in fit.json: their sigma, Birge ratio, set size and
+    seconds; the reported one is the second."""
+    _, rec, frame = _polyline(traced)
+    search = Search(check_profile(frame, 0.25), SPACE, "balanced", budget=FAST)
+    fit = search.answer(_proposer(traced, rec["c0_per_nm"])).to_json()
+    first, second = fit["searches"]
+    assert (first["why"], second["why"]) == ("given", "needed")
+    assert first["n_consistent"] == 0 and second["n_consistent"] == fit["n_consistent"] > 0
+    assert second["sigma_nm"] == pytest.approx(first["birge_ratio"] * 0.25) == fit["sigma_nm"]
+    assert second["reused"] == first["n_solved"] > 0
+    assert set(second["solves"]) <= {"walk", "sample", "locate"}  # nothing traced or refined again
+    assert second["birge_ratio"] == pytest.approx(1.0)  # the same best shape: chi2 = dof there
+    assert fit["sigma_given_nm"] == 0.25 and "not the given sigma" in fit["sigma_note"]
+    assert fit["seconds"] == pytest.approx(first["seconds"] + second["seconds"])
+
+
+def _numbers(text: str) -> list[str]:
+    import re
+
+    return re.findall(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?%?", text)
+
+
+def _json_numbers(value) -> list[float]:
+    if isinstance(value, bool) or value is None:
+        return []
+    if isinstance(value, (int, float)):
+        return [float(value)]
+    if isinstance(value, dict):
+        return [x for v in value.values() for x in _json_numbers(v)]
+    if isinstance(value, list):
+        return [x for v in value for x in _json_numbers(v)]
+    return []
+
+
+def _printed_as(token: str, value: float) -> bool:
+    """Whether `value` prints as `token` at the token's precision (a percentage: value x 100)."""
+    percent = token.endswith("%")
+    t = token.rstrip("%")
+    v = 100.0 * value if percent else value
+    mantissa = t.split("e")[0]
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    exponent = int(t.split("e")[1]) if "e" in t else 0
+    unit = 10.0 ** (exponent - decimals)
+    return abs(v - float(t)) <= 0.5 * unit * (1 + 1e-9) + 1e-12 * abs(v)
+
+
+def test_console_and_fit_json_agree_on_every_number(traced, tmp_path, monkeypatch, capsys):
+    """`budmap infer` on a profile that fits only at the noise it needs (two searches): every number
+    the console prints is one fit.json holds, at the printed precision (the console's lines are
+    made from fit.json alone); the Birge ratio quoted for the given sigma is the first search's
+    (the console once quoted 1.62 where fit.json's birge_ratio, the second search's, was 1.02);
+    the set's size and sigma are the reported search's; the seconds are the whole command's:
+    no fewer than both searches'. Exempt: the truth check's counts of parameters."""
+    params, rec, frame = _polyline(traced)
+    proposer = _proposer(traced, rec["c0_per_nm"])
+
+    def fake_infer(models_dir, profile, sigma_nm, fit_offset=False, preset="balanced", seed=0):
+        return Search(check_profile(profile, sigma_nm), SPACE, preset, fit_offset, FAST, seed).answer(proposer)
+
+    monkeypatch.setattr(inverse, "infer", fake_infer)
+    profile, out, truth = tmp_path / "obs.csv", tmp_path / "fit.json", tmp_path / "truth.json"
+    frame.to_csv(profile, index=False)
+    truth.write_text(json.dumps({n: params.as_dict()[n] for n in NAMES}))
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "0.25",
+                   "--truth", str(truth), "--out", str(out)])
+    printed = capsys.readouterr().out
+    fit = json.loads(out.read_text())
+    assert rc == 0 and len(fit["searches"]) == 2
+    lines = [line for line in printed.splitlines() if not line.startswith(("wrote", "truth ("))]
+    values = _json_numbers(fit)
+    for line in lines:
+        for token in _numbers(line.replace(str(profile), "")):
+            assert any(_printed_as(token, v) for v in values), f"{token!r} of {line!r} is not in fit.json"
+    first, second = fit["searches"]
+    at_given = next(line for line in lines if line.startswith("at the given sigma"))
+    assert f"the Birge ratio {first['birge_ratio']:.3g})" in at_given
+    assert f"{fit['n_consistent']} consistent parameter set(s) at sigma {fit['sigma_nm']:.3g} nm" in printed
+    assert printed.splitlines()[-2] == f"{fit['seconds']:.1f} s in all"
+    assert fit["seconds"] >= first["seconds"] + second["seconds"]
+    assert f"best rms {fit['rms_nm']:.3g} nm ({fit['label']}, branch {fit['branch']}" in printed
+
+
+def test_the_best_shapes_branch_is_always_stated():
+    """Where the trace at the best shape's own parameters does not find it again, the answer still
+    names a branch: the seed trace's it was reached from, saying so."""
+    from budmap.inverse_report import branch_words
+
+    assert branch_words({"branch": 2, "branch_located": True}) == "branch 2"
+    words = branch_words({"branch": 1, "branch_located": False})
+    assert words.startswith("branch 1 of the trace it was reached from") and "did not find it again" in words
+
+
+def _record(values: list[dict], names=NAMES):
+    from budmap.inverse_report import InverseResult, Member, Observed, SceneBox, SearchRecord
+
+    r = np.linspace(0.0, 60.0, 50)
+    members = [Member(v, 100.0 + i, 1.0, "hill", 0, 0, 0.0, "walk", r, 10 * np.exp(-r / 20), np.zeros(40))
+               for i, v in enumerate(values)]
+    rec = SearchRecord(1.0, "given", 146.6, members, members[0], {"0": 100.0}, len(members), 10, 0, 1, {}, {}, {}, 1.0,
+                       interval_ends={n: ["region", "budget"] for n in names})
+    obs = Observed(r[:40], np.exp(-r[:40] / 20) * 10, 40, False, 10.0, "", "")
+    return InverseResult(SceneBox("pressure", names, SPACE.low, SPACE.high, FIXED), obs, [rec], 0.95)
+
+
+def test_at_the_ranges_edge_only_at_the_ranges_edge():
+    """A best radius of 28.7 nm in a 25-500 nm range is not "at the range's edge" (1% of the range
+    once called it so); 25.0 nm is, and a pressure of 3e-4 (the range's top). A walk that spent its
+    solves inside the region makes the answer say the set may extend beyond that end."""
+    base = {"c0_per_nm": 0.01, "tension_pN_per_nm": 0.02, "pressure_pN_per_nm2": 1e-4}
+    fit = _record([base | {"radius_nm": 28.7}, base | {"radius_nm": 30.0}]).to_json()
+    assert fit["best_at_range_edge"] == []
+    fit = _record([base | {"radius_nm": 25.0, "pressure_pN_per_nm2": 3e-4}, base | {"radius_nm": 30.0}]).to_json()
+    assert sorted(fit["best_at_range_edge"]) == ["pressure_pN_per_nm2", "radius_nm"]
+    assert fit["may_extend"] == list(NAMES)
+    from budmap.inverse_report import console_lines
+
+    assert "    the set may extend beyond: above this interval (its walks' solves ran out inside the noise)" in \
+        console_lines(fit)
+    from budmap.plots.inverse import headline
+
+    assert headline(fit) == "2 parameter sets fit the points within the noise, σ = 1 nm"
+
+
+def test_an_offset_far_field_is_named_with_the_option_that_fits_it():
+    """A hill at a tension whose tail is flat well inside its domain (0.1 pN/nm: decay length
+    sqrt(kappa / tension) = 57 nm), traced out to its clamped edge 12 nm above z = 0 (a tomogram
+    slice's baseline): the answer names the far field's level and --fit-offset; with --fit-offset
+    the fitted offset is about 12 nm and nothing is named. Tilted by 0.02 nm per nm, the far field
+    rises, which no clamped membrane does: named as a tilt. The same hill cropped as a micrograph
+    (its outer points are the skirt, which falls): nothing named."""
+    truth = MembraneParams(radius_nm=45.0, tension_pN_per_nm=0.1)
+    tr = trace_branches(truth, np.linspace(0.0, 0.02, 11), "balanced")
+    rows = [r for r in tr.records if r["converged"] and r["primary"]]
+    rec, res = next((rec, res) for rec, res in zip(tr.records, tr.results) if res is not None and rec["step"] == 8)
+    r, z, _ = contour_nm(truth.with_c0(rec["c0_per_nm"]), res, get_preset("balanced"))
+    assert rec["label"] == "hill" and z.max() > 20.0
+    proposer = TableProposer([row for row in rows if row["step"] != 8])
+    frame = synthetic_profile(r, z, 1.0, 80, np.random.default_rng(7), crop_fraction=0.0, skirt_fraction=0.0)
+    raised = frame.assign(z_nm=lambda f: f["z_nm"] + 12.0)
+
+    def far(profile, offset=False):
+        return Search(check_profile(profile, 1.0), SPACE, "balanced", offset, FAST).run(proposer).to_json()
+
+    plain = far(raised)
+    assert plain["far_field"]["offset_significant"] and not plain["far_field"]["slope_significant"]
+    assert plain["far_field"]["level_nm"] == pytest.approx(12.0, abs=1.0) and "--fit-offset" in plain["far_field"]["message"]
+    fitted = far(raised, offset=True)
+    assert fitted["consistent"] and fitted["offset_nm"] == pytest.approx(12.0, abs=1.0)
+    assert not fitted["far_field"]["offset_significant"] and "message" not in fitted["far_field"]
+    tilted = far(frame.assign(z_nm=lambda f: f["z_nm"] + 0.06 * f["r_nm"]))["far_field"]
+    assert tilted["slope_significant"] and tilted["slope"] > 0.04
+    assert "tilted" in tilted["message"]
+    cropped = far(synthetic_profile(r, z, 1.0, 120, np.random.default_rng(8)))
+    assert cropped["consistent"] and cropped["far_field"] is not None and "message" not in cropped["far_field"]

@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
+
+START = time.perf_counter()
+"""When the command started (this module is the first budmap import of `budmap ...`): what
+`budmap infer` reports as its seconds, the whole command's."""
 
 from .params import KAPPA0_PN_NM, MembraneParams
 from .presets import DEFAULT_PRESET, PRESETS

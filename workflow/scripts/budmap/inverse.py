@@ -21,18 +21,27 @@ How the set is found (the surrogate proposes, the solver decides):
    between two folds included); each is scored;
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
-   nearest solved shape of the same branch (rescaled to the new radius); where no seed reached
-   the bound, the optima that stopped while still descending go on (Budget.refine_rounds), and
-   then more seeds are traced (Budget.rescue_seeds) before the answer is "nothing reproduces";
+   nearest solved shape of the same branch (rescaled to the new radius). A run whose evaluations
+   fail next to its branch's shapes has walked onto a fold of the branch or a closing neck (the
+   profile wants a shape past it: most of the search's failed solves were there, docs/inverse.md):
+   it stops, and a trace at its optimum's own parameters, which passes the folds, gives the
+   branches there to refine on. Where no seed reached the bound, the optima that stopped while
+   still descending go on (Budget.refine_rounds), and then more seeds are traced
+   (Budget.rescue_seeds) before the answer is "nothing reproduces";
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
    floor (its step from the linearised region, the others following its regression slope, a
    Gauss-Newton correction where a step leaves the region, Broyden updates of the Jacobian) until
-   the region ends (along a face of the box where a parameter reaches its range's end), and the
-   linearised region is sampled; every point solved and checked;
-5. the best shape's branch is located by a trace at its own (tension, radius, ...).
+   the region ends (along a face of the box where a parameter reaches its range's end), walks that
+   spent their solves inside walk on, and samples round the members widen it; every point solved
+   and checked, and every interval end says why it is there (budmap.inverse_explore);
+5. the best shape's branch is located by a trace at its own (tension, radius, ...);
+6. where nothing fits at the given noise (or --sigma-nm auto), the set at the noise the data need
+   (the Birge ratio x sigma): every solved shape scored again there, and the set explored
+   (Search.answer; the optimum of a least-squares fit does not depend on sigma).
 The observed profile (reading, checks, synthetic traces) is budmap.observation; step 1 is
-budmap.inverse_propose, step 4 budmap.inverse_explore (Search's phases, each a module); the answer
-(fit.json, the set, the noise the data need, the figure) budmap.inverse_report.
+budmap.inverse_propose, step 4 budmap.inverse_explore (Search's phases, each a module, on plain data); the answer
+(fit.json, the console, the set, the noise the data need, the figure) budmap.inverse_report, on the
+plain records this module builds (inverse -> inverse_explore, inverse_report; never back).
 Every reported parameter set is a checked solver shape (solve.ShapeResult.converged: solve_bvp's
 success and the a-posteriori residual check, no self-crossing). Work is bounded by counts of
 solves, not time, so the same input gives the same answer on any machine.
@@ -43,7 +52,8 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from collections import Counter, defaultdict
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,9 +63,10 @@ from scipy.optimize import least_squares
 
 from .contour import Contour, fit_offset
 from .helfrich import LAM, PSI, H, L, X, Y, Problem
-from .inverse_explore import Exploration
+from .inverse_explore import WalkEnd, explore, walk_on, widen
 from .inverse_propose import Proposals
-from .inverse_report import InverseResult
+from .inverse_report import (EDGE_FRACTION, PLAUSIBLE_NOISE_FRACTION, InverseResult, Member, Observed, SceneBox,
+                             SearchRecord)
 from .models.features import FeatureScaler
 from .observation import Observation, ProfileError, check_profile
 from .params import R0_NM, MembraneParams
@@ -148,7 +159,7 @@ class Solved:
     params: MembraneParams
     result: ShapeResult
     branch: int  # the branch of the seed trace its warm starts descend from (see Search.locate_branch)
-    family: int  # 100 x the seed's index + the branch it descends from: warm starts stay on one branch
+    family: int  # seed x SEED_FAMILY + branch: warm starts stay on one branch
     source: str
     chi2: float = math.nan
     rms_nm: float = math.nan
@@ -157,6 +168,19 @@ class Solved:
     signed: np.ndarray | None = None
     r_nm: np.ndarray | None = None
     z_nm: np.ndarray | None = None
+
+    @property
+    def seed(self) -> int:
+        return self.family // SEED_FAMILY
+
+    def member(self, names: tuple[str, ...]) -> Member:
+        d = self.params.as_dict()
+        return Member({n: d[n] for n in names}, self.chi2, self.rms_nm, self.label, self.seed, self.branch,
+                      self.offset_nm, self.source, self.r_nm, self.z_nm, self.signed)
+
+
+SEED_FAMILY = 10_000
+"""Solved.family = seed x SEED_FAMILY + branch."""
 
 
 def contour_nm(params: MembraneParams, res: ShapeResult, preset: SolverPreset) -> tuple[np.ndarray, np.ndarray, float]:
@@ -188,12 +212,35 @@ class Budget:
     # reached from the 14th seed)
     rescue_seeds: int = 8
     walk_solves: int = 20  # per parameter and direction
-    samples: int = 60
+    # walks that stop with their solves spent, still inside the region, walk on this many more
+    # times from where they stopped (inverse_explore.walk_on): the set's end is then found, or
+    # the answer says the set may extend beyond
+    walk_rounds: int = 2
+    samples: int = 60  # per explored optimum, round the set's members (inverse_explore.widen)
 
 
-class Search(Proposals, Exploration):
+RESCUE_FACTOR = 10.0
+"""Rescue seeds (Budget.rescue_seeds) are traced where the best optimum's chi2 exceeds this many
+times the bound (Search._far_off)."""
+NO_SHAPE_STEP = 0.02
+"""A least-squares evaluation that fails this close to a solved shape of its branch (unit box) has
+no shape on that branch there: the branch folds or its neck closes. NO_SHAPE_FAILS of them end the
+run, and a trace at the optimum's own parameters, which passes folds, gives the branches there."""
+NO_SHAPE_FAILS = 3
+RETRIES = {"refine": 2, "sample": 0, "walk": 0}
+"""How often a failed warm start is retried through the midpoint, per phase: the walks halve their
+own steps after a failure, so a retry there solves the same point twice, and a sample is a probe
+(one that fails says that no shape of its branch is there)."""
+
+
+class _NoShapeNear(Exception):
+    """Raised inside least squares: its evaluations fail next to solved shapes (NO_SHAPE_STEP)."""
+
+
+class Search(Proposals):
     """One search for one observation: its solved shapes, their misfits, and the phases that make
-    them (Proposals: inverse_propose; trace, solve_near and refine here; Exploration: inverse_explore)."""
+    them (Proposals: inverse_propose; trace, solve_near and refine here; the set's walks and
+    samples: inverse_explore, through solve_near)."""
 
     def __init__(self, obs: Observation, space: SearchSpace, preset: str | SolverPreset = "balanced",
                  fit_offset: bool = False, budget: Budget | None = None, seed: int = 0):
@@ -207,12 +254,22 @@ class Search(Proposals, Exploration):
         self.confidence = CONFIDENCE
         self.threshold = float(stats.chi2.ppf(CONFIDENCE, self.dof))
         self.solved: list[Solved] = []
+        self.optima: list[tuple[Solved, np.ndarray | None]] = []
+        self.ends: list[WalkEnd] = []
+        self.why = "given"
+        self.branch_info: dict | None = None
+        self.records: list[SearchRecord] = []
+        self._reset_counts()
+
+    def _reset_counts(self) -> None:
         self.n_solves = 0
         self.n_failed = 0
         self.n_traces = 0
         self.seconds_traces = 0.0
-        self.branch_info: dict | None = None
+        self.solves: dict[str, Counter] = defaultdict(Counter)  # phase -> status -> count
         self.phase_seconds: dict[str, float] = {}
+        self.phase_cpu_seconds: dict[str, float] = {}  # CPU: what a loaded machine does not change
+        self.reused = len(self.solved)
 
     # ---- scoring
     def score(self, s: Solved) -> Solved:
@@ -239,8 +296,10 @@ class Search(Proposals, Exploration):
         return min(self.solved, key=lambda s: s.chi2) if self.solved else None
 
     # ---- the solver
-    def trace(self, u: np.ndarray, family: int) -> list[Solved]:
-        """Every branch's shapes for the seed's (tension, radius, ...), c0 from 0 past the seed's."""
+    def trace(self, u: np.ndarray, family: int, phase: str = "trace", resolve: bool = True) -> list[Solved]:
+        """Every branch's shapes for the seed's (tension, radius, ...), c0 from 0 past the seed's.
+        resolve False: no branch followed on past a snap-through to where its neck closes
+        (budmap.folds.trace_branches; a seventh of the cost, the closing necks' shapes left out)."""
         from .folds import trace_branches
 
         sp = self.space
@@ -251,21 +310,22 @@ class Search(Proposals, Exploration):
         params = sp.membrane(u)
         self.n_traces += 1
         t0 = time.perf_counter()
-        traced = trace_branches(params, grid, self.preset)
+        traced = trace_branches(params, grid, self.preset, resolve=resolve)
         self.seconds_traces += time.perf_counter() - t0
         out = []
         for rec, res in zip(traced.records, traced.results):
+            self.solves[phase][str(rec["status"])] += 1
             if res is None or not res.converged:
                 continue
             uu = u.copy()
             uu[0] = (rec["c0_per_nm"] - sp.low[0]) / span
             branch = int(rec["branch_id"])
-            out.append(self.score(Solved(uu, params.with_c0(rec["c0_per_nm"]), res, branch, 100 * family + branch, "trace")))
+            out.append(self.score(Solved(uu, params.with_c0(rec["c0_per_nm"]), res, branch, family + branch, phase)))
         return out
 
     def solve_near(self, u: np.ndarray, anchor: Solved, source: str, depth: int = 0) -> Solved | None:
         """The shape at u, warm-started from a solved shape (rescaled to the new radius); where that
-        fails, through the midpoint (at most two levels). None when it does not converge."""
+        fails, through the midpoint (RETRIES levels for the phase). None when it does not converge."""
         u = np.clip(u, 0.0, 1.0)
         params = self.space.membrane(u)
         prob = Problem(params.dimensionless(), eps=self.preset.eps)
@@ -283,10 +343,11 @@ class Search(Proposals, Exploration):
         res = solve_shape(prob, a, g, self.preset, cpu_deadline(self.preset.time_limit_s),
                           max_nodes=int(1.5 * a.size) + 50)
         self.n_solves += 1
+        self.solves[source][res.status.value] += 1
         if res.converged:
             return self.score(Solved(u, params, res, anchor.branch, anchor.family, source))
         self.n_failed += 1
-        if depth >= 2 or np.max(np.abs(u - anchor.u)) < 1e-4:
+        if depth >= RETRIES.get(source, 2) or np.max(np.abs(u - anchor.u)) < 1e-4:
             return None
         mid = self.solve_near(0.5 * (u + anchor.u), anchor, source, depth + 1)
         return None if mid is None else self.solve_near(u, mid, source, depth + 1)
@@ -298,7 +359,8 @@ class Search(Proposals, Exploration):
     def locate_branch(self, best: Solved) -> dict:
         """Which traced branch the best shape lies on: trace_branches at its own (tension, radius,
         ...), on the scene's grid with its c0 added, and the shape there that matches it (the
-        warm starts that found it may have come from another branch's parameters)."""
+        warm starts that found it may have come from another branch's parameters). Where none
+        matches, the branch of the seed trace its warm starts came from (`located` false)."""
         from .folds import trace_branches
 
         sp = self.space
@@ -312,95 +374,187 @@ class Search(Proposals, Exploration):
         pick = np.linspace(0, best.r_nm.size - 1, 400).round().astype(int)
         found = []
         for rec, res in zip(traced.records, traced.results):
+            self.solves["locate"][str(rec["status"])] += 1
             if rec["step"] != step or res is None or not res.converged:
                 continue
             r, z, max_psi = contour_nm(best.params, res, self.preset)
             gap = float(np.sqrt(np.mean(Contour(r, z).distances(best.r_nm[pick], best.z_nm[pick]) ** 2)))
             found.append({"branch": int(rec["branch_id"]), "label": label_of(max_psi), "rms_gap_nm": gap})
         match = min(found, key=lambda f: f["rms_gap_nm"]) if found else None
-        branch = match["branch"] if match is not None and match["rms_gap_nm"] < 0.5 else None
+        located = match is not None and match["rms_gap_nm"] < 0.5
         folds = [{"kind": f.kind, "c0_per_nm": f.c0_per_nm} for f in traced.folds]
-        return {"branch": branch, "shapes_at_best": found, "folds": folds}
+        return {"branch": match["branch"] if located else best.branch, "located": located,
+                "seed_branch": best.branch, "shapes_at_best": found, "folds": folds}
 
     # ---- refinement
-    def refine(self, start: Solved, rounds: int = 0) -> tuple[Solved, np.ndarray | None]:
-        """Least squares on the signed distances from `start`, inside the box; the best shape met
-        and the Jacobian (in sigma per unit of the box) at the end. With `rounds`, a run that ends
-        short of the bound while still descending (its best chi2 down by more than 2% over the
-        run) goes on from its best shape, `rounds` more runs at most: a warm start that fails to
-        converge returns a large residual, the trust region shrinks round it, and the run stops
-        on xtol after a few evaluations (rigidity case 4 of benchmarks/inverse.py, a polyline: chi2
-        372 after 7 evaluations; a second run from there reached 127 against the bound of 147)."""
+    def refine(self, start: Solved, rounds: int = 0) -> tuple[Solved, np.ndarray | None, bool]:
+        """Least squares on the signed distances from `start`, inside the box; the best shape met,
+        the Jacobian (in sigma per unit of the box) at the end, and whether the run stopped where
+        its branch has no shapes (NO_SHAPE_STEP). With `rounds`, a run that ends short of the
+        bound while still descending (its best chi2 down by more than 2% over the run) goes on
+        from its best shape, `rounds` more runs at most: a warm start that fails to converge
+        returns a large residual, the trust region shrinks round it, and the run stops on xtol
+        after a few evaluations (rigidity case 4 of benchmarks/inverse.py, a polyline: chi2 372
+        after 7 evaluations; a second run from there reached 127 against the bound of 147)."""
         n_fail = np.full(self.obs.n, 10.0 * math.sqrt(self.threshold / self.obs.n))
         family = start.family
+        near_fails = [0]
 
         def residuals(u):
             anchor = self.nearest(u, family)
             s = self.solve_near(u, anchor, "refine")
-            return n_fail if s is None else s.signed
+            if s is not None:
+                return s.signed
+            if np.max(np.abs(np.clip(u, 0.0, 1.0) - anchor.u)) < NO_SHAPE_STEP:
+                near_fails[0] += 1
+                if near_fails[0] >= NO_SHAPE_FAILS:
+                    raise _NoShapeNear
+            return n_fail
 
-        best, jac = start, None
+        best, jac, stuck = start, None, False
         for _ in range(1 + rounds):
             try:
                 fit = least_squares(residuals, best.u, bounds=(0.0, 1.0), method="trf", jac="2-point", diff_step=0.004,
                                     x_scale=0.05, max_nfev=self.budget.refine_evals, xtol=1e-4, ftol=1e-4)
                 jac = fit.jac
+            except _NoShapeNear:
+                jac, stuck = None, True
             except (ValueError, np.linalg.LinAlgError):
                 jac = None
             before = best.chi2
             best = min((s for s in self.solved if s.family == family), key=lambda s: s.chi2)
-            if best.chi2 <= self.threshold or best.chi2 > 0.98 * before:
+            if stuck or best.chi2 <= self.threshold or best.chi2 > 0.98 * before:
                 break
-        return best, jac
+        if jac is None:
+            jac = self.jacobian(best)
+        return best, jac, stuck
+
+    def jacobian(self, at: Solved, h: float = 0.004) -> np.ndarray | None:
+        """One-sided differences of the signed distances (sigma per unit of the box), each parameter
+        stepped the way its branch has a shape (d to 2d solves): where least squares stopped
+        without one."""
+        cols = []
+        for k in range(at.u.size):
+            for sign in (1.0, -1.0):
+                u = at.u.copy()
+                u[k] = min(1.0, max(0.0, u[k] + sign * h))
+                if abs(u[k] - at.u[k]) < 1e-12:
+                    continue
+                q = self.solve_near(u, at, "refine", depth=RETRIES["refine"])
+                if q is not None:
+                    cols.append((q.signed - at.signed) / (u[k] - at.u[k]))
+                    break
+            else:
+                return None
+        return np.column_stack(cols)
 
     # ---- all of it
     def run(self, regressor, library: pd.DataFrame | None = None) -> InverseResult:
+        """The first search: proposals, seeds, refinement, and the set where one fits."""
         t0 = time.perf_counter()
-        clock = [t0]
-
-        def lap(name):
-            now = time.perf_counter()
-            self.phase_seconds[name] = self.phase_seconds.get(name, 0.0) + now - clock[0]
-            clock[0] = now
-
+        lap = self._lap(t0)
         table = self.propose(regressor, library)
         lap("propose")
         seeds = self.pick_seeds(table, self.budget.seeds + self.budget.rescue_seeds)
-        optima = []
         # every seed, also after a consistent optimum: a profile may fit within the noise in
         # separate regions (pressure case 16 of benchmarks/inverse.py: the truth's region is
         # reached only from the second and third seeds; warm starts from the first land on
         # another solution there)
-        self._refine_seeds(seeds[:self.budget.seeds], 0, optima, lap)
+        self._refine_seeds(seeds[:self.budget.seeds], 0, self.optima, lap)
         # before answering "nothing reproduces": the optima go on while they descend, then more seeds
-        self._go_on(optima, lap)
-        if not self._any_consistent(optima):
+        self._go_on(self.optima, lap)
+        if self._far_off(self.optima):
             more = []
-            self._refine_seeds(seeds[self.budget.seeds:], self.budget.seeds, more, lap)
+            self._refine_seeds(seeds[self.budget.seeds:], self.budget.seeds, more, lap, "rescue")
             self._go_on(more, lap)
-            optima += more
-        rng = np.random.default_rng(self.seed)
-        for best, jac in optima:
-            if best.chi2 <= self.threshold:
-                self.explore(best, jac, rng)
-        lap("explore")
-        best = self.best()
-        if best is not None:
-            self.branch_info = self.locate_branch(best)
-            lap("locate_branch")
-        return self.result(time.perf_counter() - t0, table)
+            self.optima += more
+        self._explore(lap)
+        self._locate(lap)
+        self.records.append(self.record(time.perf_counter() - t0))
+        return self.result()
 
-    def _refine_seeds(self, seeds: list[np.ndarray], first_index: int, optima: list, lap) -> None:
-        """Trace each seed and refine its best shape; append (optimum, Jacobian) to optima."""
+    def answer(self, regressor, library: pd.DataFrame | None = None, auto: bool = False) -> InverseResult:
+        """`budmap infer`'s whole answer: the first search (at 1 nm for auto), then, where it is
+        auto or nothing fits at the given noise, the set at the noise the data need (the Birge
+        ratio times the sigma searched at), from the same solved shapes scored again there (no
+        proposal, trace or least squares is repeated: the fit's optimum does not depend on sigma)
+        and explored at that noise. No second search where the profile is too flat, nor where that
+        noise would exceed a tenth of the profile's height (no fit at a plausible noise)."""
+        if auto:
+            self.why = "auto"
+        first = self.run(regressor, library)
+        best = self.best()
+        if best is None or self.obs.flatness():
+            return first
+        needed = self.obs.sigma_nm * math.sqrt(max(best.chi2, 0.0) / self.dof)
+        if not (auto or not self.consistent):
+            return first
+        if needed > PLAUSIBLE_NOISE_FRACTION * self.obs.height_nm:
+            return self.result(plausible=False)
+        if auto:
+            note = (f"sigma estimated from the data (auto): {needed:.3g} nm, the Birge ratio of a first search at "
+                    f"{self.obs.sigma_nm:g} nm")
+        else:
+            note = (f"at the noise these data need: sigma {needed:.3g} nm (the Birge ratio "
+                    f"{needed / self.obs.sigma_nm:.3g} times the given {self.obs.sigma_nm:g} nm), not the given sigma")
+        t0 = time.perf_counter()
+        explored = any(b.chi2 <= self.threshold for b, _ in self.optima)
+        self.at_sigma(needed)
+        lap = self._lap(t0)
+        if not (explored and needed <= self.records[0].sigma_nm):
+            self._explore(lap)  # (a smaller noise: the set is inside what the first search walked)
+        if self.best() is not best:
+            self._locate(lap)
+        self.records.append(self.record(time.perf_counter() - t0, "needed"))
+        return self.result(note=note)
+
+    def at_sigma(self, sigma_nm: float) -> None:
+        """Score every solved shape, the optima and their Jacobians again at another noise (chi2
+        scales as 1 / sigma^2; the bound depends on the points alone)."""
+        f = self.obs.sigma_nm / sigma_nm
+        self.obs = replace(self.obs, sigma_nm=float(sigma_nm))
+        for s in self.solved:
+            s.signed = s.signed * f
+            s.chi2 *= f * f
+        self.optima = [(b, None if j is None else j * f) for b, j in self.optima]
+        if f < 1.0:  # a larger noise: the set grows past where the walks stopped
+            self.ends = []
+        self._reset_counts()
+
+    def _lap(self, t0: float):
+        clock = [t0, time.process_time()]
+
+        def lap(name):
+            now, cpu = time.perf_counter(), time.process_time()
+            self.phase_seconds[name] = self.phase_seconds.get(name, 0.0) + now - clock[0]
+            self.phase_cpu_seconds[name] = self.phase_cpu_seconds.get(name, 0.0) + cpu - clock[1]
+            clock[:] = [now, cpu]
+
+        return lap
+
+    def _refine_seeds(self, seeds: list[np.ndarray], first_index: int, optima: list, lap, phase: str = "trace") -> None:
+        """Trace each seed and refine its best shape; append (optimum, Jacobian) to optima. The
+        rescue seeds look for another region altogether: their traces do not follow the branches
+        on to where the neck closes (the first seeds' traces do)."""
         for index, u in enumerate(seeds, start=first_index):
-            shapes = self.trace(u, index)
+            shapes = self.trace(u, index * SEED_FAMILY, phase, resolve=phase != "rescue")
             lap("trace")
             if shapes:
-                optima.append(self.refine(min(shapes, key=lambda s: s.chi2)))
+                best, jac, _ = self.refine(min(shapes, key=lambda s: s.chi2))
+                optima.append((best, jac))
                 lap("refine")
 
     def _any_consistent(self, optima: list) -> bool:
         return any(best.chi2 <= self.threshold for best, _ in optima)
+
+    def _far_off(self, optima: list) -> bool:
+        """Whether the best optimum is so far off (chi2 over RESCUE_FACTOR times the bound) that
+        another region may hold the answer: rescue seeds are traced then. A best fit closer than
+        that fits at the noise the data need (at most sqrt(RESCUE_FACTOR) times the given), in the
+        region found; the one benchmark case rescued (pressure combination 131, a polyline) had
+        its first eight seeds at 177 times the bound."""
+        best = min((b.chi2 for b, _ in optima), default=math.inf)
+        return best > RESCUE_FACTOR * self.threshold
 
     def _go_on(self, optima: list, lap) -> None:
         """Where no optimum is consistent: each goes on while it descends (refine's rounds), best
@@ -408,24 +562,169 @@ class Search(Proposals, Exploration):
         if self._any_consistent(optima):
             return
         for i in sorted(range(len(optima)), key=lambda i: optima[i][0].chi2):
-            optima[i] = self.refine(optima[i][0], self.budget.refine_rounds)
-            if optima[i][0].chi2 <= self.threshold:
+            best, jac, _ = self.refine(optima[i][0], self.budget.refine_rounds)
+            optima[i] = (best, jac if jac is not None else optima[i][1])
+            if best.chi2 <= self.threshold:
                 break
         lap("refine")
 
-    def result(self, seconds: float, table: pd.DataFrame | None = None) -> InverseResult:
-        return InverseResult(self, seconds)
+    def _explore(self, lap) -> None:
+        """The consistent set round every consistent optimum: profile walks both ways per
+        parameter, walks on from those that spent their solves inside, and samples round the
+        members (inverse_explore)."""
+        rng = np.random.default_rng(self.seed)
+        b = self.budget
+        for best, jac in self.optima:
+            if best.chi2 > self.threshold:
+                continue
+            ends = explore(best, jac, self.threshold, b.walk_solves, self.solve_near)
+            for _ in range(b.walk_rounds):
+                if not any(e.reason == "budget" for e in ends):
+                    break
+                ends = walk_on(ends, self.threshold, b.walk_solves, self.solve_near)
+            self.ends += ends
+            pool = [s for s in self.consistent if s.family == best.family] or [best]
+            widen(pool, ends[-1].jac if ends else jac, self.threshold, b.samples, rng, self.solve_near)
+        lap("explore")
+
+    def _locate(self, lap) -> None:
+        best = self.best()
+        if best is not None:
+            self.branch_info = self.locate_branch(best)
+            lap("locate_branch")
+
+    def interval_ends(self) -> dict[str, list[str]] | None:
+        """Why the consistent set's interval ends where it does, per parameter, low and high:
+        the scene's range where the set reaches it; else the reason of the walk in that direction
+        that went furthest (inverse_explore.WalkEnd.reason)."""
+        members = self.consistent
+        if not members:
+            return None
+        u = np.array([m.u for m in members])
+        out = {}
+        for k, name in enumerate(self.space.names):
+            sides = []
+            for sign, value in ((-1.0, u[:, k].min()), (1.0, u[:, k].max())):
+                if (value <= EDGE_FRACTION) if sign < 0 else (value >= 1.0 - EDGE_FRACTION):
+                    sides.append("range")
+                    continue
+                walks = [e for e in self.ends if e.k == k and e.sign == sign]
+                far = max(walks, key=lambda e: sign * e.last.u[k], default=None)
+                sides.append("budget" if far is None else far.reason)
+            out[name] = sides
+        return out
+
+    def record(self, seconds: float, why: str | None = None) -> SearchRecord:
+        best = self.best()
+        names = self.space.names
+        per_seed: dict[int, float] = {}
+        for m in self.solved:
+            per_seed[m.seed] = min(per_seed.get(m.seed, math.inf), m.chi2)
+        return SearchRecord(
+            sigma_nm=self.obs.sigma_nm, why=why or self.why, threshold=self.threshold,
+            members=[m.member(names) for m in self.consistent], best=None if best is None else best.member(names),
+            best_chi2_per_seed={str(k): float(v) for k, v in sorted(per_seed.items())},
+            n_solved=len(self.solved) - self.reused, n_solves=self.n_solves, n_failed=self.n_failed,
+            n_traces=self.n_traces, solves={k: dict(v) for k, v in self.solves.items()},
+            phase_seconds=dict(self.phase_seconds), phase_cpu_seconds=dict(self.phase_cpu_seconds), seconds=seconds, reused=self.reused,
+            interval_ends=self.interval_ends())
+
+    def result(self, note: str = "", plausible: bool = True) -> InverseResult:
+        sp, obs = self.space, self.obs
+        best = self.best()
+        observed = Observed(obs.r_nm, obs.z_nm, self.dof, self.fit_offset, obs.height_nm, obs.flatness(),
+                            obs.resampled_polyline())
+        return InverseResult(SceneBox(sp.scene, sp.names, sp.low, sp.high, sp.fixed), observed, list(self.records),
+                             self.confidence, self.branch_info, None if best is None else far_field(obs, best, self.fit_offset,
+                                                                                                   self.threshold),
+                             note, plausible, sum(r.seconds for r in self.records))
 
 
-def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float, fit_offset: bool = False,
+FAR_FIELD_SHARE = 0.25
+"""The far field: the outermost quarter of the traced points in r (at least FAR_FIELD_POINTS)."""
+FAR_FIELD_POINTS = 5
+
+
+def far_field(obs: Observation, best: Solved, fitted_offset: bool, threshold: float) -> dict | None:
+    """Where the profile's far field sits against the solver's membrane, which is clamped flat at
+    z = 0 far out and approaches it from above, never rising away from the bud: a line z = a + b r
+    fitted to the outermost points (FAR_FIELD_SHARE; z less the fitted offset with --fit-offset).
+    A far field that does not fall (by over 3 standard errors and over sigma across its span) but
+    sits off z = 0 (|a| over 3 standard errors and over sigma) is a baseline offset, as a tomogram
+    slice's often is, where the best shape does not fit (chi2 over the bound) or misses those
+    points by as much: named, with --fit-offset (a low-tension membrane's tail is still a few nm up
+    at the edge of a trace, and a shape that fits it is not second-guessed; the best shape may
+    also absorb an offset, a broad hill reaching a far field 12 nm up, so its misfit alone does not
+    show it). One that rises (over 3 standard errors and over sigma across its span), which no
+    clamped membrane does, is a tilted trace: named, to be levelled (a tilt smaller than the tail's
+    own fall there, or than sigma across the outer points, is not seen). A cropped trace's outer points
+    are its bud's skirt, which falls: nothing is named. None where too few points."""
+    k = max(FAR_FIELD_POINTS, int(round(FAR_FIELD_SHARE * obs.n)))
+    if obs.n < 2 * FAR_FIELD_POINTS:
+        return None
+    outer = np.argsort(obs.r_nm)[-k:]
+    ro, zo = obs.r_nm[outer], obs.z_nm[outer] - (best.offset_nm if fitted_offset else 0.0)
+    rc = ro - ro.mean()
+    sxx = float(np.sum(rc * rc))
+    if sxx <= 0:
+        return None
+    slope = float(np.sum(rc * zo) / sxx)
+    level = float(np.mean(zo))
+    sigma = obs.sigma_nm
+    se_level, se_slope = sigma / math.sqrt(k), sigma / math.sqrt(sxx)
+    span = float(np.ptp(ro))
+    falls = slope < -3 * se_slope and -slope * span > sigma
+    gaps = zo - np.interp(ro, *_outer_part(best))
+    gap = float(np.mean(gaps))
+    misses = abs(gap) > 3 * se_level and abs(gap) > sigma
+    out = {"points": k, "from_r_nm": float(ro.min()), "level_nm": level, "slope": slope, "gap_nm": gap,
+           "offset_significant": bool(not falls and abs(level) > 3 * se_level and abs(level) > sigma
+                                      and (best.chi2 > threshold or misses)),
+           "slope_significant": bool(slope > 3 * se_slope and slope * span > sigma)}
+    words = []
+    if out["offset_significant"]:
+        words.append(f"sits at z = {level:.3g} nm")
+    if out["slope_significant"]:
+        words.append(f"rises {slope:.2g} nm per nm of r")
+    if words:
+        fixes = []
+        if out["offset_significant"]:
+            fixes.append("--fit-offset fits a vertical offset" if not fitted_offset else
+                         "its fitted offset does not bring it there")
+        if out["slope_significant"]:
+            fixes.append("a far field that rises is a tilted trace: level it (subtract the slope) before inferring")
+        out["message"] = (f"the profile's far field (its {k} outermost points, r >= {ro.min():.3g} nm) "
+                          + " and ".join(words) + ", where the solver's membrane is flat at z = 0: "
+                          + "; ".join(fixes))
+    return out
+
+
+def _outer_part(best: Solved) -> tuple[np.ndarray, np.ndarray]:
+    """The best shape's skirt and far field: its contour from its last point above a tenth of its
+    height on, where r increases (as np.interp needs it)."""
+    high = np.flatnonzero(best.z_nm >= 0.1 * np.max(best.z_nm))
+    start = int(high[-1]) if high.size else 0
+    r, z = best.r_nm[start:], best.z_nm[start:] + best.offset_nm
+    keep = np.concatenate([[True], np.diff(np.maximum.accumulate(r)) > 0]) & (r >= np.maximum.accumulate(r))
+    return r[keep], z[keep]
+
+
+def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float | None, fit_offset: bool = False,
           preset: str = "balanced", budget: Budget | None = None, seed: int = 0) -> InverseResult:
-    """Check the inputs (ProfileError before any solve), then search (module docstring)."""
-    obs = check_profile(profile, sigma_nm)
+    """Check the inputs (ProfileError before any solve), then search (module docstring) and answer
+    as `budmap infer` does (Search.answer: the set at the noise the data need where nothing fits at
+    the given one). sigma_nm None: estimated from the data (auto)."""
+    obs = check_profile(profile, AUTO_FIRST_SIGMA_NM if sigma_nm is None else sigma_nm)
     space, reg_path = search_space(models_dir)
     from .models.io import load_regressor
 
     regressor = load_regressor(reg_path)  # its inputs were checked against the scene by search_space
-    return Search(obs, space, preset, fit_offset, budget, seed).run(regressor, read_library(Path(models_dir), space))
+    search = Search(obs, space, preset, fit_offset, budget, seed)
+    return search.answer(regressor, read_library(Path(models_dir), space), auto=sigma_nm is None)
+
+
+AUTO_FIRST_SIGMA_NM = 1.0
+"""--sigma-nm auto: the noise of the first search, whose Birge ratio estimates the data's."""
 
 
 def read_library(models_dir: Path, space: SearchSpace) -> pd.DataFrame | None:

@@ -21,7 +21,7 @@ def add_infer_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         description="Find every parameter set of the models' scene (c0 always free) whose solver shape lies "
         "within the noise of an observed profile (CSV r_nm, z_nm, points in any order): the surrogate "
         "proposes, the solver decides. Consistent: chi2 = sum d_i^2 / sigma^2 (d_i: distance of point i to "
-        "the solver contour) at most the 95%% quantile of chi-square with n points degrees of freedom.",
+        "the solver contour) at most the 95% quantile of chi-square with n points degrees of freedom. Where nothing fits at the given noise, the set at the noise the data need (the Birge ratio times sigma) is given too.",
     )
     p.add_argument("--models-dir", type=Path, required=True, help="results/{scene}/models (needs regressor_scaled.pt and its sidecar)")
     p.add_argument("--profile", type=Path, required=True, help="CSV with columns r_nm, z_nm, in any order ('#' lines are comments)")
@@ -68,60 +68,23 @@ def _sigma(text: str) -> float | None:
 
 
 def run_infer(args: argparse.Namespace) -> int:
+    """Both searches (budmap.inverse.infer), the figure and the set, then fit.json, whose `seconds`
+    is the whole command's (from the CLI's start, budmap.cli.START), and the console's lines, made
+    from fit.json alone (budmap.inverse_report.console_lines)."""
+    import time
+
+    from budmap.cli import START
     from budmap.inverse import infer
-    from budmap.inverse_report import PLAUSIBLE_NOISE_FRACTION, write_outputs
+    from budmap.inverse_report import console_lines, write_outputs
     from budmap.observation import read_profile
 
     truth = read_truth(args.truth)
     sigma = _sigma(args.sigma_nm)
     profile = read_profile(args.profile)
-    first = infer(args.models_dir, profile, 1.0 if sigma is None else sigma, args.fit_offset, args.preset, seed=args.seed)
-    fit = first.to_json()
-    if fit["resampled_polyline"]:
-        print(f"warning: {fit['resampled_polyline']} (docs/inverse.md)")
-    result, note = first, ""
-    needed = None if fit.get("birge_ratio") is None else fit["birge_ratio"] * (1.0 if sigma is None else sigma)
-    if (sigma is None or not fit["consistent"]) and needed is not None and not fit.get("noise_plausible", True):
-        # a best fit that needs a noise of a tenth of the profile's height fits nothing
-        print(fit["message"] if sigma is not None else "")
-        print(f"no fit at a plausible noise: the best fit found would need sigma {needed:.3g} nm, over "
-              f"{PLAUSIBLE_NOISE_FRACTION:.0%} of the profile's height ({fit['profile_height_nm']:.4g} nm): as far as "
-              "the search found, no parameter set of the scene makes this shape (a particle outside the scene's "
-              "ranges, or a shape the scene's physics does not hold)")
-        write_outputs(first, args.out, args.set_out, args.figure, truth, str(args.profile))
-        print(f"wrote {args.out}")
-        return 0
-    if sigma is None or (not fit["consistent"] and not fit.get("flat_profile") and needed is not None):
-        # the noise the data need: the Birge ratio times the sigma searched at, where the best
-        # fit's reduced chi2 is 1; the set and intervals there come from a second search
-        if sigma is None:
-            note = f"sigma estimated from the data (auto): {needed:.3g} nm, the Birge ratio of a first search at 1 nm"
-        else:
-            print(fit["message"])
-            note = (f"at the noise these data need: sigma {needed:.3g} nm (the Birge ratio {fit['birge_ratio']:.3g} "
-                    f"times the given {sigma:g} nm), not the given sigma")
-        result = infer(args.models_dir, profile, needed, args.fit_offset, args.preset, seed=args.seed)
-    fit = write_outputs(result, args.out, args.set_out, args.figure, truth, str(args.profile), note)
-    if note:
-        print(note + ":")
-    if fit["consistent"]:
-        print(f"{fit['n_consistent']} consistent parameter set(s); best rms {fit['rms_nm']:.3g} nm "
-              f"({fit['label']}, branch {fit['branch']}); {fit['seconds']:.1f} s")
-        for name, (lo, hi) in fit["intervals"].items():
-            edge = " (at the range's edge)" if name in fit["best_at_range_edge"] else ""
-            if name in fit["not_determined"]:
-                print(f"  {name}: not determined by this profile (the set spans [{lo:.5g}, {hi:.5g}], "
-                      f"{fit['range_fraction'][name]:.0%} of the range); best {fit['best'][name]:.5g}{edge}")
-            else:
-                print(f"  {name}: best {fit['best'][name]:.5g}{edge}, [{lo:.5g}, {hi:.5g}] "
-                      f"({fit['range_fraction'][name]:.2f} of the range)")
-    else:
-        print(fit["message"])
-    if fit.get("truth_inside") is not None:
-        inside = fit["truth_inside"]
-        print(f"truth ({args.truth}): inside the intervals for {sum(inside.values())} of {len(inside)} parameter(s)" +
-              "".join(f"; {n} = {truth[n]:.5g} {'inside' if ok else 'OUTSIDE'}" for n, ok in inside.items()))
-    elif truth is not None:
-        print(f"truth ({args.truth}): no intervals to check it against")
+    result = infer(args.models_dir, profile, sigma, args.fit_offset, args.preset, seed=args.seed)
+    fit = write_outputs(result, args.out, args.set_out, args.figure, truth, str(args.profile),
+                        seconds=lambda: time.perf_counter() - START)
+    for line in console_lines(fit, truth, str(args.truth)):
+        print(line)
     print(f"wrote {args.out}")
     return 0
