@@ -102,3 +102,37 @@ def test_sweep_table_prints_a_row_per_grid_point(tmp_path, capsys):
     rows = lines[header + 1:header + 5]
     assert len(rows) == 4 and float(rows[0].split()[0]) == 0.0 and rows[0].split()[1] == "hill"
     assert "other_branches" in lines[header]
+
+
+# A hurried user's slips: each ends in exit 2 with the value, its unit and what was probably meant,
+# before any work (no solve: budmap.steps.initial_shape would be the first) and with nothing written.
+SLIPS = [
+    (["sweep", "--radius-nm", "0.06", "--tension-pN-per-nm", "0.02"], ["--radius-nm 0.06", "no membrane's patch radius",
+                                                                       "was it in µm? 0.06 µm = 60 nm"]),
+    (["sweep", "--radius-nm", "45", "--tension-pN-per-nm", "20"], ["--tension-pN-per-nm 20", "was it in µN/m? 20 µN/m = 0.02 pN/nm"]),
+    (["sweep", "--radius-nm", "45", "--tension-pN-per-nm", "0.02", "--pressure-pN-per-nm2", "100"],
+     ["--pressure-pN-per-nm2 100", "was it in Pa?"]),
+    (["sweep", "--radius-nm", "2e6", "--tension-pN-per-nm", "0.02"], ["--radius-nm 2e+06", "100 µm"]),
+    (["sweep", "--radius-nm", "45", "--tension-pN-per-nm", "0.02", "--c0-per-nm", "0:30:5"],
+     ["--c0-per-nm '0:30:5'", "was it in 1/µm? 30 1/µm = 0.03 1/nm"]),
+    (["predict", "--models-dir", "MODELS", "--radius-nm", "0.06", "--tension-pN-per-nm", "0.02", "--c0-per-nm",
+      "0:0.07:10"], ["--radius-nm 0.06", "was it in µm? 0.06 µm = 60 nm"]),
+]
+
+
+@pytest.mark.parametrize("argv, words", SLIPS, ids=[" ".join(a[:3]) + "..." + a[-1] for a, _ in SLIPS])
+def test_slips_are_refused_before_any_work(tmp_path, monkeypatch, capsys, argv, words):
+    import budmap.steps
+
+    def boom(*a, **k):
+        raise AssertionError("a solve started on a slip")
+
+    monkeypatch.setattr(budmap.steps, "initial_shape", boom)
+    out = tmp_path / "rows.parquet"
+    argv = [a.replace("MODELS", str(tmp_path)) for a in argv]
+    argv += ["--out", str(out)] if argv[0] == "sweep" else []
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    for text in words:
+        assert text in err, err
+    assert not out.exists() and list(tmp_path.iterdir()) == []

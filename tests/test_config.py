@@ -39,6 +39,14 @@ def _csv(text: str):
     return write
 
 
+def _profile_in_micrometres(repo: Path) -> dict:
+    """An inverse: section whose profile has z in micrometres (a bud 70 nm tall written as 0.07)."""
+    r = np.linspace(0.0, 0.1, 30)
+    lines = ["r_nm,z_nm"] + [f"{1000 * x:.3f},{0.07 * np.exp(-(x / 0.03) ** 2):.5f}" for x in r]
+    (repo / "config" / "bad_profile.csv").write_text("\n".join(lines) + "\n")
+    return {"scene": "pressure", "sigma_nm": 1.0, "profiles": {"mine": "config/bad_profile.csv"}}
+
+
 HEADER = "paper_index,tension_pN_per_nm,radius_nm,pressure_pN_per_nm2,rigidity_ratio\n"
 
 # (id, dotted key, value or CSV writer, substrings the message must hold): every bad config the
@@ -66,6 +74,18 @@ BAD_CONFIGS = [
     ("fractions-sum", "split.validation", 0.2, ["split", "validation 0.2", "sum to 1"]),
     # YAML's .nan passes a schema `number`; the solve job would die on it
     ("nan-c0-max", "scenes.pressure.c0_per_nm.max", float("nan"), ["scenes.pressure.c0_per_nm.max = nan", "finite"]),
+    # a hurried user's radius in micrometres: it once passed, and the truth_slice job failed in the
+    # mesh (IndexError) after results/ was written
+    (
+        "radius-in-micrometres",
+        "scenes.pressure.vary.radius_nm",
+        {"min": 0.04, "max": 0.08, "steps": 5},
+        ["scenes.pressure.vary.radius_nm.min = 0.04", "no membrane's patch radius", "was it in µm? 0.04 µm = 40 nm",
+         "scenes.pressure.vary.radius_nm.max = 0.08"],
+    ),
+    # a traced profile with z in micrometres: refused before any job (it once ran an 8.5 s search)
+    ("profile-z-in-micrometres", "inverse", _profile_in_micrometres,
+     ["inverse.profiles.mine = 'config/bad_profile.csv'", "under 3 sigma", "is z in micrometres?"]),
 ]
 
 # More checks, through the same validation the Snakefile calls (budmap.config.validate_config)
@@ -93,6 +113,17 @@ MORE_BAD_CONFIGS = [
     ("nan-in-a-list", "figures.radius_bins", [0.0, float("nan"), 0.5, 1.0], ["figures.radius_bins.1 = nan"]),
     ("nan-training", "training.presets.smoke.xgb.learning_rate", float("nan"), ["training.presets.smoke.xgb.learning_rate = nan"]),
     ("nan-figures-at", "figures.at.pressure.radius_nm", float("-inf"), ["figures.at.pressure.radius_nm = -inf"]),
+    # lengths and tensions no membrane has (budmap.params.PLAUSIBLE), each with the unit probably meant
+    ("tension-in-uN-per-m", "scenes.rigidity.vary.tension_pN_per_nm.max", 30.0,
+     ["scenes.rigidity.vary.tension_pN_per_nm.max = 30.0", "no membrane's tension", "was it in µN/m? 30 µN/m = 0.03 pN/nm"]),
+    ("pressure-in-pascal", "scenes.rigidity.fixed.pressure_pN_per_nm2", 50.0,
+     ["scenes.rigidity.fixed.pressure_pN_per_nm2 = 50.0", "was it in Pa? 50 Pa = 5e-05 pN/nm²"]),
+    ("c0-per-micrometre", "scenes.pressure.c0_per_nm.max", 70.0,
+     ["scenes.pressure.c0_per_nm.max = 70.0", "was it in 1/µm? 70 1/µm = 0.07 1/nm"]),
+    ("kappa-in-joule", "scenes.pressure.fixed.kappa_pN_nm", 3.2e-19,
+     ["scenes.pressure.fixed.kappa_pN_nm = 3.2e-19", "was it in J? 3.2e-19 J = 320 pN nm"]),
+    ("radius-over-100-um", "scenes.pressure.vary.radius_nm.max", 2e6,
+     ["scenes.pressure.vary.radius_nm.max = 2000000.0", "no membrane's patch radius", "100 µm"]),
 ]
 
 

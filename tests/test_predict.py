@@ -201,12 +201,24 @@ def test_far_outside_is_spans_or_a_factor(value, ok):
 
 
 def test_units_slips_are_refused_unless_extrapolate(scene_dir, capsys):
+    """A value no membrane has (budmap.params.PLAUSIBLE: 0.2 um given as nm, c0 in 1/um) is refused
+    with the unit probably meant, --extrapolate or not; a plausible value far outside the trained
+    range is refused as a likely slip, and --extrapolate insists."""
     rc, _, err = run(scene_dir, capsys, c0="25")
-    assert rc == 2 and "--c0-per-nm = 25 lies outside the range" in err and "a unit slip?" in err and "--extrapolate" in err
-    rc, _, err = run(scene_dir, capsys, point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
-    assert rc == 2 and "--radius-nm = 0.2 lies outside the range" in err  # 0.2 um given as nm: 125x below 25 nm
+    assert rc == 2 and "--c0-per-nm '25': 25 1/nm is no membrane's preferred curvature" in err
+    assert "was it in 1/µm? 25 1/µm = 0.025 1/nm" in err
+    slip = ("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0")
+    for extra in ((), ("--extrapolate",)):
+        rc, _, err = run(scene_dir, capsys, *extra, point=slip)
+        assert rc == 2 and "--radius-nm 0.2: 0.2 nm is no membrane's patch radius" in err
+        assert "was it in µm? 0.2 µm = 200 nm" in err
+    rc, _, err = run(scene_dir, capsys, c0="0.5")
+    assert rc == 2 and "--c0-per-nm = 0.5 lies outside the range" in err and "a unit slip?" in err and "--extrapolate" in err
+    far = ("--radius-nm", "2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0")
+    rc, _, err = run(scene_dir, capsys, point=far)
+    assert rc == 2 and "--radius-nm = 2 lies outside the range" in err  # 12.5x below 25 nm
     assert "a unit slip?" in err and "raise --radius-nm to come inside it" in err
-    rc, out, _ = run(scene_dir, capsys, "--extrapolate", point=("--radius-nm", "0.2", "--tension-pN-per-nm", "0.05", "--pressure-pN-per-nm2", "0"))
+    rc, out, _ = run(scene_dir, capsys, "--extrapolate", point=far)
     assert rc == 0 and "omega onset" in out
 
 

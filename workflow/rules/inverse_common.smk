@@ -6,7 +6,9 @@ INVERSE_PROFILES = INVERSE.get("profiles", {})
 
 
 def _inverse_problems():
-    """The scene must exist and train the scaled regressor; every profile file must exist."""
+    """The scene must exist and train the scaled regressor; every profile file must exist and pass
+    budmap infer's checks at inverse.sigma_nm (budmap.observation.check_profile: bad cells, a
+    profile in micrometres or under 3 sigma tall or wide), before any job."""
     if not INVERSE_PROFILES:
         return []
     scene = INVERSE.get("scene")
@@ -18,9 +20,20 @@ def _inverse_problems():
             f"inverse: the training preset {TRAINING['preset']!r} trains no 'scaled' regressor, "
             "which proposes the candidates"
         )
+    from budmap.observation import ProfileError, check_profile, read_profile
+
     for name, path in INVERSE_PROFILES.items():
         if not Path(path).is_file():
             problems.append(f"inverse.profiles.{name} = {path!r}: file not found")
+            continue
+        try:
+            check_profile(
+                read_profile(path),
+                INVERSE.get("sigma_nm", 1.0),
+                where=f"inverse.profiles.{name} = {path!r}",
+            )
+        except ProfileError as err:
+            problems.append(str(err))
     return problems
 
 

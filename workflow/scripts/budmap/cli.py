@@ -62,6 +62,7 @@ def _sweep(args) -> int:
     from .folds import fold_records
     from .scan import parse_c0_grid, solver_report
 
+    refuse_implausible(args, SWEEP_FLAGS)
     grid = parse_c0_grid(args.c0)
     follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
     if not follow_folds:
@@ -94,6 +95,21 @@ def _sweep(args) -> int:
         rows = [{**params.as_dict(), **fold} for fold in fold_records(folds)]
         write_parquet_atomic(records_to_table(rows, _without_keys(FOLD_SCHEMA)), args.folds_out)
     return 0
+
+
+SWEEP_FLAGS = {"radius_nm": "--radius-nm", "tension_pN_per_nm": "--tension-pN-per-nm",
+               "pressure_pN_per_nm2": "--pressure-pN-per-nm2", "kappa_pN_nm": "--kappa-pN-nm"}
+
+
+def refuse_implausible(args, flags: dict[str, str]) -> None:
+    """ValueError naming every flag whose value no membrane has (budmap.params.PLAUSIBLE), with the
+    unit it was probably given in, before any work."""
+    from .params import implausible
+
+    problems = [f"{flag} {value:g}: {why}" for name, flag in flags.items()
+                if (value := getattr(args, name, None)) is not None and (why := implausible(name, value))]
+    if problems:
+        raise ValueError("; ".join(problems))
 
 
 def sweep_summary(primary: list[dict], verbose: bool = False) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from budmap.params import PHYSICAL_PARAMETERS, MembraneParams
+from budmap.params import PHYSICAL_PARAMETERS, MembraneParams, implausible
 
 SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "config.schema.yaml"
 """workflow/schemas/config.schema.yaml (this file is workflow/scripts/budmap/config.py)."""
@@ -280,11 +280,28 @@ def _resolve_scene(name: str, raw: dict[str, Any]) -> Scene:
     )
 
 
+def _implausible_problems(prefix: str, raw: dict[str, Any]) -> Iterator[str]:
+    """Every range end and fixed value no membrane has (budmap.params.PLAUSIBLE: a radius of 0.04
+    'nm', 0.04 um meant, once passed and failed in the mesh after results/ was written)."""
+    ranges = [(f"{prefix}.vary.{p}", p, r) for p, r in raw["vary"].items()] + [(f"{prefix}.c0_per_nm", "c0_per_nm",
+                                                                                 raw["c0_per_nm"])]
+    for key, param, r in ranges:
+        for end in ("min", "max"):
+            why = implausible(param, r[end])
+            if why:
+                yield f"{key}.{end} = {r[end]!r}: {why}"
+    for param, value in raw.get("fixed", {}).items():
+        why = implausible(param, value)
+        if why:
+            yield f"{prefix}.fixed.{param} = {value!r}: {why}"
+
+
 def _scene_problems(name: str, raw: dict[str, Any], base_dir: Path) -> Iterator[str]:
     prefix = f"scenes.{name}"
     for param, r in raw["vary"].items():
         yield from _range_problems(f"{prefix}.vary.{param}", r)
     yield from _range_problems(f"{prefix}.c0_per_nm", raw["c0_per_nm"])
+    yield from _implausible_problems(prefix, raw)
     for param in sorted(set(raw["vary"]) & set(raw["fixed"])):
         yield f"{prefix}.fixed.{param} = {raw['fixed'][param]!r}: {param} is also varied; vary or fix it, not both"
     for param in SCENE_PARAMETERS:

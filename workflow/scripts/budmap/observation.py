@@ -98,8 +98,11 @@ def read_profile(path: str | Path) -> pd.DataFrame:
         raise ProfileError(f"profile {path}: not a readable CSV ({exc})") from None
 
 
-def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") -> Observation:
-    """The observed points, or ProfileError naming what is wrong (before any solve)."""
+def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile", sigma_given: bool = True) -> Observation:
+    """The observed points, or ProfileError naming what is wrong (before any solve): bad cells,
+    too few points, negative r, a profile in micrometres or larger than any membrane
+    (params.PLAUSIBLE's radius bound), and, where sigma was given (not estimated), one less than 3
+    sigma tall or wide, which a flat membrane fits within the noise."""
     if not (isinstance(sigma_nm, (int, float)) and math.isfinite(sigma_nm) and sigma_nm > 0):
         raise ProfileError(f"--sigma-nm must be a finite number > 0, got {sigma_nm!r}")
     missing = [c for c in REQUIRED_COLUMNS if c not in frame.columns]
@@ -123,6 +126,24 @@ def check_profile(frame: pd.DataFrame, sigma_nm: float, where: str = "profile") 
     if np.max(r) < 1.0:
         raise ProfileError(f"{where}: every r_nm is below 1 (max {np.max(r):.3g}): is it in micrometres? "
                            "give nanometres")
+    from .params import PLAUSIBLE
+
+    largest = PLAUSIBLE["radius_nm"][1]
+    for c, v in (("r_nm", r), ("z_nm", z)):
+        if np.max(np.abs(v)) > largest:
+            raise ProfileError(f"{where}: {c} reaches {np.max(np.abs(v)):.4g} nm, larger than any membrane patch "
+                               f"(up to {largest:g} nm = 100 µm): is it in Ångström or picometres? give nanometres")
+    height, width = float(np.ptp(z)), float(np.ptp(r))
+    if sigma_given and height < FLAT_SIGMAS * sigma_nm:
+        hint = (f"; its r spans {width:.4g} nm, over 100 times its height: is z in micrometres? "
+                f"({height:.3g} µm = {1000 * height:.3g} nm)" if width > 100.0 * max(height, 1e-12) else "")
+        raise ProfileError(f"{where}: the profile is {height:.3g} nm tall, under {FLAT_SIGMAS:g} sigma "
+                           f"({FLAT_SIGMAS * sigma_nm:.3g} nm at --sigma-nm {sigma_nm:g}): a flat membrane fits it "
+                           f"within the noise, and it determines no parameter{hint}")
+    if sigma_given and width < FLAT_SIGMAS * sigma_nm:
+        raise ProfileError(f"{where}: the profile is {width:.3g} nm wide (its r spans that), under {FLAT_SIGMAS:g} "
+                           f"sigma ({FLAT_SIGMAS * sigma_nm:.3g} nm at --sigma-nm {sigma_nm:g}): no shape can be told "
+                           "from it; is r in micrometres?")
     # any order: the misfit is each point's distance to the solver's contour, as a traced
     # micrograph gives its points (unordered, or clicked from the rim inwards)
     return Observation(r, z, float(sigma_nm))

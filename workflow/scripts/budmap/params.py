@@ -37,6 +37,44 @@ def laplace_pressure_pN_per_nm2(tension_pN_per_nm, radius_nm):
     return 2.0 * tension_pN_per_nm / radius_nm
 
 
+PLAUSIBLE = {
+    "radius_nm": (1.0, 1e5, "nm", "patch radius", "1 nm to 100 µm"),
+    "tension_pN_per_nm": (0.0, 10.0, "pN/nm", "tension", "bilayers rupture near 10 pN/nm = 10 mN/m"),
+    "pressure_pN_per_nm2": (0.0, 0.1, "pN/nm²", "pressure", "0.1 pN/nm² = 100 kPa, an atmosphere"),
+    "kappa_pN_nm": (1.0, 1e4, "pN nm", "bending rigidity", "bilayers: 40-400 pN nm, 10-100 kBT"),
+    "c0_per_nm": (0.0, 1.0, "1/nm", "preferred curvature", "1/nm: a radius of curvature of a lipid's size"),
+}
+"""The values a membrane can have, per physical parameter: (lowest, highest, unit, what, why).
+Every command, the config's validation and budmap infer's profile check refuse a value outside
+before any work (implausible); so does MembraneParams. Wider than any study, narrow enough to
+catch a unit slip: a radius of 0.06 'nm' (0.06 µm meant) once ended in an IndexError in the mesh."""
+
+_UNIT_SLIPS = {
+    # parameter: (the value too small (-1) or too large (+1), factor to this parameter's unit, the unit it was in)
+    "radius_nm": ((-1, 1e3, "µm"), (+1, 0.1, "Å")),
+    "tension_pN_per_nm": ((+1, 1e-3, "µN/m"),),
+    "pressure_pN_per_nm2": ((+1, 1e-6, "Pa"),),
+    "kappa_pN_nm": ((-1, 1e21, "J"),),
+    "c0_per_nm": ((+1, 1e-3, "1/µm"),),
+}
+
+
+def implausible(name: str, value: float) -> str | None:
+    """Why `value` of parameter `name` (in its unit) is no membrane's, with the unit it was probably
+    given in and what that makes it; None when it is plausible (or the parameter has no bounds)."""
+    if name not in PLAUSIBLE or isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    lo, hi, unit, what, why = PLAUSIBLE[name]
+    if lo <= value <= hi:
+        return None
+    text = f"{value:g} {unit} is no membrane's {what}: it lies between {lo:g} and {hi:g} {unit} ({why})"
+    for side, factor, given in _UNIT_SLIPS.get(name, ()):
+        meant = value * factor
+        if (side < 0) == (value < lo) and lo <= meant <= hi:
+            return text + f"; was it in {given}? {value:g} {given} = {meant:.4g} {unit}"
+    return text
+
+
 @dataclass(frozen=True)
 class MembraneParams:
     """One membrane problem in physical units.
@@ -75,6 +113,10 @@ class MembraneParams:
         for name in ("tension_pN_per_nm", "pressure_pN_per_nm2", "c0_per_nm"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in PLAUSIBLE:
+            why = implausible(name, getattr(self, name))
+            if why is not None:
+                raise ValueError(f"{name}: {why}")
 
     @property
     def laplace_pressure_pN_per_nm2(self) -> float:
