@@ -183,9 +183,9 @@ def test_data_phase_map_follows_the_label_policy(frame):
         draw(fig)
         labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()] + \
                  [t.get_text() for ax in fig.axes[1:3] for t in ax.get_legend().get_texts()]
-        assert any("label changes with the other policy (1)" in t for t in labels), labels
-        assert f"label policy '{policy}'" in fig._suptitle.get_text()
-        assert "1 have several solutions" in fig._suptitle.get_text()
+        assert any("two shapes coexist, the other one labels it otherwise (1)" in t for t in labels), labels
+        assert f"where two shapes coexist: the '{policy}' one" in fig._suptitle.get_text()
+        assert "1 with two or more shapes at once" in fig._suptitle.get_text()
     with pytest.raises(ValueError, match="cheapest"):
         plot_data_phase_map(two, SCENE, "pressure", policy="cheapest")
 
@@ -206,7 +206,7 @@ def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame):
             shapeless.loc[rows, "radius_nm"]
         fig = plot_data_phase_map(shapeless, SCENE, "pressure")
         draw(fig)
-        assert f"{expected} past the Laplace bound" in fig._suptitle.get_text()
+        assert f"{expected} with no equilibrium (pressure over 2 x tension / radius)" in fig._suptitle.get_text()
         labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
         drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no equilibrium"))
         assert drawn == expected, labels
@@ -214,7 +214,7 @@ def test_data_phase_map_marks_combinations_past_the_laplace_bound(frame):
 
 def test_data_phase_map_marks_grid_points_above_the_snap_through(frame):
     """A combination whose highest shape sits at an upper fold: its failed grid points above the
-    fold are drawn as 'no shape above the snap-through fold', not 'failed'; without the fold table
+    fold are drawn as 'no shape: the bud has snapped shut', not 'failed'; without the fold table
     (or with the fold below a higher shape) they stay 'failed'."""
     failed = frame[~frame["converged"].astype(bool)]
     combo = failed["combo_id"].iloc[0]
@@ -225,11 +225,11 @@ def test_data_phase_map_marks_grid_points_above_the_snap_through(frame):
         folds = pd.DataFrame({"combo_id": [combo], "kind": ["upper"], "c0_per_nm": [fold_c0]})
         fig = plot_data_phase_map(frame, SCENE, "pressure", folds=folds)
         draw(fig)
-        assert f"{expected} above the snap-through" in fig._suptitle.get_text()
+        assert f"{expected} where the bud has snapped shut" in fig._suptitle.get_text()
         labels = [t.get_text() for ax in fig.axes[:3] for t in ax.get_legend().get_texts()]
-        drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no shape above"))
+        drawn = sum(int(t.rsplit("(", 1)[1].rstrip(")")) for t in labels if t.startswith("no shape: the bud has snapped"))
         assert drawn == expected, labels
-    assert "0 above the snap-through" in plot_data_phase_map(frame, SCENE, "pressure")._suptitle.get_text()
+    assert "0 where the bud has snapped shut" in plot_data_phase_map(frame, SCENE, "pressure")._suptitle.get_text()
 
 
 def test_data_phase_map_rejects_bad_bins(frame):
@@ -578,3 +578,30 @@ def test_example_shapes_come_from_the_primary_shapes():
     frame = pd.DataFrame([row(1, 0, True, "hill", 40.0), row(2, 0, True, "omega", 120.0), row(1, 3, False, "hill", 75.0)])
     hill, omega = pick_examples(frame)
     assert bool(hill["primary"]) and hill["max_psi_deg"] == 40.0 and bool(omega["primary"])
+
+
+def test_a_small_scene_draws_no_map_from_an_unscored_classifier(tmp_path):
+    """A 12-combination scene (train / validation / test 0.8 / 0.1 / 0.1: one test combination, all
+    hills) cannot score a classifier: its test split has one class (its metrics hold no average
+    precision, as metrics_problem reads them). The one rule
+    (budmap.scan.best_classifier) names none, and the onset map draws no filled map, only the
+    solver's own onsets, saying why on each panel. With a scored, skilled classifier the rule names
+    it, whichever the file lists first; a scored one without skill is passed over."""
+    from budmap.plots.onset_map import plot_onset_map
+    from budmap.scan import best_classifier
+
+    small = synthetic_dataset(n_combos=12, n_c0=25, seed=5)
+    unscored = {"test": {"hill": {"precision": 1.0}}, "reference": {"no_skill": {"test": {}}}}
+    best, why = best_classifier({"xgb": unscored, "nn_classifier": unscored})
+    assert best is None and "xgb: unchecked its test split cannot score it" in why
+    fig = plot_onset_map(None, small, SCENE, "twelve", HELD, points=12, why_none=why)
+    assert all(not ax.collections or all(type(c).__name__ != "QuadContourSet" for c in ax.collections)
+               for ax in fig.axes)
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert sum("no map: no classifier could be trusted here" in t for t in texts) == 2
+    assert "the solver's own answers only" in fig._suptitle.get_text()
+    render(fig, tmp_path, "onset_unscored")
+    skilled = {"test": {"average_precision": 0.9}, "reference": {"no_skill": {"test": {"average_precision": 0.3}}}}
+    no_skill = {"test": {"average_precision": 0.95}, "reference": {"no_skill": {"test": {"average_precision": 0.9}}}}
+    assert best_classifier({"xgb": no_skill, "nn_classifier": skilled}) == ("nn_classifier", "")
+    assert best_classifier({"xgb": skilled, "nn_classifier": skilled})[0] == "xgb"  # ties: the first listed

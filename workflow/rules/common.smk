@@ -322,6 +322,12 @@ def scene_figure_outputs():
     return out
 
 
+def classifier_metrics(wildcards):
+    """Each classifier's metrics JSON, in CLASSIFIER_FILES order: what budmap.scan.best_classifier
+    (the one rule naming the best) reads."""
+    return [f"results/{wildcards.scene}/metrics/{c}.json" for c in CLASSIFIER_FILES]
+
+
 def scene_figure_inputs(wildcards):
     """The dataset, every classifier (with its sidecar and metrics), every served regressor and
     the truth slice with its agreement: all that the scene's figures read."""
@@ -331,9 +337,7 @@ def scene_figure_inputs(wildcards):
         "folds": f"results/{wildcards.scene}/folds.parquet",
         "classifiers": [f"{models}/{f}" for f in CLASSIFIER_FILES.values()],
         "classifier_sidecars": [f"{models}/{c}.meta.json" for c in CLASSIFIER_FILES],
-        "metrics": [
-            f"results/{wildcards.scene}/metrics/{c}.json" for c in CLASSIFIER_FILES
-        ],
+        "metrics": classifier_metrics(wildcards),
         "regressors": [f"{models}/regressor_{v}.pt" for v in REGRESSORS],
         "regressor_sidecars": [f"{models}/regressor_{v}.meta.json" for v in REGRESSORS],
         "slice": f"results/{wildcards.scene}/truth_slice.parquet",

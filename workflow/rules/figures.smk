@@ -35,6 +35,7 @@ rule truth_slice_agreement:
     input:
         slice="results/{scene}/truth_slice.parquet",
         models=all_classifiers,
+        metrics=classifier_metrics,
     output:
         "results/{scene}/metrics/truth_slice_agreement.json",
     log:

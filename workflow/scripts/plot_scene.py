@@ -23,7 +23,7 @@ from budmap.plots.model_phase_map import plot_model_phase_map
 from budmap.plots.onset_map import plot_onset_map
 from budmap.plots.regression_errors import plot_regression_errors
 from budmap.plots.truth_slice import plot_truth_slice
-from budmap.scan import classifier_score
+from budmap.scan import best_classifier
 from budmap.truth import read_slice
 
 
@@ -47,10 +47,11 @@ def main(smk) -> None:
     for c, model in classifiers.items():
         draw(f"model_phase_map_{c}", plot_model_phase_map(model, frame, scene, name, p.normalised_radii,
                                                           p.held_values, p.threshold, p.points))
-    scores = {c: classifier_score(json.loads(Path(m).read_text())) for c, m in zip(p.classifiers, smk.input.metrics)}
-    best = max(scores, key=scores.get)  # ties: the first listed (xgb)
-    logging.info("test average precision: %s; the onset map draws %s", scores, best)
-    draw("onset_map", plot_onset_map(classifiers[best], frame, scene, name, p.held_values, p.points))
+    metrics = {c: json.loads(Path(m).read_text()) for c, m in zip(p.classifiers, smk.input.metrics)}
+    best, why = best_classifier(metrics)  # the one rule (budmap.scan), as truth_slice_agreement.json's and predict's
+    logging.info("the onset map draws %s%s", best, f" ({why})" if why else "")
+    draw("onset_map", plot_onset_map(None if best is None else classifiers[best], frame, scene, name, p.held_values,
+                                     p.points, why))
 
     for variant, path in zip(p.regressors, smk.input.regressors):
         draw(f"regression_errors_{variant}", plot_regression_errors(load_for_evaluation(path), frame, name,

@@ -60,6 +60,11 @@ def parse_c0_grid(text: str, flag: str = "--c0-per-nm") -> np.ndarray:
         raise ValueError(f"{flag} {text!r}: values must be finite and >= 0")
     if np.any(np.diff(grid) <= 0):
         raise ValueError(f"{flag} {text!r}: values must increase")
+    from .params import implausible
+
+    why = implausible("c0_per_nm", float(grid.max()))
+    if why:
+        raise ValueError(f"{flag} {text!r}: {why}")
     return grid
 
 
@@ -95,7 +100,9 @@ def first_onset(c0: np.ndarray, margin: np.ndarray, probability: np.ndarray, wha
     p = np.asarray(probability, dtype=float)
     on = np.flatnonzero(margin >= 0)
     if on.size == 0:
-        return Onset(None, note=f"no {what} up to c0 = {c0[-1]:.5g} 1/nm (max P = {p.max():.3f})")
+        # ("none", not "no no open shape", where `what` is itself a negative)
+        none = "none" if what.startswith("no ") else f"no {what}"
+        return Onset(None, note=f"{none} up to c0 = {c0[-1]:.5g} 1/nm (max P = {p.max():.3f})")
     i = int(on[0])
     value = float(crossings(c0, margin[None, :])[0])
     note = f"{what} already at the grid's first c0" if i == 0 else ""
@@ -518,9 +525,29 @@ def _omega_average_precision(scores: Mapping | None) -> float | None:
 
 
 def classifier_score(metrics: Mapping | None) -> float:
-    """Test omega average precision (the ranking of 'best classifier'); -1 when unknown."""
+    """Test omega average precision (the ranking of best_classifier); -1 when unknown."""
     ap = _omega_average_precision((metrics or {}).get("test"))
     return -1.0 if ap is None else ap
+
+
+BEST_RULE = ("the classifier that passes its own test metrics (its test split scores it, SKILL_MARGIN above no "
+             "skill) with the highest test omega average precision")
+"""The one rule that names the best classifier, in words (figures, truth_slice_agreement.json)."""
+
+
+def best_classifier(metrics: Mapping[str, Mapping | None]) -> tuple[str | None, str]:
+    """The best of the named classifiers (name -> its metrics JSON, or None), by the one rule
+    every output uses (the onset map, truth_slice_agreement.json, budmap predict): among those
+    that pass their own test metrics (metrics_problem: their test split scores them, and they
+    beat no skill), the highest test omega average precision; ties go to the first listed.
+    (None, why) where none passes: a small scene whose test split holds one combination cannot
+    score a classifier, and a map drawn from one is no answer (a 12-combination scene's onset map
+    was stripes of one)."""
+    passing = {name: classifier_score(m) for name, m in metrics.items() if metrics_problem(m, classifier=True) is None}
+    if passing:
+        return max(passing, key=passing.get), ""
+    reasons = "; ".join(f"{name}: {' '.join(metrics_problem(m, classifier=True))}" for name, m in metrics.items())
+    return None, f"no classifier passes its test metrics ({reasons or 'none trained'})"
 
 
 def solver_onsets(dataset: pd.DataFrame, parameters) -> pd.DataFrame:

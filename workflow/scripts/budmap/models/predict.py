@@ -113,12 +113,28 @@ def _load(path: Path, regressor: bool):
     return io.load_regressor(path) if regressor else io.load_classifier(path)
 
 
+def _named_warnings(name: str, seen: dict, fn, *args):
+    """fn(*args), its OutsideTrainingRange warnings kept in `seen` with the model's name before them:
+    each model has its own training ranges (the regressor learns on the rows with a shape), so the
+    ranges two models quote differ, and each is named."""
+    from budmap.models.features import OutsideTrainingRange
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", OutsideTrainingRange)
+        out = fn(*args)
+    for w in caught:
+        if issubclass(w.category, OutsideTrainingRange):
+            seen.setdefault(f"{name}: {w.message}", None)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return out
+
+
 def run_predict(args: argparse.Namespace) -> int:
     import numpy as np
     import pandas as pd
 
     from budmap import scan
-    from budmap.models.features import OutsideTrainingRange
     from budmap.params import MembraneParams
 
     grid = scan.parse_c0_grid(args.c0, C0_FLAG)
@@ -127,6 +143,9 @@ def run_predict(args: argparse.Namespace) -> int:
         raise ValueError("--radius-nm and --tension-pN-per-nm are required")
     if args.refine < 0:
         raise ValueError(f"--refine must be >= 0, got {args.refine}")
+    from budmap.cli import refuse_implausible
+
+    refuse_implausible(args, FLAG_OF)  # a length or tension no membrane has, with the unit probably meant
     try:
         MembraneParams(**given)  # the library's checks (finite, positive), which name the column
     except ValueError as err:
@@ -198,85 +217,89 @@ def run_predict(args: argparse.Namespace) -> int:
     table_rows, profiles, refused = [], [], []
     no_shape = np.zeros(len(grid), dtype=bool)
     omega_onsets = {}
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", OutsideTrainingRange)
-        # the best classifier (by its test scores, as the maps pick it) leads
-        cls_models = sorted(((p, m) for p, m in models if hasattr(m, "predict_proba")),
-                            key=lambda pm: -scan.classifier_score(_metrics(models_dir, pm[1].name)))
-        reg_models = [(p, m) for p, m in models if not hasattr(m, "predict_proba")]
-        if cls_models:
-            print("omega onset (where omega becomes the most probable outcome" +
-                  ("; unsure where 0.1 < P(omega) < 0.9):" if args.verbose else "):"))
-        for path, model in cls_models:
-            proba = outcome_probabilities(model, frame)
-            metrics = _metrics(models_dir, model.name)
-            problem = scan.metrics_problem(metrics, classifier=True)
-            onset = scan.classifier_onset(grid, proba)
-            omega_onsets[model.name] = (onset, metrics)
-            lead = " (best by test scores)" if len(cls_models) > 1 and path == cls_models[0][0] else ""
-            print(f"  {model.name + lead:<16} {onset.describe(args.verbose)}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
-            if len(grid) <= SHORT_GRID:
-                print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
-            gone = scan.no_shape_onset(grid, proba)
-            if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
-                print(f"  {'':<16} no open shape: {gone.describe(args.verbose)}")
-            no_shape |= ~np.isin(scan.most_probable(proba), list(scan.SHAPE_OUTCOMES))
-            table_rows.append(proba.assign(model=model.name, c0_per_nm=grid))
-        if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
-            print("  (binary classifiers: they cannot say where no open shape exists; --verify asks the solver)")
+    seen: dict[str, None] = {}  # each model's warnings, named by it, in order
+    # the best classifier (budmap.scan.best_classifier: the one rule the onset map and
+    # truth_slice_agreement.json use) leads; the others follow as listed
+    cls_models = [(p, m) for p, m in models if hasattr(m, "predict_proba")]
+    best_name, _ = scan.best_classifier({m.name: _metrics(models_dir, m.name) for _, m in cls_models})
+    cls_models.sort(key=lambda pm: pm[1].name != best_name)
+    reg_models = [(p, m) for p, m in models if not hasattr(m, "predict_proba")]
+    if cls_models:
+        print("omega onset (where omega becomes the most probable outcome" +
+              ("; unsure where 0.1 < P(omega) < 0.9):" if args.verbose else "):"))
+    for path, model in cls_models:
+        proba = _named_warnings(model.name, seen, outcome_probabilities, model, frame)
+        metrics = _metrics(models_dir, model.name)
+        problem = scan.metrics_problem(metrics, classifier=True)
+        onset = scan.classifier_onset(grid, proba)
+        omega_onsets[model.name] = (onset, metrics)
+        lead = " (best by test scores)" if len(cls_models) > 1 and model.name == best_name else ""
+        print(f"  {model.name + lead:<16} {onset.describe(args.verbose)}" + (f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""))
+        if len(grid) <= SHORT_GRID:
+            print(f"  {'':<16} " + ", ".join(f"P(omega) at {c0:.4g} = {p:.4f}" for c0, p in zip(grid, proba["omega"])))
+        gone = scan.no_shape_onset(grid, proba)
+        if gone.c0_per_nm is not None or not gone.note.startswith("not known"):
+            print(f"  {'':<16} no open shape: {gone.describe(args.verbose)}")
+        no_shape |= ~np.isin(scan.most_probable(proba), list(scan.SHAPE_OUTCOMES))
+        table_rows.append(proba.assign(model=model.name, c0_per_nm=grid))
+    if cls_models and all(not set(t.columns) - {"hill", "omega", "model", "c0_per_nm"} for t in table_rows):
+        print("  (binary classifiers: they cannot say where no open shape exists; --verify asks the solver)")
 
-        disagreement = classifiers_disagree(omega_onsets, grid)
-        if disagreement:
-            _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
-        solver = None
-        if args.verify:
-            solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
-            profiles += solver_profiles
-        shape_ok = ~no_shape
-        if solver is not None:
-            shape_ok &= solver["has_shape"]
+    disagreement = classifiers_disagree(omega_onsets, grid)
+    if disagreement:
+        _warn(disagreement + ("; the solver's answer follows" if args.verify else "; --verify asks the solver"))
+    solver = None
+    if args.verify:
+        solver, solver_profiles = _verify(MembraneParams(**point), grid, args.preset, args.refine)
+        profiles += solver_profiles
+    shape_ok = ~no_shape
+    if solver is not None:
+        shape_ok &= solver["has_shape"]
 
-        best = max(omega_onsets.items(), key=lambda kv: scan.classifier_score(kv[1][1]), default=None)
-        onset_c0 = None if best is None else best[1][0].c0_per_nm
-        for path, model in reg_models:
-            problem = scan.metrics_problem(_metrics(models_dir, model.name), classifier=False)
-            r, z = model.predict_profiles(frame)
-            failing = problem is not None and problem[0] == "fails"
-            if failing:
-                _warn(f"{model.name} fails its test metrics: {problem[1]}"
-                      + ("; its profiles are written anyway (--include-failing-models)" if args.include_failing_models
-                         else "; its profiles are not written (--include-failing-models to write them)"))
-            elif problem:
-                _warn(f"{model.name} is unchecked: {problem[1]}")
-            at = None if onset_c0 is None else int(np.searchsorted(grid, onset_c0))
-            for i, c0 in enumerate(grid):
-                why = None
-                if not shape_ok[i]:
-                    why = "no open shape here (" + ("solver" if solver is not None and not solver["has_shape"][i] else "classifier") + ")"
-                else:
-                    why = scan.implausible(r[i], z[i], point["radius_nm"])
-                if i == at and solver is None:  # with --verify the solver's own shape is printed
-                    if why:
-                        print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): refused ({why})")
-                    else:
-                        height, neck = scan.bud_size(r[i], z[i])
-                        # the classifier says hill or omega; the preview only measures
-                        neck_text = "" if neck is None else f", narrowest radius {neck:.1f} nm"
-                        tag = f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""
-                        print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): height "
-                              f"{height:.1f} nm{neck_text} (--verify for the solver's){tag}")
+    lead_onset = omega_onsets.get(best_name) or next(iter(omega_onsets.values()), None)
+    onset_c0 = None if lead_onset is None else lead_onset[0].c0_per_nm
+    for path, model in reg_models:
+        problem = scan.metrics_problem(_metrics(models_dir, model.name), classifier=False)
+        r, z = _named_warnings(model.name, seen, model.predict_profiles, frame)
+        failing = problem is not None and problem[0] == "fails"
+        if failing:
+            _warn(f"{model.name} fails its test metrics: {problem[1]}"
+                  + ("; its profiles are written anyway (--include-failing-models)" if args.include_failing_models
+                     else "; its profiles are not written (--include-failing-models to write them)"))
+        elif problem:
+            _warn(f"{model.name} is unchecked: {problem[1]}")
+        at = None if onset_c0 is None else int(np.searchsorted(grid, onset_c0))
+        for i, c0 in enumerate(grid):
+            why = None
+            if not shape_ok[i]:
+                why = "no open shape here (" + ("solver" if solver is not None and not solver["has_shape"][i] else "classifier") + ")"
+            else:
+                why = scan.implausible(r[i], z[i], point["radius_nm"])
+            if i == at and solver is None:  # with --verify the solver's own shape is printed
                 if why:
-                    refused.append((model.name, c0, why))
-                elif not failing or args.include_failing_models:
-                    profiles.append(pd.DataFrame({"model": model.name, "c0_per_nm": c0, "point": range(r.shape[1]),
-                                                  "r_nm": r[i], "z_nm": z[i]}))
-    for w in {str(w.message) for w in caught if issubclass(w.category, OutsideTrainingRange)}:
-        _warn(w)
+                    print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): refused ({why})")
+                else:
+                    height, neck = scan.bud_size(r[i], z[i])
+                    # the classifier says hill or omega; the preview only measures
+                    neck_text = "" if neck is None else f", narrowest radius {neck:.1f} nm"
+                    tag = f"  [WARNING: {problem[0]}: {problem[1]}]" if problem else ""
+                    print(f"  preview of the shape at the onset from {model.name} (c0 = {c0:.5g}): height "
+                          f"{height:.1f} nm{neck_text} (--verify for the solver's){tag}")
+            if why:
+                refused.append((model.name, c0, why))
+            elif not failing or args.include_failing_models:
+                profiles.append(pd.DataFrame({"model": model.name, "c0_per_nm": c0, "point": range(r.shape[1]),
+                                              "r_nm": r[i], "z_nm": z[i]}))
+    for text in seen:
+        _warn(text)
     if solver is not None:
         print(f"solver (--verify, preset {args.preset}, fold passing, as budmap sweep):")
-        for line in scan.solver_report(solver["records"], args.verbose, solver["refined"], solver["refined_end"],
-                                       args.refine):
+        lines = scan.solver_report(solver["records"], args.verbose, solver["refined"], solver["refined_end"], args.refine)
+        for line in lines:
             print("  " + line)
+        if point.get("pressure_pN_per_nm2", 0.0) > 0 and any("energy" in line for line in lines):
+            print("  (the energies are bending plus tension times the area; the pressure's work is not in them, so with "
+                  "a pressure they do not say which coexisting shape is favoured: README, Limits)")
         for name, (onset, _) in omega_onsets.items():
             print(f"  {name}: {_agreement(onset, solver['refined'] or solver['onset'], grid)}")
     _report_refused(refused)

@@ -65,8 +65,8 @@ def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str):
     inside = colour[~past] if (~past).any() else colour
     vmin, vmax = (float(np.nanmin(inside)), float(np.nanmax(inside))) if len(inside) else (0.0, 1.0)
     sc = None
-    for ax, column, title in ((axes[0], "onset_c0r", "A) omega onset"),
-                              (axes[1], "no_shape_c0r", "B) no open shape from")):
+    for ax, column, title in ((axes[0], "onset_c0r", "A) where a neck first forms (the omega onset)"),
+                              (axes[1], "no_shape_c0r", "B) where the open shapes end")):
         has = table[column].notna().to_numpy() & ~past
         if column == "no_shape_c0r" and past.any():
             ax.scatter(table.loc[past, "tension_group"], np.zeros(past.sum()), marker="x", s=16, c="tab:red",
@@ -82,12 +82,13 @@ def plot_collapse(dataset: pd.DataFrame, scene: Scene, scene_name: str):
             ax.legend(loc="upper left", fontsize=8)
         ax.set_xscale("log")
         ax.set_xlabel(r"$L = \lambda r^2/\kappa$ (tension against bending at the patch's scale)")
-        ax.set_ylabel(r"$c_0\, r$")
+        ax.set_ylabel(r"$c_0\, r$ (preferred curvature $c_0$ times patch radius $r$)")
         found = int(table[column].notna().sum())
         ax.set_title(f"{title}: {found} of {len(table)} combinations, scene {scene_name}", fontsize=10)
         ax.grid(alpha=0.3, which="both")
     if third and sc is not None:
         fig.colorbar(sc, ax=axes, label=third[1])
-    fig.suptitle("The solver's answers in the groups: marker size grows with the radius "
+    fig.suptitle("The solver's answers against the two numbers the shapes depend on (tension, bending rigidity "
+                 rf"$\kappa$ and radius through L; c0 through $c_0 r$): marker size grows with the radius "
                  f"({r.min():.0f} to {r.max():.0f} nm)", fontsize=10)
     return fig

@@ -13,7 +13,7 @@ from budmap.config import Scene, held_parameters
 from budmap.dataset import FOLD_SCHEMA, LABEL_POLICIES, above_snap_through, primary_mask
 from budmap import groups
 from budmap.params import KAPPA0_PN_NM, laplace_pressure_pN_per_nm2
-from budmap.plots.common import axis_label, normalise, symbol, value_range
+from budmap.plots.common import axis_label, denormalise, normalise, symbol, value_range
 
 FAILED_STYLE = dict(marker="s", s=6, facecolors="none", edgecolors="0.65", linewidths=0.4)
 NO_EQUILIBRIUM_STYLE = dict(marker="s", s=6, facecolors="0.88", edgecolors="none")
@@ -99,18 +99,19 @@ def plot_data_phase_map(
                        rasterized=True, **NO_EQUILIBRIUM_STYLE)
         mask = past_snap & inside
         if mask.any():
-            ax.scatter(tension[mask], c0[mask], label=f"no shape above the snap-through fold ({mask.sum()})",
+            ax.scatter(tension[mask], c0[mask], label=f"no shape: the bud has snapped shut ({mask.sum()})",
                        rasterized=True, **PAST_SNAP_STYLE)
         mask = differs & inside
         if mask.any():
-            ax.scatter(tension[mask], c0[mask], label=f"label changes with the other policy ({mask.sum()})",
+            ax.scatter(tension[mask], c0[mask], label=f"two shapes coexist, the other one labels it otherwise ({mask.sum()})",
                        rasterized=True, **DIFFERS_STYLE)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
         ax.set_ylabel(axis_label("c0_per_nm"))
         ax.set_xlim(*_padded(value_range(scene, "tension_pN_per_nm")))
         ax.set_ylim(*_padded(value_range(scene, "c0_per_nm")))
         closing = "]" if i == 2 else ")"
-        ax.set_title(f"{'ABC'[i]}) normalised radius in [{lo:g}, {hi:g}{closing}")
+        r_lo, r_hi = (denormalise(x, scene, "radius_nm") for x in (lo, hi))
+        ax.set_title(f"{'ABC'[i]}) radius r in [{r_lo:.0f}, {r_hi:.0f} nm{closing}")
         ax.legend(loc="upper left", fontsize=8, markerscale=1.5)
 
     # D: every grid point in the groups the shapes depend on (budmap.groups): the radius panels
@@ -136,10 +137,11 @@ def plot_data_phase_map(
     n_combos = dataset["combo_id"].nunique() if "combo_id" in dataset else "?"
     several = int((everything.groupby(["combo_id", "step"])["converged"].sum() > 1).sum())
     fig.suptitle(
-        f"Solver phase map, scene '{scene_name}', label policy '{policy}': omega buds (x) and hills (dots) over "
-        f"{n_combos} combinations x c0 steps;\n{failed.sum()} of {len(dataset)} grid points failed, "
-        f"{no_equilibrium.sum()} past the Laplace bound, {past_snap.sum()} above the snap-through, "
-        f"{several} have several solutions"
+        f"What the solver found ({scene_name}, where two shapes coexist: the '{policy}' one): buds with a neck "
+        f"(omega, x) and without (hill, dots), {n_combos} parameter sets x preferred curvatures c0;\n"
+        f"of {len(dataset)} points, {failed.sum()} unsolved, {no_equilibrium.sum()} with no equilibrium (pressure "
+        f"over 2 x tension / radius), {past_snap.sum()} where the bud has snapped shut, {several} with two or more "
+        "shapes at once"
     )
     return fig
 

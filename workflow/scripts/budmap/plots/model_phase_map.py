@@ -99,13 +99,15 @@ def plot_model_phase_map(
         if p_omega is not None and p_omega.min() < threshold <= p_omega.max():
             ax.contour(tension, c0, p_omega, levels=[threshold], colors="k", linewidths=1.5)
         _training_box(ax, classifier, {"radius_nm": radius, **held})
-        ax.plot([], [], color="k", label=f"P(omega) = {threshold:g}")
+        ax.plot([], [], color="k", label=f"probability of a neck (omega) = {threshold:g}")
         ax.legend(loc="upper left", fontsize=8)
         ax.set_xlabel(axis_label("tension_pN_per_nm"))
         ax.set_ylabel(axis_label("c0_per_nm"))
-        ax.set_title(f"{letter}) normalised radius {fraction:g}: r = {radius:.0f} nm{fixed}", fontsize=9)
+        ax.set_title(f"{letter}) radius r = {radius:.0f} nm{fixed}", fontsize=9)
     fig.legend(handles=[Patch(facecolor=OUTCOME_COLOURS[o], label=o.replace("_", " ")) for o in OUTCOMES if o in seen],
-               loc="outside upper right", fontsize=8, title="most probable outcome\n(paler: less sure)")
+               loc="outside upper right", fontsize=8,
+               title="most probable outcome\n(paler: less sure)\nomega: a bud with a neck\nhill: no neck\n"
+                     "closed neck: the bud pinched off\nno equilibrium: pressure\nover 2 x tension / radius")
 
     truth, table = test_scores(classifier, dataset)
     if len(truth) == 0:
@@ -120,7 +122,8 @@ def plot_model_phase_map(
         truth, predicted, labels=labels, display_labels=[lab.replace("_", "\n") for lab in labels],
         ax=axes[1, 0], colorbar=True, cmap="Blues",
     )
-    axes[1, 0].set_title(f"D) confusion matrix, test split, most probable outcome (n = {len(truth)})", fontsize=10)
+    axes[1, 0].set_title(f"D) its most probable outcome against the solver's, on the {len(truth)} held-out test points",
+                         fontsize=10)
     ax = axes[1, 1]
     drawn = 0
     for name in classes:
@@ -131,7 +134,8 @@ def plot_model_phase_map(
                 color=OUTCOME_COLOURS[name] if name != "hill" else "tab:blue",
             )
             drawn += 1
-    ax.set_title("E) precision-recall per outcome (one vs rest), test split; AP in legend", fontsize=10)
+    ax.set_title("E) per outcome: how many it finds (recall) against how many it finds right (precision),\n"
+                 "held-out test points; AP (average precision) in the legend", fontsize=10)
     if drawn:
         ax.legend(fontsize=7, loc="lower left")
     else:
@@ -144,15 +148,17 @@ def plot_model_phase_map(
         display = PrecisionRecallDisplay.from_predictions(
             truth[shape] == "omega", omega_given_shape(table[shape]), ax=ax, name=classifier.name, plot_chance_level=True
         )
-        ax.set_title(f"F) hill/omega (the paper's), test points with a shape: AP = {display.average_precision:.3f}", fontsize=10)
+        ax.set_title(f"F) neck or not (the paper's score), test points with a shape: average precision "
+                     f"{display.average_precision:.3f}", fontsize=10)
         ax.set_xlabel("recall (omega)")
         ax.set_ylabel("precision (omega)")
     else:
         note(ax, "hill/omega precision-recall undefined:\nthe test split or the model lacks one of them")
-        ax.set_title("F) hill/omega precision-recall, test split", fontsize=10)
+        ax.set_title("F) neck or not (the paper's score), test points with a shape", fontsize=10)
     ax.set_xlim(0, 1.02)
     ax.set_ylim(0, 1.02)
-    fig.suptitle(f"Classifier '{classifier.name}', scene '{scene_name}': predicted outcomes and test performance")
+    fig.suptitle(f"What the classifier '{classifier.name}' predicts ({scene_name}) over tension and preferred curvature "
+                 "c0, and how it scores on held-out test points")
     return fig
 
 

@@ -3,6 +3,7 @@ radius, from the best classifier, with the solver's own onsets on the scene's co
 
 from __future__ import annotations
 
+import textwrap
 from typing import Mapping
 
 import matplotlib.pyplot as plt
@@ -48,12 +49,18 @@ def classifier_onsets_at(classifier, scene: Scene, combos: pd.DataFrame) -> np.n
 
 
 def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: str,
-                   held: Mapping[str, float] | None, points: int = 40):
+                   held: Mapping[str, float] | None, points: int = 40, why_none: str = ""):
     """A: the omega onset c0 (filled contours; every parameter besides tension and radius at its
     value in `held`, named in the title) with the solver's onset on each combination as a point
     coloured by the classifier's error there (at the combination's own parameters). B: the c0
     past which no open shape remains, from the classifier where it knows the outcomes without a
-    shape, with the solver's own (the first grid point without a shape) as points."""
+    shape, with the solver's own (the first grid point without a shape) as points.
+
+    classifier None (budmap.scan.best_classifier named none: no classifier passes its test
+    metrics, as on a scene whose test split holds one combination): no map is drawn, the panels
+    say why (`why_none`), and the solver's own onsets and ends are drawn as points."""
+    if classifier is None:
+        return _solver_only(dataset, scene, scene_name, why_none)
     held = dict(held or {})
     grid = onset_grid(classifier, scene, held, points)
     c_lo, c_hi = value_range(scene, "c0_per_nm")
@@ -68,9 +75,10 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
     if np.isnan(grid["omega"]).any():
         ax.contourf(grid["tension"], grid["radius"], np.isnan(grid["omega"]).astype(float), levels=[0.5, 1.5],
                     colors="none", hatches=["xx"])
-        ax.fill([], [], facecolor="none", hatch="xx", edgecolor="k", label=f"no omega up to c0 = {c_hi:g} 1/nm")
+        ax.fill([], [], facecolor="none", hatch="xx", edgecolor="k", label=f"no neck up to c0 = {c_hi:g} 1/nm")
     # two scales in one panel, kept apart: the contours' on the right, the points' below
-    fig.colorbar(filled, ax=ax, location="right", label=r"filled contours: omega onset $c_0$ (1/nm), " + classifier.name)
+    fig.colorbar(filled, ax=ax, location="right",
+                 label=r"filled: the preferred curvature $c_0$ (1/nm) where a neck first forms, " + classifier.name)
     has = solver["onset_per_nm"].notna().to_numpy()
     if has.any():
         predicted = classifier_onsets_at(classifier, scene, solver.loc[has, params])
@@ -80,36 +88,37 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         bound = max(float(np.nanmax(np.abs(error))) if found.any() else step, step)
         sc = ax.scatter(solver.loc[has, "tension_pN_per_nm"][found], solver.loc[has, "radius_nm"][found], c=error[found],
                         cmap="RdBu_r", norm=TwoSlopeNorm(0.0, -bound, bound), s=22, edgecolors="k", linewidths=0.4,
-                        label=f"solver's onset ({found.sum()} combinations), colour: {classifier.name} - solver")
+                        label=f"the solver's own ({found.sum()} parameter sets), colour: {classifier.name} minus solver")
         if (~found).any():
             ax.scatter(solver.loc[has, "tension_pN_per_nm"][~found], solver.loc[has, "radius_nm"][~found], marker="x",
-                       color="m", s=22, label=f"solver has an omega, {classifier.name} none ({(~found).sum()})")
+                       color="m", s=22, label=f"the solver finds a neck, {classifier.name} none ({(~found).sum()})")
         fig.colorbar(sc, ax=ax, location="bottom", shrink=0.8,
-                     label=r"points: onset error, classifier - solver (1/nm, red: classifier late); "
-                     f"one c0 step = {step:.2g}")
+                     label=r"points: where the classifier puts the neck's start minus where the solver does "
+                     f"(1/nm, red: the classifier late); one c0 step = {step:.2g}")
         inside = np.abs(error[found]) <= step
-        ax.set_title(f"A) omega onset{where}; solver points at their own parameters:\n"
-                     f"{inside.sum()} of {found.sum()} within one c0 step ({step:.3g} 1/nm)", fontsize=10)
+        ax.set_title(f"A) where a neck first forms (the omega onset){where}; the solver's at each parameter set's "
+                     f"own values:\n{inside.sum()} of {found.sum()} within one c0 step ({step:.3g} 1/nm)", fontsize=10)
     else:
-        ax.set_title(f"A) omega onset{where} (the solver found no omega on any combination)", fontsize=10)
+        ax.set_title(f"A) where a neck first forms{where} (the solver found no neck on any parameter set)", fontsize=10)
     none = ~has
     if none.any():
         ax.scatter(solver.loc[none, "tension_pN_per_nm"], solver.loc[none, "radius_nm"], marker="o", facecolors="none",
-                   edgecolors="0.4", s=18, label=f"solver: no omega on the grid ({none.sum()})")
+                   edgecolors="0.4", s=18, label=f"solver: no neck on the grid ({none.sum()})")
 
     ax = axes[1]
     if grid["no_shape"] is not None:
         filled = ax.contourf(grid["tension"], grid["radius"], grid["no_shape"], levels=levels, cmap="magma")
-        fig.colorbar(filled, ax=ax, label=r"no open shape from $c_0$ (1/nm), " + classifier.name)
-        ax.set_title(f"B) c0 past which no open shape remains (snap-through, Laplace bound), {classifier.name}", fontsize=10)
+        fig.colorbar(filled, ax=ax, label=r"no open shape from this $c_0$ (1/nm), " + classifier.name)
+        ax.set_title(f"B) the c0 past which no open shape remains (the bud snaps closed, or the pressure exceeds "
+                     f"2 x tension / radius), {classifier.name}", fontsize=10)
     else:
-        ax.set_title(f"B) where the solver's shapes end (first c0 without one); {classifier.name} is binary and "
-                     "cannot say", fontsize=10)
+        ax.set_title(f"B) where the solver's shapes end (first c0 without one); {classifier.name} knows only hill "
+                     "and omega and cannot say", fontsize=10)
     ends = solver["no_shape_per_nm"].notna().to_numpy()
     if ends.any():
         sc = ax.scatter(solver.loc[ends, "tension_pN_per_nm"], solver.loc[ends, "radius_nm"], c=solver.loc[ends, "no_shape_per_nm"],
                         cmap="magma", vmin=c_lo, vmax=c_hi, s=22, edgecolors="k", linewidths=0.4,
-                        label=f"solver: no shape from this c0 ({ends.sum()} combinations)")
+                        label=f"solver: no shape from this c0 ({ends.sum()} parameter sets)")
         if grid["no_shape"] is None:
             fig.colorbar(sc, ax=ax, label=r"solver: first $c_0$ without a shape (1/nm)")
     if (~ends).any():
@@ -124,6 +133,37 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
         ax.set_ylim(grid["radius"][0], grid["radius"][-1])
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
-    fig.suptitle(f"Where does the bud start? Scene '{scene_name}', classifier '{classifier.name}' (best test average "
-                 f"precision), the c0 grid {c_lo:g}..{c_hi:g} 1/nm in {scene.c0_per_nm.steps} steps")
+    fig.suptitle(f"Where does the bud start? Scene '{scene_name}', the best classifier '{classifier.name}' (it passes "
+                 f"its test scores, and ranks necks best), preferred curvature c0 {c_lo:g}..{c_hi:g} 1/nm in "
+                 f"{scene.c0_per_nm.steps} steps")
+    return fig
+
+
+def _solver_only(dataset: pd.DataFrame, scene: Scene, scene_name: str, why: str):
+    """The onset map where no classifier passes its test metrics: the solver's onsets (A) and ends
+    of the open shapes (B) as points, and no map; each panel says why."""
+    c_lo, c_hi = value_range(scene, "c0_per_nm")
+    solver = scan.solver_onsets(dataset, ["tension_pN_per_nm", "radius_nm", *held_parameters(scene)])
+    fig, axes = plt.subplots(1, 2, figsize=(15, 6.5), layout="constrained")
+    for ax, column, title in ((axes[0], "onset_per_nm", "A) where a neck first forms, the solver's own"),
+                              (axes[1], "no_shape_per_nm", "B) where the open shapes end, the solver's own")):
+        has = solver[column].notna().to_numpy()
+        if has.any():
+            sc = ax.scatter(solver.loc[has, "tension_pN_per_nm"], solver.loc[has, "radius_nm"], c=solver.loc[has, column],
+                            cmap="viridis", vmin=c_lo, vmax=c_hi, s=30, edgecolors="k", linewidths=0.4)
+            fig.colorbar(sc, ax=ax, label=r"$c_0$ (1/nm)")
+        if (~has).any():
+            ax.scatter(solver.loc[~has, "tension_pN_per_nm"], solver.loc[~has, "radius_nm"], marker="o",
+                       facecolors="none", edgecolors="0.4", s=22, label=f"none on the grid ({(~has).sum()})")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.text(0.5, 0.5, "no map: no classifier could be trusted here\n" + textwrap.fill(why, 70),
+                ha="center", va="center", transform=ax.transAxes, fontsize=9,
+                bbox=dict(facecolor="white", alpha=0.85, edgecolor="0.5"))
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(axis_label("tension_pN_per_nm"))
+        ax.set_ylabel(axis_label("radius_nm"))
+        ax.set_xlim(*value_range(scene, "tension_pN_per_nm"))
+        ax.set_ylim(*value_range(scene, "radius_nm"))
+    fig.suptitle(f"Where does the bud start? Scene '{scene_name}': the solver's own answers only (no classifier "
+                 "passes its test scores, so none is drawn)")
     return fig

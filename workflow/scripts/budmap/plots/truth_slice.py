@@ -71,7 +71,7 @@ def plot_truth_slice(
     handles = [Patch(facecolor=OUTCOME_COLOURS[o], label=f"solver: {o.replace('_', ' ')} ({int((truth == o).sum())})")
                for o in OUTCOMES if (truth == o).any()]
     handles.append(plt.Line2D([], [], color="0.25", marker=".", ls="none",
-                              label=f"band: within {band_steps} c0 step(s) of the hill/omega boundary ({band.sum()} points)"))
+                              label=f"dots: within {band_steps} c0 step(s) of where hill turns to omega ({band.sum()} points)"))
     for k, (name, proba) in enumerate(probabilities.items()):
         table = outcome_table(proba)
         style = dict(colors=LINE_COLOURS[k % 4], linestyles=LINE_STYLES[k % 4], linewidths=2)
@@ -87,10 +87,11 @@ def plot_truth_slice(
         a = agreements[name]
         parts = []
         if a.get("overall_outcome") is not None:
-            parts.append(f"{100 * a['overall_outcome']:.1f}% of {a['n_physical']} physical-outcome points")
+            parts.append(f"{100 * a['overall_outcome']:.1f}% of {a['n_physical']} points where the solver found an outcome")
         if a.get("overall") is not None:
-            parts.append(f"{100 * a['overall']:.1f}% on hill/omega")
-        parts.append("band n/a" if a.get("band") is None else f"{100 * a['band']:.1f}% in band")
+            parts.append(f"{100 * a['overall']:.1f}% of its hills and omegas")
+        parts.append("no points near the hill/omega edge" if a.get("band") is None
+                     else f"{100 * a['band']:.1f}% of the dotted ones")
         handles.append(plt.Line2D([], [], color=LINE_COLOURS[k % 4], ls=LINE_STYLES[k % 4], lw=2,
                                   label=f"{name}: predicted regions; agrees " + ", ".join(parts)))
     ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
@@ -98,8 +99,8 @@ def plot_truth_slice(
     ax.set_ylabel(axis_label("c0_per_nm"))
     where = ", ".join(format_value(name, value) for name, value in fixed.items())
     ax.set_title(
-        f"Classifiers against the solver, scene '{scene_name}': dense slice at {where}\n"
-        f"{len(tensions)} tensions x {len(c0)} c0 steps, solved directly with preset '{preset}'",
+        f"Where each classifier puts the outcomes, against the solver's own ({scene_name}), at {where}\n"
+        f"{len(tensions)} tensions x {len(c0)} preferred curvatures c0, each solved directly (preset '{preset}')",
         fontsize=10,
     )
     return fig
