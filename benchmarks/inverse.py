@@ -24,6 +24,14 @@ results/, or benchmarks/inverse_models.py's output). Prints, and writes beside -
 share of cases whose truth lies inside every reported interval, the largest rms / sigma, the
 median seconds per profile with the machine's load average, and per scene and label the median
 interval width per parameter as a fraction of its range.
+
+--cli runs `budmap infer` itself per case (a fresh process: imports, both searches, fit.json), so
+the seconds are the whole command's; --handmade runs it instead on traces no solver made
+(HANDMADE: a sphere on a neck, a cone, a flattened dome, a U on a raised, rising baseline, ...),
+against each scene's models:
+
+    OMP_NUM_THREADS=1 PYTHONPATH=workflow/scripts python benchmarks/inverse.py --results results \
+        --handmade --out benchmarks/out/inverse_handmade.csv
 """
 
 from __future__ import annotations
@@ -171,6 +179,11 @@ def main(argv=None) -> int:
                     help="the preset the truth shapes are made with (not the search's: default accurate)")
     ap.add_argument("--kinds", nargs="*", default=list(KINDS), choices=KINDS, help="kinds of observation per case")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out/inverse.csv"))
+    ap.add_argument("--cli", action="store_true",
+                    help="run the command itself per case, in a fresh process: its wall time is the whole command's")
+    ap.add_argument("--handmade", action="store_true",
+                    help="only the hand-made traces (HANDMADE), through the command, against each of --scenes' models")
+    ap.add_argument("--handmade-sigma", default=None, help="--sigma-nm for the hand-made traces (default: each one's jitter)")
     args = ap.parse_args(argv)
     if args.example is not None:
         write_example(args.example, args.sigma_nm, args.seed)
@@ -181,6 +194,9 @@ def main(argv=None) -> int:
         return 0
     if args.results is None:
         ap.error("--results is required (or --example, --table)")
+    if args.handmade:
+        run_handmade(args.results, args.scenes, args.out, args.seed, args.handmade_sigma)
+        return 0
     results = []
     if args.out.exists():
         results = pd.read_csv(args.out).to_dict("records")  # resume: cases already done are kept
@@ -218,45 +234,218 @@ def main(argv=None) -> int:
 
 
 def _infer_case(models, obs, args, space, scene, key, kind, label, params, chi2_truth) -> dict:
-    """One inference of one observation, scored against its truth: a CSV row."""
+    """One inference of one observation as `budmap infer` answers it (both searches where nothing
+    fits at --sigma-nm: budmap.inverse.infer), scored against its truth: a CSV row. With --cli the
+    command itself runs, in a fresh process, and its wall time is the whole command's."""
     load0 = os.getloadavg()[0]
-    t0, c0 = time.perf_counter(), time.process_time()
     overrides = {k: v for k, v in (("walk_solves", args.walk_solves), ("refine_evals", args.refine_evals),
                                    ("seeds", args.search_seeds), ("samples", args.samples)) if v is not None}
-    budget = Budget(**overrides)
-    fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=budget).to_json()
+    if args.cli:
+        if overrides:
+            raise SystemExit("--cli runs the command's own budget: drop the budget overrides")
+        fit, seconds, cpu = run_cli(models, obs, args.sigma_nm, args.seed)
+    else:
+        t0, c0 = time.perf_counter(), time.process_time()
+        fit = infer(models, obs, args.sigma_nm, seed=args.seed, budget=Budget(**overrides)).to_json()
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     true = {n: params.as_dict()[n] for n in space.names}
+    first = fit["searches"][0]
 
     def inside_of(answer):
         return {n: bool(answer["intervals"] and answer["intervals"][n][0] <= true[n] <= answer["intervals"][n][1])
                 for n in space.names}
 
-    inside = inside_of(fit)
-    # as `budmap infer` answers when nothing fits at the given sigma: a second search at the noise the
-    # data need (the Birge ratio x sigma), where that noise is plausible and the profile not flat
+    # the first search's own answer at --sigma-nm, and, where nothing fitted there, the second's
+    # at the noise the data need (the Birge ratio x sigma), which `budmap infer` reports
+    at_given = first["n_consistent"] > 0
+    inside = inside_of(fit) if at_given else {n: False for n in space.names}
     needed = {"needed_sigma_nm": np.nan, "needed_consistent": None, "needed_all_inside": None}
-    if (not fit["consistent"] and fit.get("birge_ratio") is not None and fit.get("noise_plausible", True)
-            and not fit.get("flat_profile")):
-        sigma = fit["birge_ratio"] * args.sigma_nm
-        again = infer(models, obs, sigma, seed=args.seed, budget=budget).to_json()
-        needed = {"needed_sigma_nm": sigma, "needed_consistent": again["consistent"],
-                  "needed_all_inside": all(inside_of(again).values())}
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if len(fit["searches"]) > 1:
+        needed = {"needed_sigma_nm": fit["sigma_nm"], "needed_consistent": fit["consistent"],
+                  "needed_all_inside": all(inside_of(fit).values())}
     rec = {"scene": scene, "combo_id": key[1], "step": key[2], "branch_id": key[3], "kind": kind, "label": label,
            "truth_chi2": chi2_truth,
-           "n_points": len(obs), "consistent": fit["consistent"], "found_label": fit.get("label"),
-           "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"], "chi2": fit.get("chi2"),
-           "chi2_threshold": fit["chi2_threshold"], "n_consistent": fit["n_consistent"],
+           "n_points": len(obs), "consistent": at_given, "found_label": fit.get("label"),
+           "found_branch": fit.get("branch"), "rms_nm": fit["rms_nm"],
+           "chi2": first["best_chi2"], "chi2_threshold": fit["chi2_threshold"], "n_consistent": first["n_consistent"],
            "all_inside": all(inside.values()), "seconds": seconds, "cpu_seconds": cpu, "load_avg_1min": load0,
-           "n_traces": fit["n_traces"], "n_solved": fit["n_solved"], **needed}
+           "n_traces": sum(s["n_traces"] for s in fit["searches"]), "n_solved": sum(s["n_solved"] for s in fit["searches"]),
+           "n_solves": sum(s["n_solves"] for s in fit["searches"]),
+           "n_failed_solves": sum(s["n_failed_solves"] for s in fit["searches"]),
+           "may_extend": ",".join(fit.get("may_extend") or []), **needed}
     for n in space.names:
         rec[f"true_{n}"] = true[n]
         rec[f"inside_{n}"] = inside[n]
-        rec[f"width_{n}"] = fit["range_fraction"][n] if fit["range_fraction"] else np.nan
+        rec[f"width_{n}"] = fit["range_fraction"][n] if at_given and fit["range_fraction"] else np.nan
     print(json.dumps({k: rec[k] for k in ("scene", "combo_id", "step", "branch_id", "kind", "label", "consistent",
                                            "truth_chi2", "chi2_threshold", "found_label", "rms_nm", "all_inside",
-                                           "seconds")}, default=str), flush=True)
+                                           "seconds", "cpu_seconds")}, default=str), flush=True)
     return rec
+
+
+def run_cli(models: Path, obs: pd.DataFrame, sigma_nm, seed: int = 0, extra: tuple[str, ...] = ()) -> tuple[dict, float, float]:
+    """`budmap infer` in a fresh process on the observation: its fit.json, the command's wall time
+    and its CPU time (user + system, from the child's resource usage)."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        profile, out = Path(tmp) / "obs.csv", Path(tmp) / "fit.json"
+        obs.to_csv(profile, index=False)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "budmap.cli", "infer", "--models-dir", str(models), "--profile",
+                               str(profile), "--sigma-nm", str(sigma_nm), "--seed", str(seed), "--out", str(out), *extra],
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode != 0:
+            raise RuntimeError(f"budmap infer failed ({done.returncode}): {done.stderr[-2000:]}")
+        fit = json.loads(out.read_text())
+        fit["console"] = done.stdout
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return fit, wall, cpu
+
+
+# ----------------------------------------------------------------------------- traces no solver made
+
+
+def _clicks(r: np.ndarray, z: np.ndarray, n: int, jitter_nm: float, rng: np.random.Generator) -> pd.DataFrame:
+    """n points equally spaced in arc length along the contour (r, z), pole first, as clicked,
+    with N(0, jitter^2) on r and z (r reflected at the axis)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))])
+    si = np.linspace(0.0, s[-1], n)
+    ri, zi = np.interp(si, s, r), np.interp(si, s, z)
+    return pd.DataFrame({"r_nm": np.abs(ri + rng.normal(0.0, jitter_nm, n)), "z_nm": zi + rng.normal(0.0, jitter_nm, n)})
+
+
+def _arc(cx, cz, radius, a0, a1, n=200):
+    """A circular arc round (cx, cz), angles a0 -> a1 (radians, from +r, counter-clockwise)."""
+    t = np.linspace(a0, a1, n)
+    return cx + radius * np.cos(t), cz + radius * np.sin(t)
+
+
+def sphere_on_neck(height_nm: float, radius_nm: float, neck_radius_nm: float, flat_to_nm: float):
+    """A sphere of radius_nm on a neck of neck_radius_nm, height_nm tall from the flat membrane:
+    the sphere from the pole down past its equator, then a fillet circle, tangent to the sphere and
+    to the flat membrane, that closes to the neck and opens onto the flat; then flat to flat_to_nm."""
+    from scipy.optimize import brentq
+
+    R = radius_nm
+
+    def neck(phi):  # the fillet's radius from the height, and the neck it makes
+        rho = height_nm / (1.0 - np.cos(phi)) - R
+        return R * np.sin(phi) - rho * (1.0 - np.sin(phi)) - neck_radius_nm, rho
+
+    phi = brentq(lambda p: neck(p)[0], np.pi / 2 + 1e-3, np.pi - 1e-3)
+    rho = neck(phi)[1]
+    t1, t2 = np.linspace(0.0, phi, 300), np.linspace(phi, 0.0, 300)
+    r1, z1 = R * np.sin(t1), R * np.cos(t1) - R
+    r2 = r1[-1] - rho * (np.sin(t2) - np.sin(phi))
+    z2 = z1[-1] - rho * (np.cos(t2) - np.cos(phi))
+    r, z = np.concatenate([r1, r2, [flat_to_nm]]), np.concatenate([z1, z2, [z2[-1]]])
+    return r, z - z[-1]
+
+
+def cone(height_nm: float, base_radius_nm: float, tip_radius_nm: float, flat_to_nm: float):
+    """A cone height_nm tall on a base of base_radius_nm, its tip rounded (tip_radius_nm), then flat."""
+    slope = np.arctan2(height_nm, base_radius_nm)  # the side's angle to the flat
+    rt, zt = _arc(0.0, height_nm - tip_radius_nm / np.cos(slope), tip_radius_nm, np.pi / 2, slope, 100)
+    r = np.concatenate([rt, [base_radius_nm, flat_to_nm]])
+    z = np.concatenate([zt, [0.0, 0.0]])
+    return r, z
+
+
+def flattened_dome(height_nm: float, radius_nm: float, flat_to_nm: float):
+    """z = height (1 - (r / radius)^4) inside radius_nm: a dome with a flat top, then flat."""
+    r = np.linspace(0.0, radius_nm, 300)
+    return np.concatenate([r, [flat_to_nm]]), np.concatenate([height_nm * (1.0 - (r / radius_nm) ** 4), [0.0]])
+
+
+def u_shape(height_nm: float, radius_nm: float, fillet_nm: float, flat_to_nm: float):
+    """A U (a capsule): a hemispherical cap of radius_nm on straight walls, height_nm tall, its base
+    rounded into the flat membrane by a fillet of fillet_nm, then flat."""
+    rc, zc = _arc(0.0, height_nm - radius_nm, radius_nm, np.pi / 2, 0.0, 150)
+    rf, zf = _arc(radius_nm + fillet_nm, fillet_nm, fillet_nm, np.pi, 1.5 * np.pi, 60)
+    r = np.concatenate([rc, rf, [flat_to_nm]])
+    z = np.concatenate([zc, zf, [0.0]])
+    return r, z
+
+
+def gaussian_bump(height_nm: float, width_nm: float, flat_to_nm: float):
+    r = np.linspace(0.0, flat_to_nm, 400)
+    return r, height_nm * np.exp(-0.5 * (r / width_nm) ** 2)
+
+
+HANDMADE = {
+    # name: (contour, points, jitter nm, offset nm, slope nm per nm)
+    "sphere_on_neck": (lambda: sphere_on_neck(70.0, 33.0, 10.0, 110.0), 35, 2.0, 0.0, 0.0),
+    "small_sphere_on_neck": (lambda: sphere_on_neck(45.0, 20.0, 7.0, 80.0), 30, 1.5, 0.0, 0.0),
+    "cone": (lambda: cone(40.0, 60.0, 8.0, 150.0), 30, 2.0, 0.0, 0.0),
+    "flattened_dome": (lambda: flattened_dome(25.0, 80.0, 200.0), 32, 1.0, 0.0, 0.0),
+    "u_on_a_raised_tilted_baseline": (lambda: u_shape(90.0, 30.0, 10.0, 150.0), 34, 2.5, 12.0, 0.02),
+    "tilted_bump": (lambda: gaussian_bump(30.0, 25.0, 150.0), 28, 3.0, 0.0, 0.03),
+}
+"""Traces a user might hand `budmap infer` that no Helfrich solver made: a roughly spherical bud
+on a neck (the shape the issue that asked for these measurements traced: 70 nm tall, 33 nm in
+radius, a neck 20 nm wide, 35 points, 2 nm jitter), a smaller one, a cone, a flattened dome, a U on
+a baseline 12 nm up that rises 0.02 nm per nm (a tomogram slice's), a tilted bump."""
+
+
+def handmade_traces(seed: int = 0) -> dict[str, tuple[pd.DataFrame, float]]:
+    """Each HANDMADE trace clicked (name -> (points, jitter)), seeded."""
+    out = {}
+    for i, (name, (contour, n, jitter, offset, slope)) in enumerate(HANDMADE.items()):
+        r, z = contour()
+        frame = _clicks(r, z, n, jitter, np.random.default_rng([seed, i]))
+        out[name] = (frame.assign(z_nm=frame["z_nm"] + offset + slope * frame["r_nm"]), jitter)
+    return out
+
+
+def run_handmade(results: Path, scenes, out: Path, seed: int, sigma: str | None) -> pd.DataFrame:
+    """`budmap infer` (the command, a fresh process each) on every hand-made trace against each
+    scene's models, at the trace's own jitter as --sigma-nm (or --sigma-nm `sigma`): wall and CPU
+    time of the whole command and what it answered."""
+    rows = []
+    for scene in scenes:
+        for name, (frame, jitter) in handmade_traces(seed).items():
+            load0 = os.getloadavg()[0]
+            given = jitter if sigma is None else sigma
+            fit, wall, cpu = run_cli(results / scene / "models", frame, given, seed)
+            searches = fit["searches"]
+            rows.append({"trace": name, "scene": scene, "points": len(frame), "sigma_given": given,
+                         "wall_s": wall, "cpu_s": cpu, "load_avg_1min": load0, "seconds_reported": fit["seconds"],
+                         "searches": len(searches), "first_s": searches[0]["seconds"],
+                         "birge_first": searches[0]["birge_ratio"], "sigma_nm": fit["sigma_nm"],
+                         "n_consistent": fit["n_consistent"], "rms_nm": fit["rms_nm"], "label": fit.get("label"),
+                         "branch": fit.get("branch"), "branch_located": fit.get("branch_located"),
+                         "n_solves": sum(s["n_solves"] for s in searches),
+                         "n_failed_solves": sum(s["n_failed_solves"] for s in searches),
+                         "n_traces": sum(s["n_traces"] for s in searches),
+                         "may_extend": ",".join(fit.get("may_extend") or []),
+                         "far_field": (fit.get("far_field") or {}).get("message", "")})
+            print(json.dumps(rows[-1], default=str), flush=True)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            pd.DataFrame(rows).to_csv(out, index=False)
+    table = pd.DataFrame(rows)
+    text = handmade_summary(table)
+    print(text)
+    out.with_suffix(".md").write_text(text + "\n")
+    return table
+
+
+def handmade_summary(table: pd.DataFrame) -> str:
+    lines = ["| trace | scene | points | sigma given | wall s | CPU s | load | sigma answered | consistent | "
+             "rms nm | shape | solves (failed) |", "| --- | --- | --: | --: | --: | --: | --: | --: | --: | --: | --- | --: |"]
+    for _, r in table.iterrows():
+        lines.append(f"| {r['trace']} | {r['scene']} | {r['points']} | {r['sigma_given']:g} | {r['wall_s']:.1f} | "
+                     f"{r['cpu_s']:.1f} | {r['load_avg_1min']:.1f} | {r['sigma_nm']:.3g} | {r['n_consistent']} | "
+                     f"{r['rms_nm']:.3g} | {r['label']}, branch {r['branch']} | {r['n_solves']} ({r['n_failed_solves']}) |")
+    lines.append(f"\nwall: median {table['wall_s'].median():.1f} s, max {table['wall_s'].max():.1f} s; "
+                 f"CPU: median {table['cpu_s'].median():.1f} s, max {table['cpu_s'].max():.1f} s")
+    return "\n".join(lines)
 
 
 def by_kind(table: pd.DataFrame, sigma: float) -> str:

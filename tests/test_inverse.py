@@ -233,18 +233,23 @@ def test_a_profile_resampled_along_a_polyline_is_warned(traced):
     assert fit.to_json()["resampled_polyline"] == warning
 
 
-def test_a_flat_profile_claims_no_consistent_set(traced):
-    """A profile 0.8 nm tall at sigma 1 nm (under 3 sigma): a flat membrane fits it, so no set is
-    claimed, whatever the solver's flat hills reach; the message says why."""
+def test_a_flat_profile_is_refused_or_claims_nothing(traced):
+    """A profile 0.8 nm tall at a given sigma of 1 nm (under 3 sigma): a flat membrane fits it, so it
+    is refused before any solve, the message saying why; one whose z is in micrometres (0.05 nm
+    tall, 300 nm wide) gets the question. With the noise estimated from the data (auto), the first
+    search runs at 1 nm and the answer claims no set, saying why."""
     r = np.linspace(0.0, 300.0, 60)
     frame = pd.DataFrame({"r_nm": r, "z_nm": 0.8 * np.exp(-(r / 100.0) ** 2)})
-    obs = check_profile(frame, 1.0)
+    with pytest.raises(ProfileError, match=r"0.8 nm tall, under 3 sigma \(3 nm at --sigma-nm 1\)"):
+        check_profile(frame, 1.0)
+    micrometres = pd.DataFrame({"r_nm": r, "z_nm": 0.05 * np.exp(-(r / 100.0) ** 2)})
+    with pytest.raises(ProfileError, match=r"is z in micrometres\? \(0.05 µm = 50 nm\)"):
+        check_profile(micrometres, 1.0)
+    obs = check_profile(frame, 1.0, sigma_given=False)
     assert "less than 3 sigma" in obs.flatness()
     fit = Search(obs, SPACE, "balanced", budget=FAST).run(_proposer(traced, -1.0)).to_json()
     assert fit["flat_profile"] and not fit["consistent"] and fit["intervals"] is None
     assert "no consistent set is claimed" in fit["message"]
-    micrometres = check_profile(pd.DataFrame({"r_nm": r, "z_nm": 0.05 * np.exp(-(r / 100.0) ** 2)}), 1.0)
-    assert "is z in micrometres?" in micrometres.flatness()
 
 
 def test_a_bad_cell_is_named_as_the_file_has_it(tmp_path):
@@ -284,6 +289,9 @@ def _good(n=30):
         (lambda f: f.assign(r_nm=f["r_nm"].where(f.index != 7, np.inf)), "inf"),
         (lambda f: f.assign(r_nm=f["r_nm"] - 5.0), "negative"),
         (lambda f: f / 1000.0, "micrometres"),
+        (lambda f: f.assign(z_nm=f["z_nm"] / 1000.0), r"0.04 nm tall, under 3 sigma .* is z in micrometres"),
+        (lambda f: f.assign(r_nm=f["r_nm"] / 1000.0 + 1.0), r"0.06 nm wide .* is r in micrometres"),
+        (lambda f: f * 10_000.0, r"r_nm reaches 6e\+05 nm, larger than any membrane patch"),
     ],
 )
 def test_bad_profiles_are_refused(change, words):
@@ -327,6 +335,11 @@ def test_cli_refuses_before_any_solve(tmp_path, monkeypatch, capsys):
     rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
     assert rc == 2 and not out.exists()
     assert "negative" in capsys.readouterr().err
+    # z in micrometres (a 40 nm bud written as 0.04): refused at once, not after a search
+    _good().assign(z_nm=lambda f: f["z_nm"] / 1000.0).to_csv(profile, index=False)
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
+    assert rc == 2 and not out.exists()
+    assert "0.04 nm tall, under 3 sigma" in capsys.readouterr().err
     _good().to_csv(profile, index=False)
     rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1", "--out", str(out)])
     assert rc == 2 and not out.exists()
@@ -544,3 +557,18 @@ def test_an_offset_far_field_is_named_with_the_option_that_fits_it():
     assert "tilted" in tilted["message"]
     cropped = far(synthetic_profile(r, z, 1.0, 120, np.random.default_rng(8)))
     assert cropped["consistent"] and cropped["far_field"] is not None and "message" not in cropped["far_field"]
+
+
+def test_the_searchs_modules_import_one_way():
+    """budmap.inverse imports its phases and its answer; none of them imports it back, not even for
+    types (a type-only import made a circle): they take plain data (points with u, chi2, signed,
+    family; the report's records)."""
+    import ast
+
+    lib = ROOT / "workflow" / "scripts" / "budmap"
+    for path in (lib / "inverse_explore.py", lib / "inverse_report.py", lib / "inverse_propose.py",
+                 lib / "plots" / "inverse.py"):
+        tree = ast.parse(path.read_text())
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module} | \
+            {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+        assert not {m for m in imported if m in ("inverse", "budmap.inverse")}, (path.name, imported)

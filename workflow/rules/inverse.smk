@@ -9,6 +9,7 @@ rule infer:
         profile=inverse_profile,
         regressor="results/{scene}/models/regressor_scaled.pt",
         sidecar="results/{scene}/models/regressor_scaled.meta.json",
+        portable="results/{scene}/models/regressor_scaled.npz",
         dataset="results/{scene}/dataset.parquet",
     output:
         fit="results/{scene}/inverse/{name}.json",

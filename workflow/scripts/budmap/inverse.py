@@ -714,13 +714,24 @@ def infer(models_dir: str | Path, profile: pd.DataFrame, sigma_nm: float | None,
     """Check the inputs (ProfileError before any solve), then search (module docstring) and answer
     as `budmap infer` does (Search.answer: the set at the noise the data need where nothing fits at
     the given one). sigma_nm None: estimated from the data (auto)."""
-    obs = check_profile(profile, AUTO_FIRST_SIGMA_NM if sigma_nm is None else sigma_nm)
+    obs = check_profile(profile, AUTO_FIRST_SIGMA_NM if sigma_nm is None else sigma_nm, sigma_given=sigma_nm is not None)
     space, reg_path = search_space(models_dir)
-    from .models.io import load_regressor
-
-    regressor = load_regressor(reg_path)  # its inputs were checked against the scene by search_space
+    regressor = load_proposer(reg_path)  # its inputs were checked against the scene by search_space
     search = Search(obs, space, preset, fit_offset, budget, seed)
     return search.answer(regressor, read_library(Path(models_dir), space), auto=sigma_nm is None)
+
+
+def load_proposer(path: Path):
+    """The scaled shape regressor as its portable numpy copy (the same forward pass to float32
+    rounding, tests/test_models.py): no torch import, a second or more of every command; the torch
+    model where a models dir has no copy."""
+    from .models import portable
+
+    if portable.portable_path(path).is_file():
+        return portable.load_portable(path)
+    from .models.io import load_regressor
+
+    return load_regressor(path)
 
 
 AUTO_FIRST_SIGMA_NM = 1.0
