@@ -1,10 +1,12 @@
 """The workflow end to end on the smoke config, in temporary copies of the repository:
-the -j2 run, lint and format, resume after a killed solve job, and -j1 / -j2 determinism."""
+the -j2 run, lint and format, resume after a killed solve job and after a killed run (the README's
+command, at two moments of the kill), and -j1 / -j2 determinism."""
 
 from __future__ import annotations
 
 import copy
 import json
+import os
 import platform
 import re
 import shutil
@@ -22,7 +24,17 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from workflow_helpers import ROOT, InBackground, comparable, copy_repo, in_background_once, run_env, snakemake, snakemake_command
+from workflow_helpers import (
+    BACKGROUND_NICE,
+    ROOT,
+    InBackground,
+    comparable,
+    copy_repo,
+    in_background_once,
+    run_env,
+    snakemake,
+    snakemake_command,
+)
 
 from budmap.dataset import (
     FOLD_SCHEMA,
@@ -207,6 +219,89 @@ def test_resume_after_killed_solve_job(smoke_j2: Path, tmp_path: Path):
     )
 
 
+_KILLED = "test_a_killed_run_resumes_with_the_readmes_command"
+DATASETS = tuple(f"results/{scene}/dataset.parquet" for scene in SCENES)
+KILL_MOMENTS = ("solving", "writing")
+
+
+def _kill_at(proc: subprocess.Popen, repo: Path, moment: str, deadline_s: float = 600) -> str:
+    """SIGKILL the run's whole process group (Snakemake and its jobs, as a crash or a power cut does)
+    at `moment`: 'solving', once a solve job has run half a second and no shard file exists yet;
+    'writing', the moment a shard's table appears, before Snakemake records its job as done (its
+    outputs then exist, marked incomplete). Returns what was there when it was killed."""
+    end = time.monotonic() + deadline_s
+    shards = [repo / "results" / scene / "shards" for scene in SCENES]
+    started = None
+    while time.monotonic() < end and proc.poll() is None:
+        written = [p.name for d in shards if d.is_dir() for p in d.iterdir()]
+        tables = [n for n in written if n.endswith(".parquet") and not n.endswith(".folds.parquet")]
+        if moment == "writing" and tables:
+            os.killpg(proc.pid, signal.SIGKILL)
+            return f"shard files {sorted(written)}"
+        if moment == "solving":
+            if started is None and _solve_jobs(proc):
+                started = time.monotonic()
+            if started is not None and time.monotonic() - started > 0.5:
+                if written:
+                    raise AssertionError(f"a shard was written before the kill: {written}")
+                os.killpg(proc.pid, signal.SIGKILL)
+                return f"{len(_solve_jobs(proc))} solve job(s) running, no shard file"
+        time.sleep(0.002)
+    raise AssertionError(f"no moment '{moment}' to kill at: the run ended or timed out first")
+
+
+def _killed_and_resumed(base: Path) -> dict:
+    """For each kill moment, in its own copy of the repository: the README's command on the smoke
+    config (its datasets as targets), SIGKILLed at that moment (_kill_at), then what the README
+    says to do: `snakemake --unlock`, and the same command again. Also a dry run of that command
+    without the workflow profile (`--workflow-profile none`): what the rerun did before
+    profiles/default held rerun-incomplete."""
+    out = {}
+    for moment in KILL_MOMENTS:
+        repo = copy_repo(base / moment)
+        command = (*DATASETS, "-j2", *SMOKE)
+        proc = subprocess.Popen([*BACKGROUND_NICE, *snakemake_command(*command)], cwd=repo, env=run_env(),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            left = _kill_at(proc, repo, moment)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        unlock = snakemake(repo, "--unlock", *SMOKE, background=True)
+        without = snakemake(repo, *command, "-n", "--workflow-profile", "none", background=True)
+        rerun = snakemake(repo, *command, background=True)
+        out[moment] = {"repo": repo, "killed": proc.returncode, "left": left, "unlock": unlock, "without": without,
+                       "rerun": rerun}
+    return out
+
+
+def _start_killed(tmp_path_factory) -> InBackground:
+    return in_background_once("killed", lambda: partial(_killed_and_resumed, tmp_path_factory.mktemp("killed")))
+
+
+@pytest.mark.reads_background_run
+def test_a_killed_run_resumes_with_the_readmes_command(smoke_j2: Path, tmp_path_factory):
+    """A run SIGKILLed while it solves, and again the moment a shard's table is written (before
+    Snakemake records the job done): after `snakemake --unlock` the README's own command completes,
+    and the datasets equal the uninterrupted smoke run's. Killed mid-write, the shard's files exist
+    marked incomplete: without the workflow profile the same command stops at once with
+    IncompleteFilesException (as it did before profiles/default held rerun-incomplete); with it,
+    they are solved again."""
+    assert "`snakemake --unlock`, then the same command reruns" in (ROOT / "README.md").read_text()
+    runs = _start_killed(tmp_path_factory).result()
+    for moment, run in runs.items():
+        assert run["killed"] == -signal.SIGKILL, (moment, run["left"])
+        assert run["unlock"].returncode == 0, run["unlock"].stderr[-3000:]
+        assert run["rerun"].returncode == 0, (moment, run["left"], run["rerun"].stderr[-5000:])
+        for target in DATASETS:
+            pd.testing.assert_frame_equal(comparable(read_dataset(run["repo"] / target)),
+                                          comparable(read_dataset(smoke_j2 / target)))
+    writing = runs["writing"]["without"]
+    assert writing.returncode != 0 and "IncompleteFilesException" in writing.stdout + writing.stderr
+    assert "Incomplete files:" in writing.stdout + writing.stderr and "shards/" in writing.stdout + writing.stderr
+
+
 def test_a_merge_of_shards_from_two_floating_point_paths_says_so(smoke_j2: Path, tmp_path: Path):
     """The smoke run's rigidity shards merged again, one of them marked as solved with numpy held
     to its baseline SIMD (as on another node): the dataset's provenance lists both paths with their
@@ -362,6 +457,8 @@ def start_long_runs(tmp_path_factory, items) -> list:
         _start_readme_scene(tmp_path_factory)
     if any(item.originalname == _DRAFT for item in items):
         _start_draft(tmp_path_factory)
+    if any(item.originalname == _KILLED for item in items):
+        _start_killed(tmp_path_factory)
     return []
 
 

@@ -17,8 +17,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT / "workflow" / "scripts") not in sys.path:
     sys.path.insert(0, str(ROOT / "workflow" / "scripts"))
 
-WORKFLOW_PATHS = ("Snakefile", "workflow", "config", "resources", "envs")
-"""What a run needs: the workflow, its configs, the paper's combinations and the envs."""
+WORKFLOW_PATHS = ("Snakefile", "workflow", "config", "resources", "envs", "profiles")
+"""What a run needs: the workflow, its configs, the paper's combinations, the envs and the
+profiles (profiles/default is the workflow profile Snakemake reads by itself)."""
 
 SNAKEMAKE_TIMEOUT_S = 600
 
