@@ -18,14 +18,16 @@ How the set is found (the surrogate proposes, the solver decides):
 2. seeds: the best few proposals with distinct (tension, radius, ...), every one
    of them (a profile may fit in separate regions), are solved by budmap.folds.trace_branches
    over the scene's c0 grid, which gives every branch's shapes (the U and omega that coexist
-   between two folds included); each is scored;
+   between two folds included; not followed on past a snap-through to where the neck closes,
+   which costs several traces: step 3 does that where the fit asks for it); each is scored;
 3. refinement: least squares (scipy's trust-region reflective, box = the scene's ranges) on the
    signed distances from the best solved shapes, every evaluation a solve warm-started from the
    nearest solved shape of the same branch (rescaled to the new radius). A run whose evaluations
    fail next to its branch's shapes has walked onto a fold of the branch or a closing neck (the
    profile wants a shape past it: most of the search's failed solves were there, docs/inverse.md):
-   it stops, and a trace at its optimum's own parameters, which passes the folds, gives the
-   branches there to refine on. Where no seed reached the bound, the optima that stopped while
+   it stops; for the best two such optima that do not fit, a trace at the optimum's own
+   parameters follows the branches on to where the neck closes, and least squares starts again
+   from its best shape there (Search._follow_on). Where no seed reached the bound, the optima that stopped while
    still descending go on (Budget.refine_rounds), and then more seeds are traced
    (Budget.rescue_seeds) before the answer is "nothing reproduces";
 4. the set: from each consistent optimum, each parameter is walked both ways along the valley
@@ -159,7 +161,7 @@ class Solved:
     params: MembraneParams
     result: ShapeResult
     branch: int  # the branch of the seed trace its warm starts descend from (see Search.locate_branch)
-    family: int  # seed x SEED_FAMILY + branch: warm starts stay on one branch
+    family: int  # seed x SEED_FAMILY + trace x TRACE_FAMILY + branch: warm starts stay on one branch of one trace
     source: str
     chi2: float = math.nan
     rms_nm: float = math.nan
@@ -180,7 +182,11 @@ class Solved:
 
 
 SEED_FAMILY = 10_000
-"""Solved.family = seed x SEED_FAMILY + branch."""
+TRACE_FAMILY = 100
+"""Solved.family = seed x SEED_FAMILY + trace x TRACE_FAMILY + branch (trace 0: the seed's own,
+1: the one at its optimum that follows the branches on, Search._follow_on)."""
+FOLLOW_ON = 2
+"""Search._follow_on traces on from at most this many optima (the best)."""
 
 
 def contour_nm(params: MembraneParams, res: ShapeResult, preset: SolverPreset) -> tuple[np.ndarray, np.ndarray, float]:
@@ -256,6 +262,7 @@ class Search(Proposals):
         self.solved: list[Solved] = []
         self.optima: list[tuple[Solved, np.ndarray | None]] = []
         self.ends: list[WalkEnd] = []
+        self.stuck: set[int] = set()  # families whose least squares stopped where their branch has no shapes
         self.why = "given"
         self.branch_info: dict | None = None
         self.records: list[SearchRecord] = []
@@ -461,6 +468,7 @@ class Search(Proposals):
         # reached only from the second and third seeds; warm starts from the first land on
         # another solution there)
         self._refine_seeds(seeds[:self.budget.seeds], 0, self.optima, lap)
+        self._follow_on(self.optima, lap)
         # before answering "nothing reproduces": the optima go on while they descend, then more seeds
         self._go_on(self.optima, lap)
         if self._far_off(self.optima):
@@ -533,15 +541,42 @@ class Search(Proposals):
         return lap
 
     def _refine_seeds(self, seeds: list[np.ndarray], first_index: int, optima: list, lap, phase: str = "trace") -> None:
-        """Trace each seed and refine its best shape; append (optimum, Jacobian) to optima. The
-        rescue seeds look for another region altogether: their traces do not follow the branches
-        on to where the neck closes (the first seeds' traces do)."""
+        """Trace each seed (not following its branches on past a snap-through to where the neck
+        closes: _follow_on does that where the fit asks for it) and refine its best shape; append
+        (optimum, Jacobian) to optima, and the optimum's family to self.stuck where its least
+        squares stopped where its branch has no shapes."""
         for index, u in enumerate(seeds, start=first_index):
-            shapes = self.trace(u, index * SEED_FAMILY, phase, resolve=phase != "rescue")
+            shapes = self.trace(u, index * SEED_FAMILY, phase, resolve=False)
             lap("trace")
             if shapes:
-                best, jac, _ = self.refine(min(shapes, key=lambda s: s.chi2))
+                best, jac, stuck = self.refine(min(shapes, key=lambda s: s.chi2))
                 optima.append((best, jac))
+                if stuck:
+                    self.stuck.add(best.family)
+                lap("refine")
+
+    def _follow_on(self, optima: list, lap) -> None:
+        """Where the best optima are not consistent and their least squares stopped where the
+        branch has no shapes (a fold, or a neck that closes past a snap-through: the profile wants
+        a shape beyond), a trace at the optimum's own parameters that follows the branches on to
+        where the neck closes (budmap.folds.trace_branches, resolve), and least squares again from
+        its best shape where that fits better. For the best FOLLOW_ON optima only: such a trace
+        costs several seed traces (a sphere on a neck fitted 20% better so, chi2 119 against 148;
+        a profile that fits lost nothing without it)."""
+        ranked = sorted(range(len(optima)), key=lambda i: optima[i][0].chi2)[:FOLLOW_ON]
+        for i in ranked:
+            best = optima[i][0]
+            if best.chi2 <= self.threshold or best.family not in self.stuck:
+                continue
+            there = self.trace(best.u, best.seed * SEED_FAMILY + TRACE_FAMILY, "follow", resolve=True)
+            lap("follow")
+            better = min(there, key=lambda s: s.chi2, default=None)
+            if better is not None and better.chi2 < best.chi2:
+                new, jac, stuck = self.refine(better)
+                if stuck:
+                    self.stuck.add(new.family)
+                if new.chi2 < best.chi2:
+                    optima[i] = (new, jac)
                 lap("refine")
 
     def _any_consistent(self, optima: list) -> bool:

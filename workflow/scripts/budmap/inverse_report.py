@@ -27,12 +27,15 @@ EDGE_FRACTION = 1e-3
 least squares stops on a face of the box; 1% called a radius of 28.7 nm "at the range's edge"
 of 25-500 nm)."""
 END_WORDS = {
-    "region": "the noise bounds it",
-    "range": "the scene's range ends",
-    "no_shape": "no solver shape on its branch beyond (a fold, or the neck closing)",
-    "budget": "the walk's solves ran out: the set may extend beyond",
+    "region": "the noise",
+    "range": "the range",
+    "no_shape": "its branch ends",
+    "budget": "the budget",
 }
-"""Why a consistent set's interval ends where it does (budmap.inverse_explore.WalkEnd.reason)."""
+"""Why a consistent set's interval ends where it does (budmap.inverse_explore.WalkEnd.reason), as
+the console says it: the noise bounds it; the scene's range; no solver shape on its branch
+beyond (a fold, or the neck closing: the set may go on along another branch); the walk's solves
+ran out inside the noise (the set may extend beyond)."""
 
 
 @dataclass(frozen=True)
@@ -283,11 +286,15 @@ def console_lines(fit: dict, truth: dict | None = None, truth_path: str = "") ->
                              f"{fit['range_fraction'][name]:.0%} of the range); best {fit['best'][name]:.5g}{edge}")
             else:
                 lines.append(f"  {name}: best {fit['best'][name]:.5g}{edge}, [{lo:.5g}, {hi:.5g}] "
-                             f"({fit['range_fraction'][name]:.2f} of the range)")
+                             f"({fit['range_fraction'][name]:.2f} of the range)"
+                             + (f"; ends: {' / '.join(END_WORDS[e] for e in ends[name])}" if name in ends else ""))
             beyond = [side for side, why in zip(("below", "above"), ends.get(name, ())) if why == "budget"]
             if beyond:
                 lines.append(f"    the set may extend beyond: {' and '.join(beyond)} this interval (its walks' "
                              "solves ran out inside the noise)")
+        if any("no_shape" in e for e in ends.values()):
+            lines.append("  (an end where 'its branch ends': no solver shape on that branch beyond, at a fold or where "
+                         "the neck closes; the set may go on along another branch)")
     else:
         lines.append(fit["message"])
     far = fit.get("far_field")
