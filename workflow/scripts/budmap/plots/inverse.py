@@ -5,6 +5,7 @@ range edges dashed where they fall inside the view). Reads budmap.inverse_report
 
 from __future__ import annotations
 
+import textwrap
 from itertools import combinations
 from pathlib import Path
 
@@ -49,8 +50,8 @@ def plot_fit(result, fit: dict, path: str | Path, truth: dict | None = None, tit
     ax.set_aspect("equal")
     ax.set_xlabel("distance from the axis r (nm)")
     ax.set_ylabel("height z (nm)")
-    ax.legend(loc="upper right", fontsize=7)
-    ax.set_title((title + "\n" if title else "") + headline(fit), fontsize=8)
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title((title + "\n" if title else "") + textwrap.fill(headline(fit), 70), fontsize=8)
     res = fig.add_subplot(left[1])
     if best is not None:
         along = _arc_position(best, obs)
