@@ -184,9 +184,12 @@ class Solved:
 SEED_FAMILY = 10_000
 TRACE_FAMILY = 100
 """Solved.family = seed x SEED_FAMILY + trace x TRACE_FAMILY + branch (trace 0: the seed's own,
-1: the one at its optimum that follows the branches on, Search._follow_on)."""
+1: one that follows the branches on, at the seed's or its optimum's parameters)."""
 FOLLOW_ON = 2
 """Search._follow_on traces on from at most this many optima (the best)."""
+RETRACE_FACTOR = 10.0
+"""A seed's trace whose best chi2 exceeds this many times its proposal's (and the bound) is traced
+again, following its branches on (Search._refine_seeds)."""
 
 
 def contour_nm(params: MembraneParams, res: ShapeResult, preset: SolverPreset) -> tuple[np.ndarray, np.ndarray, float]:
@@ -263,6 +266,9 @@ class Search(Proposals):
         self.optima: list[tuple[Solved, np.ndarray | None]] = []
         self.ends: list[WalkEnd] = []
         self.stuck: set[int] = set()  # families whose least squares stopped where their branch has no shapes
+        self.seed_chi2: list[float] = []  # each seed's proposed chi2 (Proposals.pick_seeds)
+        self.retraces = 0  # seeds traced again following their branches on
+        self.last_trace_limited = False
         self.why = "given"
         self.branch_info: dict | None = None
         self.records: list[SearchRecord] = []
@@ -319,6 +325,9 @@ class Search(Proposals):
         t0 = time.perf_counter()
         traced = trace_branches(params, grid, self.preset, resolve=resolve)
         self.seconds_traces += time.perf_counter() - t0
+        # stopped by its limits (max folds, work budget), not at the grid's top, a closing neck or
+        # the Laplace bound: following the branches on would go further (Search._refine_seeds)
+        self.last_trace_limited = getattr(traced.end, "value", "other") == "other"
         out = []
         for rec, res in zip(traced.records, traced.results):
             self.solves[phase][str(rec["status"])] += 1
@@ -542,11 +551,23 @@ class Search(Proposals):
 
     def _refine_seeds(self, seeds: list[np.ndarray], first_index: int, optima: list, lap, phase: str = "trace") -> None:
         """Trace each seed (not following its branches on past a snap-through to where the neck
-        closes: _follow_on does that where the fit asks for it) and refine its best shape; append
-        (optimum, Jacobian) to optima, and the optimum's family to self.stuck where its least
-        squares stopped where its branch has no shapes."""
+        closes) and refine its best shape; append (optimum, Jacobian) to optima, and the optimum's
+        family to self.stuck where its least squares stopped where its branch has no shapes. A
+        trace whose best shape misfits by over RETRACE_FACTOR times what its proposal promised
+        (and the bound) did not reach the shape the proposal saw, which lies further on: it is
+        traced again following its branches on (a hill past three folds, rigidity combinations 16
+        and 201 of benchmarks/inverse.py, lay only there). Only where the trace stopped by its
+        limits (there is more to follow), and for the first FOLLOW_ON such seeds: a sphere on a
+        neck, which no solver shape fits, promises more than any trace keeps."""
         for index, u in enumerate(seeds, start=first_index):
             shapes = self.trace(u, index * SEED_FAMILY, phase, resolve=False)
+            promised = self.seed_chi2[index] if index < len(self.seed_chi2) else math.nan
+            best = min((s.chi2 for s in shapes), default=math.inf)
+            # (NaN promised: never)
+            if (best > RETRACE_FACTOR * max(promised, self.threshold) and self.last_trace_limited
+                    and self.retraces < FOLLOW_ON):
+                self.retraces += 1
+                shapes += self.trace(u, index * SEED_FAMILY + TRACE_FAMILY, "follow", resolve=True)
             lap("trace")
             if shapes:
                 best, jac, stuck = self.refine(min(shapes, key=lambda s: s.chi2))

@@ -70,14 +70,18 @@ class Proposals:
     def pick_seeds(self, table: pd.DataFrame, count: int | None = None) -> list[np.ndarray]:
         """The best `count` (default Budget.seeds) proposals whose parameters besides c0 differ by
         > 0.1 of the box: picked greedily in rank order, so the first k of a longer pick are the
-        pick of k."""
+        pick of k. self.seed_chi2: each seed's proposed misfit, as a chi2 over all the points (its
+        screen, a mean over a subsample, times their number)."""
         count = self.budget.seeds if count is None else count
         sp = self.space
         u = (table[list(sp.names)].to_numpy() - sp.low) / (sp.high - sp.low)
+        screen = table["screen"].to_numpy() if "screen" in table else np.full(len(u), np.nan)
         seeds: list[np.ndarray] = []
-        for row in u:
+        self.seed_chi2 = []
+        for row, value in zip(u, screen):
             if all(np.max(np.abs(row[1:] - s[1:])) > 0.1 for s in seeds):
                 seeds.append(row)
+                self.seed_chi2.append(float(value) * self.obs.n)
             if len(seeds) >= count:
                 break
         return seeds
