@@ -88,25 +88,6 @@ def fit_offset(contour: Contour, r_nm: np.ndarray, z_nm: np.ndarray, iterations:
     return dz, near
 
 
-def fit_tilt(contour: Contour, r_nm: np.ndarray, z_nm: np.ndarray, iterations: int = 30) -> tuple[float, float, Nearest]:
-    """The vertical offset dz and slope b (nm per nm of r) minimising sum d_i^2 between
-    (r, z - dz - b r) and the contour: fit_offset's iterated closest points with a line in r
-    instead of a constant (the least-squares line through the vertical gaps to the current
-    nearest points, for fixed correspondences)."""
-    r_nm, z_nm = np.asarray(r_nm, float), np.asarray(z_nm, float)
-    dz, b = 0.0, 0.0
-    near = contour.nearest(r_nm, z_nm)
-    design = np.column_stack([np.ones_like(r_nm), r_nm])
-    for _ in range(iterations):
-        gap = (z_nm - dz - b * r_nm) - near.foot_z_nm
-        step = np.linalg.lstsq(design, gap, rcond=None)[0]
-        dz, b = dz + float(step[0]), b + float(step[1])
-        near = contour.nearest(r_nm, z_nm - dz - b * r_nm)
-        if abs(step[0]) < 1e-4 and abs(step[1]) * max(float(np.ptp(r_nm)), 1.0) < 1e-4:
-            break
-    return dz, b, near
-
-
 def polyline_distances_batch(r_obs: np.ndarray, z_obs: np.ndarray, r_model: np.ndarray, z_model: np.ndarray,
                              cells: int = 2_000_000) -> np.ndarray:
     """(k, n) distances of n observed points to each of k polylines (k, m): the surrogate's

@@ -686,14 +686,15 @@ class Search(Proposals):
             interval_ends=self.interval_ends())
 
     def result(self, note: str = "", plausible: bool = True) -> InverseResult:
+        """The answer as plain records (budmap.inverse_report), every search so far in it."""
         sp, obs = self.space, self.obs
         best = self.best()
         observed = Observed(obs.r_nm, obs.z_nm, self.dof, self.fit_offset, obs.height_nm, obs.flatness(),
                             obs.resampled_polyline())
+        far = None if best is None else far_field(obs, best, self.fit_offset, self.threshold)
         return InverseResult(SceneBox(sp.scene, sp.names, sp.low, sp.high, sp.fixed), observed, list(self.records),
-                             self.confidence, self.branch_info, None if best is None else far_field(obs, best, self.fit_offset,
-                                                                                                   self.threshold),
-                             note, plausible, sum(r.seconds for r in self.records))
+                             self.confidence, self.branch_info, far, note, plausible,
+                             sum(r.seconds for r in self.records))
 
 
 FAR_FIELD_SHARE = 0.25
