@@ -394,13 +394,17 @@ radius, a neck 20 nm wide, 35 points, 2 nm jitter), a smaller one, a cone, a fla
 a baseline 12 nm up that rises 0.02 nm per nm (a tomogram slice's), a tilted bump."""
 
 
-def handmade_traces(seed: int = 0) -> dict[str, tuple[pd.DataFrame, float]]:
-    """Each HANDMADE trace clicked (name -> (points, jitter)), seeded."""
+def handmade_traces(seed: int = 0) -> dict[str, tuple[pd.DataFrame, float, tuple[str, ...]]]:
+    """Each HANDMADE trace clicked (name -> (points, jitter, extra options)), seeded; a trace on a
+    raised baseline also as `name --fit-offset`."""
     out = {}
     for i, (name, (contour, n, jitter, offset, slope)) in enumerate(HANDMADE.items()):
         r, z = contour()
         frame = _clicks(r, z, n, jitter, np.random.default_rng([seed, i]))
-        out[name] = (frame.assign(z_nm=frame["z_nm"] + offset + slope * frame["r_nm"]), jitter)
+        frame = frame.assign(z_nm=frame["z_nm"] + offset + slope * frame["r_nm"])
+        out[name] = (frame, jitter, ())
+        if offset:
+            out[f"{name} --fit-offset"] = (frame, jitter, ("--fit-offset",))
     return out
 
 
@@ -410,10 +414,10 @@ def run_handmade(results: Path, scenes, out: Path, seed: int, sigma: str | None)
     time of the whole command and what it answered."""
     rows = []
     for scene in scenes:
-        for name, (frame, jitter) in handmade_traces(seed).items():
+        for name, (frame, jitter, extra) in handmade_traces(seed).items():
             load0 = os.getloadavg()[0]
             given = jitter if sigma is None else sigma
-            fit, wall, cpu = run_cli(results / scene / "models", frame, given, seed)
+            fit, wall, cpu = run_cli(results / scene / "models", frame, given, seed, extra)
             searches = fit["searches"]
             rows.append({"trace": name, "scene": scene, "points": len(frame), "sigma_given": given,
                          "wall_s": wall, "cpu_s": cpu, "load_avg_1min": load0, "seconds_reported": fit["seconds"],
@@ -423,7 +427,7 @@ def run_handmade(results: Path, scenes, out: Path, seed: int, sigma: str | None)
                          "branch": fit.get("branch"), "branch_located": fit.get("branch_located"),
                          "n_solves": sum(s["n_solves"] for s in searches),
                          "n_failed_solves": sum(s["n_failed_solves"] for s in searches),
-                         "n_traces": sum(s["n_traces"] for s in searches),
+                         "n_traces": sum(s["n_traces"] for s in searches), "offset_nm": fit.get("offset_nm"),
                          "may_extend": ",".join(fit.get("may_extend") or []),
                          "far_field": (fit.get("far_field") or {}).get("message", "")})
             print(json.dumps(rows[-1], default=str), flush=True)
