@@ -50,7 +50,7 @@ def plot_fit(result, fit: dict, path: str | Path, truth: dict | None = None, tit
     ax.set_aspect("equal")
     ax.set_xlabel("distance from the axis r (nm)")
     ax.set_ylabel("height z (nm)")
-    ax.legend(loc="best", fontsize=7)
+    handles, labels = ax.get_legend_handles_labels()  # drawn below the distances: over the profile it hid points
     ax.set_title((title + "\n" if title else "") + textwrap.fill(headline(fit), 70), fontsize=8)
     res = fig.add_subplot(left[1])
     if best is not None:
@@ -64,6 +64,7 @@ def plot_fit(result, fit: dict, path: str | Path, truth: dict | None = None, tit
         res.tick_params(labelsize=7)
     else:
         note(res, "no shape solved")
+    res.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.45), fontsize=7)
     vals = np.array([[m.values[n] for n in names] for m in members]) if members else np.zeros((0, len(names)))
     lo, hi = result.scene.low, result.scene.high
     for idx, (i, j) in enumerate(pairs):
