@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
+
+START = time.perf_counter()
+"""When the command started (this module is the first budmap import of `budmap ...`): what
+`budmap infer` reports as its seconds, the whole command's."""
 
 from .params import KAPPA0_PN_NM, MembraneParams
 from .presets import BACKENDS, DEFAULT_PRESET, PRESETS
@@ -62,6 +67,7 @@ def _sweep(args) -> int:
     from .folds import event_summary, fold_records, trace_branches
     from .scan import branch_report, grid_report, parse_c0_grid
 
+    refuse_implausible(args, SWEEP_FLAGS)
     grid = parse_c0_grid(args.c0)
     follow_folds = default_follow_folds(args.preset) if args.follow_folds is None else args.follow_folds
     if not follow_folds:
@@ -109,6 +115,21 @@ def _sweep(args) -> int:
         write_parquet_atomic(records_to_table(rows, _without_keys(EVENT_SCHEMA)), args.events_out)
         print(f"wrote {len(rows)} events to {args.events_out}")
     return 0
+
+
+SWEEP_FLAGS = {"radius_nm": "--radius-nm", "tension_pN_per_nm": "--tension-pN-per-nm",
+               "pressure_pN_per_nm2": "--pressure-pN-per-nm2", "kappa_pN_nm": "--kappa-pN-nm"}
+
+
+def refuse_implausible(args, flags: dict[str, str]) -> None:
+    """ValueError naming every flag whose value no membrane has (budmap.params.PLAUSIBLE), with the
+    unit it was probably given in, before any work."""
+    from .params import implausible
+
+    problems = [f"{flag} {value:g}: {why}" for name, flag in flags.items()
+                if (value := getattr(args, name, None)) is not None and (why := implausible(name, value))]
+    if problems:
+        raise ValueError("; ".join(problems))
 
 
 def sweep_summary(primary: list[dict], verbose: bool = False) -> str:
