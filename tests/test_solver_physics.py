@@ -388,3 +388,20 @@ def test_a_tensionless_membrane_solves_and_is_the_limit_of_small_tension():
 def test_negative_tension_is_refused_by_name():
     with pytest.raises(ValueError, match="tension_pN_per_nm must be >= 0, got -0.01"):
         MembraneParams(radius_nm=100.0, tension_pN_per_nm=-0.01)
+
+
+def test_the_initial_mesh_reaches_the_clamped_edge():
+    """The mesh runs from the pole to a_max, the clamped edge at 6 r, at any radius: its last bulk
+    node 0.5 sqrt(2 a_max)^2 can round past a_max (at 195 of 400 random radii between 15 and 1,500
+    nm it did, and the edge was dropped: the shape was solved on a domain up to 1.7% short)."""
+    from budmap.helfrich import Problem
+    from budmap.mesh import graded_mesh
+    from budmap.presets import get_preset
+
+    rng = np.random.default_rng(0)
+    for preset in ("fast", "balanced", "accurate"):
+        pre = get_preset(preset)
+        for r in rng.uniform(15.0, 1500.0, 100):
+            prob = Problem(MembraneParams(radius_nm=r, tension_pN_per_nm=0.05).dimensionless(), eps=pre.eps)
+            a = graded_mesh(prob, pre.n_bulk, pre.edge_spacing, pre.edge_halfwidth, pre.pole_nodes)
+            assert a[-1] == prob.d.a_max and np.all(np.diff(a) > 0)

@@ -34,6 +34,7 @@ def graded_mesh(prob: Problem, n_bulk: int, edge_spacing: float, edge_halfwidth:
     d = prob.d
     xi = np.linspace(0.0, np.sqrt(2.0 * d.a_max), n_bulk)
     bulk = 0.5 * xi * xi
+    bulk[-1] = d.a_max  # 0.5 sqrt(2 a_max)^2 may round past a_max, and the clip below would drop the clamped edge
     coarse = np.sqrt(2.0 * d.a0) * (xi[1] - xi[0])  # bulk spacing in a next to the edge
     edge = _edge_cluster(d.a0, d.g, edge_spacing, edge_halfwidth, 1.25, coarse)
     lo, hi = edge[0], edge[-1]
