@@ -13,7 +13,7 @@ the solver (the workflow's preset, fold passing, fates past the snap-through not
 from 0 to --c0r-max (clipped to the trained c0 r range) in steps of --step-c0r. "Within" is
 |classifier - solver| <= one grid step (c0 r 0.05 by default: 1-7% of the onsets), or neither
 finding one; the summary gives the onsets within 3% of the solver's too. --inside draws the radii
-from the box instead, the same benchmark where the models were trained. The best classifier is the one the workflow draws (budmap.scan.classifier_score).
+from the box instead, the same benchmark where the models were trained. The best classifier is the one the workflow draws (budmap.scan.best_classifier).
 Prints a summary per scene and classifier, and writes one CSV row per case and classifier.
 """
 
@@ -47,17 +47,20 @@ THIRD = {"pressure": ("laplace_fraction", "pressure_pN_per_nm2"), "rigidity": ("
 
 
 def _classifiers(models_dir: Path, metrics_dir: Path) -> list[tuple[str, object, float]]:
-    out = []
+    """(name, model, test score) of each classifier, the best by the workflow's one rule
+    (budmap.scan.best_classifier) first, the rest by their scores."""
+    out, metrics = [], {}
     for name in CLASSIFIER_FILES:
         path = models_dir / name
         if path.exists():
             model = load_classifier(path)
             metrics_path = metrics_dir / f"{model.name}.json"
-            metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else None
-            out.append((model.name, model, scan.classifier_score(metrics)))
+            metrics[model.name] = json.loads(metrics_path.read_text()) if metrics_path.exists() else None
+            out.append((model.name, model, scan.classifier_score(metrics[model.name])))
     if not out:
         raise SystemExit(f"no classifier in {models_dir}")
-    return sorted(out, key=lambda item: -item[2])
+    best, _ = scan.best_classifier(metrics)
+    return sorted(out, key=lambda item: (item[0] != best, -item[2]))
 
 
 def draw_cases(scene: str, model, fixed: dict, n: int, seed: int, inside: bool = False) -> list[dict]:

@@ -10,7 +10,7 @@ interpreter's environment, and times it; --results NAME=DIR scores a run made ea
 time unknown). Tiers run one after another, so their times are side by side on one machine.
 Each tier's models are scored on --reference's run, per scene:
 
-- agreement: the classifier `budmap predict` puts first (budmap.scan.classifier_score), on the
+- agreement: the classifier `budmap predict` puts first (budmap.scan.best_classifier), on the
   reference's truth slices: its most probable outcome against the solver's over every point with
   a physical outcome, and hill/omega in the omega boundary's band (budmap.truth.slice_scores);
 - shape error: the served regressor's (regressor_scaled) mean absolute error in nm over the
