@@ -188,8 +188,7 @@ def solve_case(args) -> dict:
     """The solver's located onset and end of the open shapes (c0 r, with their tolerances) on the
     combination's traced branches over c0 r 0 to c0r_top (budmap.folds.trace_branches: events to
     1e-4 in c0 r, whatever the grid), fates past the snap-through not resolved (as predict
-    --verify); NaN where none; an end censored at the top (how "range") is NaN too. An at_start
-    onset whose shape is no omega is read as the boundary models read it (checked_onsets)."""
+    --verify); NaN where none; an end censored at the top (how "range") is NaN too."""
     case, c0r_top, preset = args
     from threadpoolctl import threadpool_limits
 
@@ -203,10 +202,7 @@ def solve_case(args) -> dict:
     started = time.perf_counter()
     with threadpool_limits(limits=1):
         traced = trace_branches(params, np.array([0.0, c0r_top / r]), preset, resolve=False)
-    from budmap.boundary_fit import checked_onsets
-
-    events = pd.DataFrame(traced.events).assign(combo_id=0) if traced.events else pd.DataFrame()
-    for _, event in (checked_onsets(events).iterrows() if len(events) else ()):
+    for event in traced.events:
         if event["kind"] == "onset":
             out["onset"], out["onset_step"], out["onset_how"] = event["c0_r"], event["tolerance_c0_r"], event["how"]
         elif event["kind"] == "end":

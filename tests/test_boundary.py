@@ -277,23 +277,3 @@ def test_past_the_laplace_bound_no_shape_whatever_the_kind_model():
     assert answers["onset"][0].kind == "none" and answers["onset"][0].c0_r is None
     assert answers["end"][0].kind == "no_equilibrium" and answers["end"][0].c0_r == 0.0
 
-
-def test_an_at_start_onset_that_is_a_flat_hill_is_read_from_the_window_that_opens():
-    """An onset `at_start` whose shape has max |psi| = 0 (no omega at c0 = 0) beside a window that
-    opens at a snap-through at c0 r = 0.87: the boundary models learn the onset at 0.87
-    (snap_through); with no window, no onset of that combination at all."""
-    from budmap.boundary_fit import checked_onsets
-
-    base = {"combo_id": 0, "branch_id": 0, "tolerance_c0_r": 1e-5, "message": ""}
-    events = pd.DataFrame([
-        {**base, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 0.0},
-        {**base, "kind": "window_opens", "how": "snap_through", "c0_r": 0.8719, "max_psi_deg": 150.9, "branch_id": 2},
-        {**base, "kind": "end", "how": "closed_neck", "c0_r": 0.9054, "max_psi_deg": 156.7},
-        {**base, "combo_id": 1, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 0.0},
-        {**base, "combo_id": 2, "kind": "onset", "how": "at_start", "c0_r": 0.0, "max_psi_deg": 111.8},
-    ])
-    checked = checked_onsets(events)
-    onsets = checked[checked["kind"] == "onset"].set_index("combo_id")
-    assert onsets.loc[0, "c0_r"] == 0.8719 and onsets.loc[0, "how"] == "snap_through"
-    assert 1 not in onsets.index and onsets.loc[2, "how"] == "at_start"  # a real omega at c0 = 0 stays
-    assert (checked["kind"] == "window_opens").sum() == 0

@@ -121,3 +121,22 @@ def test_the_boundary_of_each_combination(pressure):
     else:
         assert row["onset_how"] == "none" and np.isnan(row["onset_c0_r"])
         assert row["end_how"] == "no_equilibrium" and row["end_c0_r"] == 0.0
+
+
+@pytest.mark.parametrize("radius_nm, tension_pN_per_nm, rigidity_ratio", [
+    (25.0, 0.094241, 1.094828),  # the branch from the flat membrane folds below vertical: a snap-through
+    (60.625, 0.018207, 1.211207),  # it passes vertical just below its fold
+])  # fmt: skip
+def test_a_flat_start_has_its_onset_where_the_window_opens(radius_nm, tension_pN_per_nm, rigidity_ratio):
+    """Two default-run combinations (rigidity scene) whose trace once reported its onset
+    `at_start`, at c0 = 0, on the flat membrane: the unstable branch's downward crossing of 90
+    degrees, met in the arclength step that found the fold, was read as branch 0's, so the window
+    looked open from the start. The shape at c0 = 0 is flat (max |psi| = 0), so the onset lies
+    where a window opens, at c0 r > 0.8 here, and its shape is an omega."""
+    params = MembraneParams(radius_nm=radius_nm, tension_pN_per_nm=tension_pN_per_nm, rigidity_ratio=rigidity_ratio)
+    traced = trace_branches(params, GRID, "balanced")
+    (onset,) = _events(traced, "onset")
+    assert onset["how"] in ("smooth", "snap_through") and onset["c0_r"] > 0.8, onset
+    assert onset["max_psi_deg"] >= 90.0 - 1.0, onset  # located to 1e-4 in c0 r: psi within a degree
+    flat = min((r for r in traced.records if r["primary"]), key=lambda r: r["c0_per_nm"])
+    assert flat["c0_per_nm"] == 0.0 and flat["outcome"] == "hill"

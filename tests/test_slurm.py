@@ -257,7 +257,9 @@ def slurm_smoke(runs, slurm_env) -> tuple[Path, str, pd.DataFrame]:
 def test_every_job_went_through_sbatch(slurm_smoke, local_smoke):
     _, output, jobs = slurm_smoke
     planned = _job_stats(local_smoke[1])
-    assert set(planned) == {"sample", "solve", "merge"}, planned  # rule all is not a job for these targets
+    # rule all is not a job for these targets; compile_solver runs once (its record is missing in a
+    # fresh copy) and goes through sbatch like the rest
+    assert set(planned) == {"compile_solver", "sample", "solve", "merge"}, planned
     assert set(jobs["JobID"]) == _submitted_ids(output), jobs
     assert Counter(jobs["rule"]) == planned, jobs
     assert (jobs["State"] == "COMPLETED").all() and (jobs["ExitCode"] == "0:0").all(), jobs

@@ -117,28 +117,9 @@ def end_kinds(events: pd.DataFrame) -> pd.Series:
     return pd.Series(out, name="end_kind", dtype=object)
 
 
-def checked_onsets(events: pd.DataFrame) -> pd.DataFrame:
-    """The events with each `at_start` onset whose shape is no omega (max |psi| under 90 deg at
-    c0 = 0: a flat hill, where a window that closes at a snap-through's fold was read as open from
-    the start) replaced by the combination's first window_opens (its c0 r, tolerance and how),
-    or left out where there is none: the boundary models learn no onset the shapes contradict."""
-    bad = (events["kind"] == "onset") & (events["how"] == "at_start") & (events["max_psi_deg"] < 90.0)
-    if not bad.any():
-        return events
-    out = events[~bad].copy()
-    fixes = []
-    for combo in events.loc[bad, "combo_id"]:
-        opens = events[(events["combo_id"] == combo) & (events["kind"] == "window_opens")].sort_values("c0_r")
-        if len(opens):
-            fixes.append(opens.iloc[[0]].assign(kind="onset"))
-            out = out.drop(opens.index[:1])
-    return pd.concat([out, *fixes], ignore_index=True) if fixes else out.reset_index(drop=True)
-
-
 def boundary_table(events: pd.DataFrame, inputs: Sequence[str], fixed: Mapping[str, float]) -> pd.DataFrame:
-    """One row per combination (budmap.events.boundaries, the onsets checked: checked_onsets) with
-    its input groups, L and where a closed neck's end lies (end_kinds)."""
-    events = checked_onsets(events)
+    """One row per combination (budmap.events.boundaries) with its input groups, L and where a
+    closed neck's end lies (end_kinds)."""
     table = boundaries(events)
     table["end_kind"] = table["combo_id"].map(end_kinds(events)).fillna(table["end_how"])
     values = feature_values(table, inputs, fixed)
