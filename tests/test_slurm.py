@@ -207,8 +207,8 @@ def start_long_runs(tmp_path_factory, items) -> list[Run]:
 
 def start_runs(tmp_path_factory, env: dict[str, str] | None = None) -> dict[str, Run]:
     """Side by side, to keep the module within minutes: the smoke datasets through sbatch with the
-    user's profile, the same datasets locally with -j2 (the reference, from the same snapshot of the
-    workflow), and a one-rule workflow whose job fails. Started once per session, with the session
+    user's profile and a one-rule workflow whose job fails (the reference datasets are the
+    session's smoke run's, tests/conftest.py, from the same commit). Started once per session, with the session
     (start_long_runs) or by the `runs` fixture. Nothing starts where the tests skip or the cluster
     does not answer (slurm_env then says so)."""
     if not _STARTED and _skip_reason() is None:
@@ -235,16 +235,14 @@ def _start(base: Path, slurm_env: dict[str, str]) -> dict[str, Run]:
     started = {
         "slurm": Run.start(Path(shutil.copytree(source, base / "slurm")), _slurm_command(profile, *DATASETS, *SMOKE), slurm_env),
         "failing": Run.start(base / "failing", _slurm_command(profile), slurm_env),
-        "local": Run.start(Path(shutil.copytree(source, base / "local")), snakemake_command(*DATASETS, "-j2", *SMOKE), run_env()),
     }  # fmt: skip
     return started
 
 
 @pytest.fixture(scope="module")
-def local_smoke(runs) -> tuple[Path, str]:
-    repo, code, output = runs["local"]
-    assert code == 0, output[-5000:]
-    return repo, output
+def local_smoke(smoke_run) -> Path:
+    """The same datasets run locally with -j2: the session's smoke run (it makes every target)."""
+    return smoke_run
 
 
 @pytest.fixture(scope="module")
@@ -254,9 +252,9 @@ def slurm_smoke(runs, slurm_env) -> tuple[Path, str, pd.DataFrame]:
     return repo, output, _sacct(output, slurm_env)
 
 
-def test_every_job_went_through_sbatch(slurm_smoke, local_smoke):
+def test_every_job_went_through_sbatch(slurm_smoke):
     _, output, jobs = slurm_smoke
-    planned = _job_stats(local_smoke[1])
+    planned = _job_stats(output)
     # rule all is not a job for these targets; compile_solver runs once (its record is missing in a
     # fresh copy) and goes through sbatch like the rest
     assert set(planned) == {"compile_solver", "sample", "solve", "merge"}, planned
@@ -289,7 +287,7 @@ def _minutes(limit: str) -> int:
 @pytest.mark.parametrize("target", DATASETS)
 def test_slurm_dataset_equals_local(slurm_smoke, local_smoke, target):
     pd.testing.assert_frame_equal(
-        comparable(read_dataset(slurm_smoke[0] / target)), comparable(read_dataset(local_smoke[0] / target))
+        comparable(read_dataset(slurm_smoke[0] / target)), comparable(read_dataset(local_smoke / target))
     )
 
 
