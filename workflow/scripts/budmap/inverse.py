@@ -84,14 +84,9 @@ CONFIDENCE = 0.95
 
 
 @dataclass(frozen=True)
-class SearchSpace:
-    """The scene's free parameters (c0 first) with their ranges, and the fixed ones."""
+class SearchSpace(SceneBox):
+    """The scene's free parameters (c0 first) with their ranges, the fixed ones, and its c0 grid."""
 
-    scene: str
-    names: tuple[str, ...]
-    low: np.ndarray
-    high: np.ndarray
-    fixed: dict[str, float]
     c0_grid: np.ndarray  # the scene's c0 grid: the traces run on it
 
     def to_params(self, u: np.ndarray) -> dict[str, float]:
@@ -103,9 +98,6 @@ class SearchSpace:
 
     def membrane(self, u: np.ndarray) -> MembraneParams:
         return MembraneParams(**(self.fixed | self.to_params(u)))
-
-    def ranges(self) -> dict[str, list[float]]:
-        return {n: [float(lo), float(hi)] for n, lo, hi in zip(self.names, self.low, self.high)}
 
 
 def search_space(models_dir: str | Path) -> tuple[SearchSpace, Path]:
@@ -692,7 +684,7 @@ class Search(Proposals):
         observed = Observed(obs.r_nm, obs.z_nm, self.dof, self.fit_offset, obs.height_nm, obs.flatness(),
                             obs.resampled_polyline())
         far = None if best is None else far_field(obs, best, self.fit_offset, self.threshold)
-        return InverseResult(SceneBox(sp.scene, sp.names, sp.low, sp.high, sp.fixed), observed, list(self.records),
+        return InverseResult(SceneBox(sp.name, sp.names, sp.low, sp.high, sp.fixed), observed, list(self.records),
                              self.confidence, self.branch_info, far, note, plausible,
                              sum(r.seconds for r in self.records))
 

@@ -79,6 +79,8 @@ class SearchRecord:
 
 @dataclass(frozen=True)
 class SceneBox:
+    """A scene's free parameters with their ranges, and the fixed ones: what a result reports."""
+
     name: str
     names: tuple[str, ...]
     low: np.ndarray

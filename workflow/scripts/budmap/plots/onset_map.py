@@ -84,6 +84,16 @@ def boundary_errors(boundary, table: pd.DataFrame, what: str) -> np.ndarray:
     return model - table[f"{what}_per_nm"].to_numpy(dtype=float)
 
 
+def _tension_radius_axes(ax, grid: dict) -> None:
+    """A tension x radius panel's labels and limits (the map's grid), and its legend if any."""
+    ax.set_xlabel(axis_label("tension_pN_per_nm"))
+    ax.set_ylabel(axis_label("radius_nm"))
+    ax.set_xlim(grid["tension"][0], grid["tension"][-1])
+    ax.set_ylim(grid["radius"][0], grid["radius"][-1])
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+
+
 def plot_boundary_map(boundary, events: pd.DataFrame, classifier, scene: Scene, scene_name: str,
                       held: Mapping[str, float] | None, points: int = 40, why_none: str = ""):
     """A: the boundary models' omega onset c0 (filled contours; every parameter besides tension
@@ -143,12 +153,7 @@ def plot_boundary_map(boundary, events: pd.DataFrame, classifier, scene: Scene, 
                         va="center", transform=ax.transAxes, fontsize=9, wrap=True)
         else:
             ax.set_title(f"{title}{where} (no located event)", fontsize=10)
-        ax.set_xlabel(axis_label("tension_pN_per_nm"))
-        ax.set_ylabel(axis_label("radius_nm"))
-        ax.set_xlim(grid["tension"][0], grid["tension"][-1])
-        ax.set_ylim(grid["radius"][0], grid["radius"][-1])
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+        _tension_radius_axes(ax, grid)
     fig.suptitle(f"Where does the bud start? Scene '{scene_name}': the boundary models (surfaces in the groups "
                  "fitted on the solver's located events)" + (" and the best classifier" if classifier is not None else ""))
     return fig
@@ -238,12 +243,7 @@ def plot_onset_map(classifier, dataset: pd.DataFrame, scene: Scene, scene_name: 
     if grid["no_shape"] is None and not ends.any():
         note(ax, "B) the classifier is binary and the solver found a shape everywhere")
     for ax in axes:
-        ax.set_xlabel(axis_label("tension_pN_per_nm"))
-        ax.set_ylabel(axis_label("radius_nm"))
-        ax.set_xlim(grid["tension"][0], grid["tension"][-1])
-        ax.set_ylim(grid["radius"][0], grid["radius"][-1])
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=7, framealpha=0.85)
+        _tension_radius_axes(ax, grid)
     fig.suptitle(f"Where does the bud start? Scene '{scene_name}', the best classifier '{classifier.name}' (it passes "
                  f"its test scores, and ranks necks best), preferred curvature c0 {c_lo:g}..{c_hi:g} 1/nm in "
                  f"{scene.c0_per_nm.steps} steps")
