@@ -18,7 +18,8 @@ timing: budmap.boundary_fit.fit_boundaries per scene with the config's settings,
 
 points: --points cases per scene, radius log-uniform over 15-1,500 nm, L log-uniform and the third
 group (P / 2L or the rigidity ratio) uniform over the inner 90% of the ranges the boundary models
-were fitted on (P / 2L: of the combinations with a shape); seeded. Each case is swept by the
+were fitted on (P / 2L: of the combinations with a shape), drawn again where no membrane has
+them (budmap.params.PLAUSIBLE); seeded. Each case is swept by the
 solver's traced branches (the workflow's preset, fates past the snap-through not resolved, as
 `budmap predict --verify`) over c0 r from 0 to 1.5 x the boundary model's end (at most the
 classifiers' trained c0 r), its onset and end located on them to 1e-4 in c0 r (budmap.events);
@@ -162,7 +163,11 @@ THIRD = {"pressure": "laplace_fraction", "rigidity": "rigidity_ratio"}
 
 def draw_cases(name: str, scene, boundary, table: pd.DataFrame, n: int, seed: int) -> list[dict]:
     """Physical points with radius log-uniform over 15-1,500 nm and the groups inside the fitted
-    ranges (their inner 90%; P / 2L over the combinations with a shape)."""
+    ranges (their inner 90%; P / 2L over the combinations with a shape). A draw no membrane has
+    (budmap.params.PLAUSIBLE: a tension above 10 pN/nm, at a small radius and a large L) is drawn
+    again: predict refuses it, as it should."""
+    from budmap.params import implausible
+
     rng = np.random.default_rng(seed)
     kappa = float(scene.fixed.get("kappa_pN_nm", 320.0))
     lo, hi = boundary.training_ranges["log10_tension_group"]
@@ -170,7 +175,8 @@ def draw_cases(name: str, scene, boundary, table: pd.DataFrame, n: int, seed: in
     shaped = table[table["end_how"] != "no_equilibrium"]
     t_lo, t_hi = float(shaped[third].min()), float(shaped[third].max())
     cases = []
-    for i in range(n):
+    while len(cases) < n:
+        i = len(cases)
         radius = float(np.exp(rng.uniform(np.log(15.0), np.log(1500.0))))
         log_L = rng.uniform(lo + 0.05 * (hi - lo), hi - 0.05 * (hi - lo))
         value = rng.uniform(t_lo + 0.05 * (t_hi - t_lo), t_hi - 0.05 * (t_hi - t_lo))
@@ -180,6 +186,8 @@ def draw_cases(name: str, scene, boundary, table: pd.DataFrame, n: int, seed: in
             point["pressure_pN_per_nm2"] = value * 2.0 * tension / radius
         else:
             point[third] = value
+        if any(implausible(k, v) for k, v in point.items()):
+            continue
         cases.append({"scene": name, "case": i, "tension_group": 10.0**log_L, "third_group": value, **point})
     return cases
 
