@@ -28,17 +28,24 @@ def third_group(scene: Scene) -> tuple[str, str] | None:
     return None
 
 
-def collapse_table(dataset: pd.DataFrame, scene: Scene) -> pd.DataFrame:
-    """One row per combination: its groups (tension_group L, and the third group where the scene
-    has one), and the solver's onset and first no-open-shape c0, times r (NaN where none)."""
-    present = [p for p in PARAMETERS if p in dataset.columns]
-    table = scan.solver_onsets(dataset, present)
+def _with_groups(table: pd.DataFrame, scene: Scene) -> pd.DataFrame:
+    """Every physical parameter (the scene's fixed values where the table lacks one), and the
+    groups L (tension_group) and P / 2L (laplace_fraction) of each row."""
     for p in PARAMETERS:
         if p not in table.columns:
             table[p] = float(scene.fixed.get(p, 0.0 if p != "rigidity_ratio" else 1.0))
     r = table["radius_nm"].to_numpy()
     table["tension_group"] = groups.tension_group(table["tension_pN_per_nm"], r, table["kappa_pN_nm"])
     table["laplace_fraction"] = groups.laplace_fraction(table["pressure_pN_per_nm2"], table["tension_pN_per_nm"], r)
+    return table
+
+
+def collapse_table(dataset: pd.DataFrame, scene: Scene) -> pd.DataFrame:
+    """One row per combination: its groups (tension_group L, and the third group where the scene
+    has one), and the solver's onset and first no-open-shape c0, times r (NaN where none)."""
+    present = [p for p in PARAMETERS if p in dataset.columns]
+    table = _with_groups(scan.solver_onsets(dataset, present), scene)
+    r = table["radius_nm"].to_numpy()
     table["onset_c0r"] = groups.curvature_group(table["onset_per_nm"], r)
     table["no_shape_c0r"] = groups.curvature_group(table["no_shape_per_nm"], r)
     table["past_bound"] = groups.past_laplace_bound(
@@ -53,13 +60,7 @@ def events_table(events: pd.DataFrame, scene: Scene) -> pd.DataFrame:
     the range's top: the events' end_how "range")."""
     from budmap.events import boundaries
 
-    table = boundaries(events)
-    for p in PARAMETERS:
-        if p not in table.columns:
-            table[p] = float(scene.fixed.get(p, 0.0 if p != "rigidity_ratio" else 1.0))
-    r = table["radius_nm"].to_numpy()
-    table["tension_group"] = groups.tension_group(table["tension_pN_per_nm"], r, table["kappa_pN_nm"])
-    table["laplace_fraction"] = groups.laplace_fraction(table["pressure_pN_per_nm2"], table["tension_pN_per_nm"], r)
+    table = _with_groups(boundaries(events), scene)
     table["onset_c0r"] = table["onset_c0_r"]
     table["no_shape_c0r"] = table["end_c0_r"].where(~table["end_how"].isin(["range", "no_equilibrium"]))
     table["past_bound"] = (table["end_how"] == "no_equilibrium").to_numpy()
