@@ -355,23 +355,30 @@ def test_truth_file_is_checked(tmp_path):
         read_truth(bad)
 
 
-def test_cli_prints_the_truth_check(traced, tmp_path, monkeypatch, capsys):
-    """`budmap infer --truth` says on the console, per parameter, whether the truth lies inside the
-    reported interval, and writes the same check into fit.json. The search itself is the real one
-    (the traced hill, the stand-in proposer and a small budget in place of a models dir)."""
-    params, rec, frame = _observation(traced, 0, 0.009, seed=1)
+def _cli_infer(traced, params, rec, frame, sigma_nm: str, search: str, tmp_path, monkeypatch, capsys):
+    """`budmap infer --truth` on `frame` through the real search (Search.run, one search, or
+    Search.answer, both; the traced hill's stand-in proposer and a small budget in place of a models
+    dir). Returns the exit code, the console's output, fit.json's path and the truth file's."""
     proposer = _proposer(traced, rec["c0_per_nm"])
 
     def fake_infer(models_dir, profile, sigma_nm, fit_offset=False, preset="balanced", seed=0):
-        return Search(check_profile(profile, sigma_nm), SPACE, preset, fit_offset, FAST, seed).run(proposer)
+        return getattr(Search(check_profile(profile, sigma_nm), SPACE, preset, fit_offset, FAST, seed), search)(proposer)
 
     monkeypatch.setattr(inverse, "infer", fake_infer)
     profile, truth, out = tmp_path / "obs.csv", tmp_path / "truth.json", tmp_path / "fit.json"
     frame.to_csv(profile, index=False)
     truth.write_text(json.dumps({n: params.as_dict()[n] for n in NAMES}))
-    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "1",
+    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", sigma_nm,
                    "--truth", str(truth), "--out", str(out)])
-    printed = capsys.readouterr().out
+    return rc, capsys.readouterr().out, out, truth
+
+
+def test_cli_prints_the_truth_check(traced, tmp_path, monkeypatch, capsys):
+    """`budmap infer --truth` says on the console, per parameter, whether the truth lies inside the
+    reported interval, and writes the same check into fit.json. The search itself is the real one
+    (the traced hill, the stand-in proposer and a small budget in place of a models dir)."""
+    params, rec, frame = _observation(traced, 0, 0.009, seed=1)
+    rc, printed, out, truth = _cli_infer(traced, params, rec, frame, "1", "run", tmp_path, monkeypatch, capsys)
     assert rc == 0
     assert f"truth ({truth}): inside the intervals for 4 of 4 parameter(s)" in printed
     assert "; radius_nm = 45 inside" in printed
@@ -457,24 +464,13 @@ def test_console_and_fit_json_agree_on_every_number(traced, tmp_path, monkeypatc
     the set's size and sigma are the reported search's; the seconds are the whole command's:
     no fewer than both searches'. Exempt: the truth check's counts of parameters."""
     params, rec, frame = _polyline(traced)
-    proposer = _proposer(traced, rec["c0_per_nm"])
-
-    def fake_infer(models_dir, profile, sigma_nm, fit_offset=False, preset="balanced", seed=0):
-        return Search(check_profile(profile, sigma_nm), SPACE, preset, fit_offset, FAST, seed).answer(proposer)
-
-    monkeypatch.setattr(inverse, "infer", fake_infer)
-    profile, out, truth = tmp_path / "obs.csv", tmp_path / "fit.json", tmp_path / "truth.json"
-    frame.to_csv(profile, index=False)
-    truth.write_text(json.dumps({n: params.as_dict()[n] for n in NAMES}))
-    rc = cli_main(["infer", "--models-dir", str(tmp_path), "--profile", str(profile), "--sigma-nm", "0.25",
-                   "--truth", str(truth), "--out", str(out)])
-    printed = capsys.readouterr().out
+    rc, printed, out, _ = _cli_infer(traced, params, rec, frame, "0.25", "answer", tmp_path, monkeypatch, capsys)
     fit = json.loads(out.read_text())
     assert rc == 0 and len(fit["searches"]) == 2
     lines = [line for line in printed.splitlines() if not line.startswith(("wrote", "truth ("))]
     values = _json_numbers(fit)
     for line in lines:
-        for token in _numbers(line.replace(str(profile), "")):
+        for token in _numbers(line.replace(str(tmp_path / "obs.csv"), "")):
             assert any(_printed_as(token, v) for v in values), f"{token!r} of {line!r} is not in fit.json"
     first, second = fit["searches"]
     at_given = next(line for line in lines if line.startswith("at the given sigma"))
