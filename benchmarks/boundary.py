@@ -174,8 +174,12 @@ def draw_cases(name: str, scene, boundary, table: pd.DataFrame, n: int, seed: in
     third = THIRD[name]
     shaped = table[table["end_how"] != "no_equilibrium"]
     t_lo, t_hi = float(shaped[third].min()), float(shaped[third].max())
-    cases = []
+    cases, draws = [], 0
     while len(cases) < n:
+        draws += 1
+        if draws > 100 * n:
+            raise SystemExit(f"{name}: {len(cases)} plausible points in {draws - 1} draws; the fitted ranges "
+                             "hold almost no membrane between 15 and 1,500 nm")
         i = len(cases)
         radius = float(np.exp(rng.uniform(np.log(15.0), np.log(1500.0))))
         log_L = rng.uniform(lo + 0.05 * (hi - lo), hi - 0.05 * (hi - lo))
